@@ -1,0 +1,657 @@
+//! The grid engine shared by every grid world: a [`Layout`] (an ASCII map, slip
+//! probabilities, rewards) compiled into a [`GridWorld`].
+
+use super::{Environment, Step, StepError};
+use crate::model::{Outcomes, TabularModel, Transition};
+use crate::rng;
+use core::fmt;
+use rand_core::RngCore;
+
+/// The largest number of cells a layout may have (rows × columns).
+pub const MAX_CELLS: usize = 64;
+
+/// Marks a cell that is not a state in the index tables.
+const NO_STATE: u8 = u8::MAX;
+
+/// A grid cell, `(row, col)` with row 0 at the top. It is the state of every grid world.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Cell {
+    /// Row, 0 at the top.
+    pub row: u8,
+    /// Column, 0 at the left.
+    pub col: u8,
+}
+
+impl Cell {
+    /// The cell at `(row, col)`.
+    pub const fn new(row: u8, col: u8) -> Self {
+        Self { row, col }
+    }
+}
+
+impl fmt::Display for Cell {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "({}, {})", self.row, self.col)
+    }
+}
+
+/// The four grid actions, in clockwise order (Gymnasium's CliffWalking order).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Action {
+    /// Row − 1.
+    Up = 0,
+    /// Column + 1.
+    Right = 1,
+    /// Row + 1.
+    Down = 2,
+    /// Column − 1.
+    Left = 3,
+}
+
+impl Action {
+    /// All four, by index.
+    pub const ALL: [Action; 4] = [Action::Up, Action::Right, Action::Down, Action::Left];
+
+    /// The action with index `index`, if it is one.
+    pub const fn from_index(index: usize) -> Option<Action> {
+        if index < 4 {
+            Some(Self::ALL[index])
+        } else {
+            None
+        }
+    }
+
+    /// Lower-case name: `"up"`, `"right"`, `"down"`, `"left"`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Action::Up => "up",
+            Action::Right => "right",
+            Action::Down => "down",
+            Action::Left => "left",
+        }
+    }
+
+    /// An arrow for drawing policies: ↑ → ↓ ←.
+    pub const fn arrow(self) -> char {
+        match self {
+            Action::Up => '↑',
+            Action::Right => '→',
+            Action::Down => '↓',
+            Action::Left => '←',
+        }
+    }
+
+    /// Turning 90° clockwise from the intended direction.
+    pub const fn veer_right(self) -> Action {
+        Self::ALL[(self as usize + 1) % 4]
+    }
+
+    /// Turning 90° counter-clockwise from the intended direction.
+    pub const fn veer_left(self) -> Action {
+        Self::ALL[(self as usize + 3) % 4]
+    }
+}
+
+/// What a map cell is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum CellKind {
+    /// An ordinary cell (`.`, or `S` for the start). Entering it pays [`Rewards::step`].
+    Open,
+    /// An obstacle or wall (`#`): moves into it leave the agent in place.
+    Wall,
+    /// The goal (`G`): entering it pays [`Rewards::goal`] and ends the episode.
+    Goal,
+    /// Water or a monster (`W`, `M`): entering it pays [`Rewards::hazard`]; not terminal.
+    Hazard,
+    /// A cliff (`C`): entering it pays [`Rewards::cliff`], then [`CliffRule`] applies.
+    Cliff,
+}
+
+impl CellKind {
+    const fn from_glyph(glyph: u8) -> Option<CellKind> {
+        match glyph {
+            b'.' | b'S' => Some(CellKind::Open),
+            b'#' => Some(CellKind::Wall),
+            b'G' => Some(CellKind::Goal),
+            b'W' | b'M' => Some(CellKind::Hazard),
+            b'C' => Some(CellKind::Cliff),
+            _ => None,
+        }
+    }
+}
+
+/// How a chosen move comes out. The four probabilities must be non-negative and sum to 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Slip {
+    /// The agent moves as intended.
+    pub intended: f64,
+    /// The agent moves 90° clockwise of the intended direction.
+    pub veer_right: f64,
+    /// The agent moves 90° counter-clockwise of the intended direction.
+    pub veer_left: f64,
+    /// The agent does not move (and is paid for the cell it stays in).
+    pub stay: f64,
+}
+
+impl Slip {
+    /// Moves always go as intended.
+    pub const DETERMINISTIC: Slip = Slip {
+        intended: 1.0,
+        veer_right: 0.0,
+        veer_left: 0.0,
+        stay: 0.0,
+    };
+}
+
+/// The reward for entering each kind of cell.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rewards {
+    /// Entering an open cell (including staying in one).
+    pub step: f64,
+    /// Entering the goal.
+    pub goal: f64,
+    /// Entering (or staying in) a hazard cell.
+    pub hazard: f64,
+    /// Entering a cliff cell.
+    pub cliff: f64,
+}
+
+/// What happens after entering a cliff cell.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CliffRule {
+    /// The agent is put back on the start cell; the episode goes on (Sutton & Barto, Gymnasium).
+    BackToStart,
+    /// The cliff cell is terminal.
+    EndsEpisode,
+}
+
+/// Where episodes start.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StartRule {
+    /// Always on the layout's `S` cell.
+    Fixed,
+    /// Uniformly over every non-terminal state (the study's training starts for Cliff Walking).
+    Uniform,
+}
+
+/// A grid world's definition, compiled by [`GridWorld::new`].
+///
+/// `map` is one line per row, one glyph per cell: `.` open, `S` start (open), `#` wall,
+/// `G` goal, `W` water and `M` monster (hazards), `C` cliff.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Layout {
+    /// The ASCII map, rows separated by `\n`.
+    pub map: &'static str,
+    /// How moves come out.
+    pub slip: Slip,
+    /// Rewards by the kind of cell entered.
+    pub rewards: Rewards,
+    /// What the cliff does.
+    pub cliff: CliffRule,
+    /// Where episodes start.
+    pub start: StartRule,
+    /// Episode length after which [`crate::env::Episode`] truncates.
+    pub time_limit: u32,
+}
+
+/// Why a [`Layout`] was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LayoutError {
+    /// The map has no cells.
+    Empty,
+    /// The row with this index has a different length from the first.
+    RaggedRow(usize),
+    /// More than [`MAX_CELLS`] cells.
+    TooLarge,
+    /// A glyph that is not one of `. S # G W M C`.
+    UnknownGlyph(u8),
+    /// The map has no `S`, or more than one.
+    StartCount(usize),
+    /// The slip probabilities are negative, not finite, or do not sum to 1 (within 1e-12).
+    Slip,
+    /// A reward is not finite.
+    Reward,
+}
+
+impl fmt::Display for LayoutError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Empty => f.write_str("the map has no cells"),
+            Self::RaggedRow(row) => write!(f, "map row {row} differs in length from row 0"),
+            Self::TooLarge => write!(f, "the map has more than {MAX_CELLS} cells"),
+            Self::UnknownGlyph(g) => {
+                write!(
+                    f,
+                    "unknown map glyph {:?}: allowed are . S # G W M C",
+                    g as char
+                )
+            }
+            Self::StartCount(n) => {
+                write!(f, "the map has {n} start cells 'S': it needs exactly one")
+            }
+            Self::Slip => f.write_str("slip probabilities must be non-negative and sum to 1"),
+            Self::Reward => f.write_str("rewards must be finite"),
+        }
+    }
+}
+
+impl core::error::Error for LayoutError {}
+
+/// A grid world compiled from a [`Layout`]: the generative model and the exact tabular model.
+///
+/// States are the cells that are not walls — and not cliffs, unless the cliff ends the episode.
+/// They are indexed row-major from 0 in [`TabularModel`].
+///
+/// ```
+/// use tinyrl::env::{Cell, Environment, GRIDWORLD};
+/// use tinyrl::model::TabularModel;
+/// assert_eq!(GRIDWORLD.num_states(), 23);
+/// let mut rng = tinyrl::rng::seeded(0);
+/// let step = GRIDWORLD.step(&Cell::new(0, 0), 1, &mut rng).unwrap();
+/// assert!(step.state.row <= 1 && step.state.col <= 1);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridWorld {
+    layout: Layout,
+    rows: u8,
+    cols: u8,
+    kinds: [CellKind; MAX_CELLS],
+    glyphs: [u8; MAX_CELLS],
+    state_of_cell: [u8; MAX_CELLS],
+    cell_of_state: [u8; MAX_CELLS],
+    num_states: u8,
+    num_starts: u8,
+    start: Cell,
+}
+
+impl GridWorld {
+    /// Compiles `layout`. Usable in `const` context, so a built-in world costs nothing at run time.
+    ///
+    /// # Errors
+    ///
+    /// A [`LayoutError`] naming what is wrong with the layout.
+    ///
+    /// ```
+    /// use tinyrl::env::{CliffRule, GridWorld, Layout, Rewards, Slip, StartRule};
+    /// let corridor = Layout {
+    ///     map: "S..G",
+    ///     slip: Slip::DETERMINISTIC,
+    ///     rewards: Rewards { step: -1.0, goal: 0.0, hazard: 0.0, cliff: 0.0 },
+    ///     cliff: CliffRule::BackToStart,
+    ///     start: StartRule::Fixed,
+    ///     time_limit: 100,
+    /// };
+    /// let world = GridWorld::new(corridor).unwrap();
+    /// assert_eq!((world.rows(), world.cols()), (1, 4));
+    /// assert!(GridWorld::new(Layout { map: "..G", ..corridor }).is_err());
+    /// ```
+    pub const fn new(layout: Layout) -> Result<GridWorld, LayoutError> {
+        let bytes = layout.map.as_bytes();
+        let mut kinds = [CellKind::Wall; MAX_CELLS];
+        let mut glyphs = [b'#'; MAX_CELLS];
+        let (mut rows, mut cols, mut col, mut cells) = (0usize, 0usize, 0usize, 0usize);
+        let (mut starts, mut start) = (0usize, 0usize);
+        let mut i = 0;
+        while i <= bytes.len() {
+            let end_of_row = i == bytes.len() || bytes[i] == b'\n';
+            if end_of_row {
+                if col > 0 {
+                    if rows == 0 {
+                        cols = col;
+                    } else if col != cols {
+                        return Err(LayoutError::RaggedRow(rows));
+                    }
+                    rows += 1;
+                }
+                col = 0;
+            } else if bytes[i] != b' ' && bytes[i] != b'\r' && bytes[i] != b'\t' {
+                let glyph = bytes[i];
+                let Some(kind) = CellKind::from_glyph(glyph) else {
+                    return Err(LayoutError::UnknownGlyph(glyph));
+                };
+                if cells == MAX_CELLS {
+                    return Err(LayoutError::TooLarge);
+                }
+                if glyph == b'S' {
+                    starts += 1;
+                    start = cells;
+                }
+                kinds[cells] = kind;
+                glyphs[cells] = glyph;
+                cells += 1;
+                col += 1;
+            }
+            i += 1;
+        }
+        if cells == 0 {
+            return Err(LayoutError::Empty);
+        }
+        if starts != 1 {
+            return Err(LayoutError::StartCount(starts));
+        }
+        let s = layout.slip;
+        let probabilities = [s.intended, s.veer_right, s.veer_left, s.stay];
+        let mut sum = 0.0;
+        let mut k = 0;
+        while k < 4 {
+            if !(probabilities[k] >= 0.0 && probabilities[k] <= 1.0) {
+                return Err(LayoutError::Slip);
+            }
+            sum += probabilities[k];
+            k += 1;
+        }
+        if !(sum - 1.0 <= 1e-12 && 1.0 - sum <= 1e-12) {
+            return Err(LayoutError::Slip);
+        }
+        let r = layout.rewards;
+        if !(r.step.is_finite()
+            && r.goal.is_finite()
+            && r.hazard.is_finite()
+            && r.cliff.is_finite())
+        {
+            return Err(LayoutError::Reward);
+        }
+        // Index the states: non-terminal ones first would change the row-major order users
+        // expect, so keep row-major and count the non-terminal ones for uniform starts.
+        let mut state_of_cell = [NO_STATE; MAX_CELLS];
+        let mut cell_of_state = [0u8; MAX_CELLS];
+        let (mut num_states, mut num_starts) = (0usize, 0usize);
+        let mut c = 0;
+        while c < cells {
+            let is_state = match kinds[c] {
+                CellKind::Wall => false,
+                CellKind::Cliff => matches!(layout.cliff, CliffRule::EndsEpisode),
+                _ => true,
+            };
+            if is_state {
+                state_of_cell[c] = num_states as u8;
+                cell_of_state[num_states] = c as u8;
+                num_states += 1;
+                if !matches!(kinds[c], CellKind::Goal | CellKind::Cliff) {
+                    num_starts += 1;
+                }
+            }
+            c += 1;
+        }
+        Ok(GridWorld {
+            layout,
+            rows: rows as u8,
+            cols: cols as u8,
+            kinds,
+            glyphs,
+            state_of_cell,
+            cell_of_state,
+            num_states: num_states as u8,
+            num_starts: num_starts as u8,
+            start: Cell::new((start / cols) as u8, (start % cols) as u8),
+        })
+    }
+
+    /// The layout this world was compiled from.
+    pub const fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// Number of rows.
+    pub const fn rows(&self) -> u8 {
+        self.rows
+    }
+
+    /// Number of columns.
+    pub const fn cols(&self) -> u8 {
+        self.cols
+    }
+
+    /// The `S` cell.
+    pub const fn start_cell(&self) -> Cell {
+        self.start
+    }
+
+    /// The same world with episodes starting by `rule`.
+    ///
+    /// ```
+    /// use tinyrl::env::{Environment, StartRule, CLIFF_WALKING};
+    /// let training = CLIFF_WALKING.with_start(StartRule::Uniform);
+    /// let mut rng = tinyrl::rng::seeded(2);
+    /// let cell = training.initial_state(&mut rng);
+    /// assert!(!training.is_terminal(&cell));
+    /// ```
+    pub const fn with_start(mut self, rule: StartRule) -> GridWorld {
+        self.layout.start = rule;
+        self
+    }
+
+    /// What the cell is, or `None` off the grid.
+    pub const fn kind(&self, cell: Cell) -> Option<CellKind> {
+        match self.cell_offset(cell) {
+            Some(i) => Some(self.kinds[i]),
+            None => None,
+        }
+    }
+
+    /// The map glyph of the cell (`S`, `.`, `#`, `G`, `W`, `M`, `C`), or `None` off the grid.
+    pub const fn glyph(&self, cell: Cell) -> Option<char> {
+        match self.cell_offset(cell) {
+            Some(i) => Some(self.glyphs[i] as char),
+            None => None,
+        }
+    }
+
+    /// The state index of `cell`, or `None` if it is off the grid or not a state.
+    pub const fn index_of(&self, cell: Cell) -> Option<usize> {
+        match self.cell_offset(cell) {
+            Some(i) if self.state_of_cell[i] != NO_STATE => Some(self.state_of_cell[i] as usize),
+            _ => None,
+        }
+    }
+
+    /// The cell of state `index`, or `None` if there is no such state.
+    pub const fn cell_of(&self, index: usize) -> Option<Cell> {
+        if index >= self.num_states as usize {
+            return None;
+        }
+        let offset = self.cell_of_state[index] as usize;
+        Some(Cell::new(
+            (offset / self.cols as usize) as u8,
+            (offset % self.cols as usize) as u8,
+        ))
+    }
+
+    const fn cell_offset(&self, cell: Cell) -> Option<usize> {
+        if cell.row < self.rows && cell.col < self.cols {
+            Some(cell.row as usize * self.cols as usize + cell.col as usize)
+        } else {
+            None
+        }
+    }
+
+    /// The cell a move in `direction` reaches from `cell`: `cell` itself at the edge or a wall.
+    fn moved(&self, cell: Cell, direction: Action) -> Cell {
+        let target = match direction {
+            Action::Up => Cell::new(cell.row.wrapping_sub(1), cell.col),
+            Action::Right => Cell::new(cell.row, cell.col + 1),
+            Action::Down => Cell::new(cell.row + 1, cell.col),
+            Action::Left => Cell::new(cell.row, cell.col.wrapping_sub(1)),
+        };
+        match self.kind(target) {
+            None | Some(CellKind::Wall) => cell,
+            Some(_) => target,
+        }
+    }
+
+    /// The outcome of arriving at `cell` (after a move or a bump): where the agent ends up, the
+    /// reward, and whether that ends the episode.
+    fn arrive(&self, cell: Cell) -> Step<Cell> {
+        let rewards = &self.layout.rewards;
+        let (state, reward, terminated) = match self.kind(cell) {
+            Some(CellKind::Goal) => (cell, rewards.goal, true),
+            Some(CellKind::Hazard) => (cell, rewards.hazard, false),
+            Some(CellKind::Cliff) => match self.layout.cliff {
+                CliffRule::BackToStart => (self.start, rewards.cliff, false),
+                CliffRule::EndsEpisode => (cell, rewards.cliff, true),
+            },
+            _ => (cell, rewards.step, false),
+        };
+        Step {
+            state,
+            reward,
+            terminated,
+        }
+    }
+
+    /// The four ways a move can come out, with their probabilities, before merging.
+    fn slips(&self, action: Action) -> [(f64, Option<Action>); 4] {
+        let s = self.layout.slip;
+        [
+            (s.intended, Some(action)),
+            (s.veer_right, Some(action.veer_right())),
+            (s.veer_left, Some(action.veer_left())),
+            (s.stay, None),
+        ]
+    }
+
+    fn check(&self, cell: &Cell, action: usize) -> Result<Action, StepError> {
+        let action =
+            Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
+        match self.index_of(*cell) {
+            None => Err(StepError::InvalidState),
+            Some(_) if self.is_terminal(cell) => Err(StepError::TerminalState),
+            Some(_) => Ok(action),
+        }
+    }
+
+    fn state_is_terminal(&self, cell: Cell) -> bool {
+        matches!(self.kind(cell), Some(CellKind::Goal | CellKind::Cliff))
+    }
+}
+
+impl Environment for GridWorld {
+    type State = Cell;
+
+    fn num_actions(&self) -> usize {
+        4
+    }
+
+    fn initial_state<R: RngCore + ?Sized>(&self, rng: &mut R) -> Cell {
+        match self.layout.start {
+            StartRule::Fixed => self.start,
+            StartRule::Uniform => {
+                let k = rng::below(rng, u32::from(self.num_starts)) as usize;
+                (0..self.num_states as usize)
+                    .filter_map(|i| self.cell_of(i))
+                    .filter(|&cell| !self.state_is_terminal(cell))
+                    .nth(k)
+                    .unwrap_or(self.start)
+            }
+        }
+    }
+
+    fn is_terminal(&self, state: &Cell) -> bool {
+        self.index_of(*state).is_some() && self.state_is_terminal(*state)
+    }
+
+    /// Draws one `f64` when the move is random; none when the layout is deterministic.
+    fn step<R: RngCore + ?Sized>(
+        &self,
+        state: &Cell,
+        action: usize,
+        rng: &mut R,
+    ) -> Result<Step<Cell>, StepError> {
+        let action = self.check(state, action)?;
+        let slips = self.slips(action);
+        let mut direction = slips[0].1;
+        if slips[0].0 < 1.0 {
+            let u = rng::uniform_f64(rng);
+            let mut cumulative = 0.0;
+            for &(p, d) in &slips {
+                if p > 0.0 {
+                    direction = d;
+                    cumulative += p;
+                    if u < cumulative {
+                        break;
+                    }
+                }
+            }
+        }
+        let target = match direction {
+            Some(d) => self.moved(*state, d),
+            None => *state,
+        };
+        Ok(self.arrive(target))
+    }
+
+    fn time_limit(&self) -> u32 {
+        self.layout.time_limit
+    }
+}
+
+impl TabularModel for GridWorld {
+    fn num_states(&self) -> usize {
+        self.num_states as usize
+    }
+
+    fn num_actions(&self) -> usize {
+        4
+    }
+
+    fn start_index(&self) -> usize {
+        self.index_of(self.start).unwrap_or(0)
+    }
+
+    fn is_terminal_index(&self, state: usize) -> bool {
+        self.cell_of(state)
+            .is_some_and(|cell| self.state_is_terminal(cell))
+    }
+
+    /// Outcomes that lead to the same (next state, reward, termination) are merged, in the
+    /// order intended, veer right, veer left, stay. A terminal state has none.
+    fn transitions(&self, state: usize, action: usize) -> Result<Outcomes, StepError> {
+        let cell = self.cell_of(state).ok_or(StepError::InvalidState)?;
+        let mut outcomes = Outcomes::new();
+        let action = match self.check(&cell, action) {
+            Ok(action) => action,
+            Err(StepError::TerminalState) => return Ok(outcomes),
+            Err(e) => return Err(e),
+        };
+        for (p, direction) in self.slips(action) {
+            if p <= 0.0 {
+                continue;
+            }
+            let target = direction.map_or(cell, |d| self.moved(cell, d));
+            let arrival = self.arrive(target);
+            let next = self.index_of(arrival.state).unwrap_or(state);
+            let same = |t: &&mut Transition| {
+                t.next == next && t.reward == arrival.reward && t.terminal == arrival.terminated
+            };
+            match outcomes.iter_mut().find(same) {
+                Some(t) => t.probability += p,
+                None => {
+                    // At most four slips, and the buffer holds four.
+                    let _ = outcomes.push(Transition {
+                        probability: p,
+                        next,
+                        reward: arrival.reward,
+                        terminal: arrival.terminated,
+                    });
+                }
+            }
+        }
+        Ok(outcomes)
+    }
+}
+
+impl fmt::Display for GridWorld {
+    /// The map, one row per line.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for row in 0..self.rows {
+            for col in 0..self.cols {
+                let glyph = self.glyph(Cell::new(row, col)).unwrap_or('?');
+                write!(f, "{glyph}")?;
+            }
+            if row + 1 < self.rows {
+                writeln!(f)?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,60 @@
+//! # tinyrl
+//!
+//! Reinforcement learning that fits on a microcontroller and runs the same on a laptop.
+//!
+//! ## Architecture
+//!
+//! The crate is `no_std`, allocates nothing and contains no `unsafe`. It is layered:
+//!
+//! - [`env`] — environments as *generative models*: a pure
+//!   [`step(state, action, rng)`](env::Environment::step) over `Copy` states, so a planner can
+//!   branch from any state and a fuzzer can feed it anything. Time limits and the difference
+//!   between termination and truncation sit on top, in [`env::Episode`]. The grid worlds are
+//!   one engine, [`env::GridWorld`], configured by an ASCII [`env::Layout`].
+//! - [`model`] — the grid worlds' exact transition distributions, with value iteration and exact
+//!   policy evaluation in `f64`: the ground truth every planner and learner is judged against.
+//! - [`rng`] — uniform floats, bounded integers and per-run streams on top of `rand_core`.
+//!
+//! Three rules hold throughout:
+//!
+//! - **The caller owns memory.** Value tables, search pools and weights are slices or
+//!   const-generic arrays the caller provides, so firmware can put them in a `static` and a
+//!   host in a `Vec`. Running out of room is an ordinary outcome, not a panic.
+//! - **Deterministic everywhere.** All randomness comes from a generator the caller passes in,
+//!   and all transcendental math goes through [`libm`], so a seed gives the same bits on
+//!   x86-64 and on a Cortex-M0.
+//! - **No panics on caller input.** Invalid arguments are small `Copy` error types that
+//!   implement [`core::error::Error`].
+//!
+//! ## Example
+//!
+//! Solve the 687-Gridworld exactly, then walk its optimal policy for a few steps:
+//!
+//! ```
+//! use tinyrl::env::{Environment, Episode, GRIDWORLD};
+//! use tinyrl::model::{greedy_actions, value_iteration, TabularModel, Tolerance};
+//!
+//! let gamma = 0.9;
+//! let mut values = [0.0; 23]; // one entry per state: caller-owned storage
+//! let run = value_iteration(&GRIDWORLD, gamma, Tolerance::default(), &mut values)?;
+//! assert!(run.converged);
+//! assert!((values[GRIDWORLD.start_index()] - 4.0187).abs() < 1e-4);
+//!
+//! let mut rng = tinyrl::rng::seeded(42);
+//! let mut episode = Episode::start(&GRIDWORLD, &mut rng);
+//! let mut total = 0.0;
+//! while !episode.is_over() {
+//!     let state = GRIDWORLD.index_of(episode.state()).unwrap();
+//!     let best = greedy_actions(&GRIDWORLD, gamma, &values, state, 1e-9)?;
+//!     total += episode.step(best.first().unwrap(), &mut rng)?.reward;
+//! }
+//! assert!(total > 0.0);
+//! # Ok::<(), Box<dyn core::error::Error>>(())
+//! ```
+#![no_std]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+
+pub mod env;
+pub mod model;
+pub mod rng;

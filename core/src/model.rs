@@ -1,0 +1,431 @@
+//! Exact tabular models, value iteration and exact policy evaluation, in `f64`.
+//!
+//! These are the ground truth: every policy the planners and learners produce is judged by its
+//! exact value under the model, not only by noisy episodes. Value storage is a caller-owned
+//! slice with one entry per state.
+
+use crate::env::StepError;
+use core::fmt;
+
+/// The most outcomes one (state, action) pair may have in a [`TabularModel`].
+pub const MAX_OUTCOMES: usize = 4;
+
+/// One possible result of taking an action.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transition {
+    /// Its probability.
+    pub probability: f64,
+    /// Index of the state entered.
+    pub next: usize,
+    /// The reward paid.
+    pub reward: f64,
+    /// Whether the state entered is terminal (nothing is bootstrapped from it).
+    pub terminal: bool,
+}
+
+/// The outcomes of one (state, action) pair; their probabilities sum to 1.
+pub type Outcomes = heapless::Vec<Transition, MAX_OUTCOMES>;
+
+/// A finite MDP with known transition probabilities.
+///
+/// States are `0..num_states()`, actions `0..num_actions()` in every state. A terminal state
+/// has no outcomes (its value is 0).
+pub trait TabularModel {
+    /// Number of states.
+    fn num_states(&self) -> usize;
+    /// Number of actions.
+    fn num_actions(&self) -> usize;
+    /// Index of the state episodes start in.
+    fn start_index(&self) -> usize;
+    /// Whether state `state` is terminal.
+    fn is_terminal_index(&self, state: usize) -> bool;
+    /// Every outcome of taking `action` in `state`; empty for a terminal state.
+    ///
+    /// # Errors
+    ///
+    /// [`StepError::InvalidState`] or [`StepError::InvalidAction`] for indices out of range.
+    fn transitions(&self, state: usize, action: usize) -> Result<Outcomes, StepError>;
+}
+
+/// Why a solver refused to run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SolveError {
+    /// γ must be in (0, 1].
+    Gamma(f64),
+    /// The tolerance must be positive and finite.
+    Tolerance(f64),
+    /// The value slice must have one entry per state.
+    Length {
+        /// Entries the model needs.
+        expected: usize,
+        /// Entries given.
+        actual: usize,
+    },
+    /// The policy's probabilities in this state are negative or do not sum to 1.
+    Policy(usize),
+    /// The model refused an index it announced.
+    Model(StepError),
+}
+
+impl fmt::Display for SolveError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::Gamma(g) => write!(f, "gamma {g} is not allowed: it must be in (0, 1]"),
+            Self::Tolerance(t) => {
+                write!(
+                    f,
+                    "tolerance {t} is not allowed: it must be positive and finite"
+                )
+            }
+            Self::Length { expected, actual } => {
+                write!(
+                    f,
+                    "the value slice has {actual} entries; the model has {expected} states"
+                )
+            }
+            Self::Policy(s) => {
+                write!(
+                    f,
+                    "the policy's probabilities in state {s} do not form a distribution"
+                )
+            }
+            Self::Model(e) => write!(f, "the model failed: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for SolveError {}
+
+impl From<StepError> for SolveError {
+    fn from(e: StepError) -> Self {
+        Self::Model(e)
+    }
+}
+
+/// When an iterative solver stops.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerance {
+    /// Target accuracy: for γ < 1 the solver stops once the values are provably within `tol`
+    /// of the fixed point (the last sweep changed nothing by more than `tol·(1−γ)/γ`). For
+    /// γ = 1 there is no such bound, and it stops when a sweep changes nothing by more than
+    /// `tol`.
+    pub tol: f64,
+    /// Sweeps after which the solver gives up and reports that it did not converge.
+    pub max_iterations: u32,
+}
+
+impl Default for Tolerance {
+    /// `tol = 1e-12`, at most 100 000 sweeps.
+    fn default() -> Self {
+        Self {
+            tol: 1e-12,
+            max_iterations: 100_000,
+        }
+    }
+}
+
+/// How an iterative solve ended.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Convergence {
+    /// Sweeps performed.
+    pub iterations: u32,
+    /// Whether the stopping rule of [`Tolerance`] was met within the sweep cap.
+    pub converged: bool,
+    /// The largest change in the last sweep.
+    pub residual: f64,
+}
+
+/// A policy over a tabular model: the probability of each action in each state.
+///
+/// Implemented for closures `Fn(state, action) -> f64`, for [`DeterministicPolicy`] and for
+/// [`UniformPolicy`].
+pub trait TabularPolicy {
+    /// π(action | state).
+    fn probability(&self, state: usize, action: usize) -> f64;
+}
+
+impl<F: Fn(usize, usize) -> f64> TabularPolicy for F {
+    fn probability(&self, state: usize, action: usize) -> f64 {
+        self(state, action)
+    }
+}
+
+/// A deterministic policy: `actions[state]` is the action taken in `state` (terminal states'
+/// entries are ignored).
+#[derive(Clone, Copy, Debug)]
+pub struct DeterministicPolicy<'a>(pub &'a [u8]);
+
+impl TabularPolicy for DeterministicPolicy<'_> {
+    fn probability(&self, state: usize, action: usize) -> f64 {
+        match self.0.get(state) {
+            Some(&a) if usize::from(a) == action => 1.0,
+            _ => 0.0,
+        }
+    }
+}
+
+/// The uniformly random policy over `n` actions.
+#[derive(Clone, Copy, Debug)]
+pub struct UniformPolicy(pub usize);
+
+impl TabularPolicy for UniformPolicy {
+    fn probability(&self, _state: usize, action: usize) -> f64 {
+        if action < self.0 {
+            1.0 / self.0 as f64
+        } else {
+            0.0
+        }
+    }
+}
+
+fn check<M: TabularModel + ?Sized>(
+    model: &M,
+    gamma: f64,
+    tolerance: Tolerance,
+    values: &[f64],
+) -> Result<(), SolveError> {
+    if !(gamma > 0.0 && gamma <= 1.0) {
+        return Err(SolveError::Gamma(gamma));
+    }
+    if !(tolerance.tol > 0.0 && tolerance.tol.is_finite()) {
+        return Err(SolveError::Tolerance(tolerance.tol));
+    }
+    if values.len() != model.num_states() {
+        return Err(SolveError::Length {
+            expected: model.num_states(),
+            actual: values.len(),
+        });
+    }
+    Ok(())
+}
+
+/// Q(s, a) = Σ p · (r + γ·V(s′)), with V(s′) taken as 0 after a terminal transition.
+///
+/// # Errors
+///
+/// [`SolveError::Model`] for a state or action out of range.
+pub fn q_value<M: TabularModel + ?Sized>(
+    model: &M,
+    gamma: f64,
+    values: &[f64],
+    state: usize,
+    action: usize,
+) -> Result<f64, SolveError> {
+    let mut q = 0.0;
+    for t in model.transitions(state, action)? {
+        let future = if t.terminal {
+            0.0
+        } else {
+            values.get(t.next).copied().unwrap_or(0.0)
+        };
+        q += t.probability * (t.reward + gamma * future);
+    }
+    Ok(q)
+}
+
+/// Runs Gauss–Seidel sweeps of `backup(state, values)` over the non-terminal states until the
+/// stopping rule of `tolerance` holds. Terminal states are set to 0.
+fn sweep_until<M: TabularModel + ?Sized>(
+    model: &M,
+    gamma: f64,
+    tolerance: Tolerance,
+    values: &mut [f64],
+    mut backup: impl FnMut(usize, &[f64]) -> Result<f64, SolveError>,
+) -> Result<Convergence, SolveError> {
+    let threshold = if gamma < 1.0 {
+        tolerance.tol * (1.0 - gamma) / gamma
+    } else {
+        tolerance.tol
+    };
+    for (s, v) in values.iter_mut().enumerate() {
+        if model.is_terminal_index(s) {
+            *v = 0.0;
+        }
+    }
+    let mut residual = f64::INFINITY;
+    for iteration in 1..=tolerance.max_iterations {
+        residual = 0.0;
+        for s in 0..values.len() {
+            if model.is_terminal_index(s) {
+                continue;
+            }
+            let updated = backup(s, values)?;
+            let change = libm::fabs(updated - values[s]);
+            if change.is_nan() || change > residual {
+                residual = change;
+            }
+            values[s] = updated;
+        }
+        if residual <= threshold {
+            return Ok(Convergence {
+                iterations: iteration,
+                converged: true,
+                residual,
+            });
+        }
+    }
+    Ok(Convergence {
+        iterations: tolerance.max_iterations,
+        converged: false,
+        residual,
+    })
+}
+
+/// Value iteration: writes V* into `values` (one entry per state; its contents are the
+/// starting guess).
+///
+/// Asking for γ = 1 is allowed: on a model where every policy reaches a terminal state it
+/// converges; otherwise the result says it did not.
+///
+/// # Errors
+///
+/// [`SolveError`] for γ outside (0, 1], a non-positive tolerance or a slice of the wrong length.
+///
+/// ```
+/// use tinyrl::env::GRIDWORLD;
+/// use tinyrl::model::{value_iteration, TabularModel, Tolerance};
+/// let mut v = [0.0; 23];
+/// let run = value_iteration(&GRIDWORLD, 0.9, Tolerance::default(), &mut v).unwrap();
+/// assert!(run.converged);
+/// assert!((v[GRIDWORLD.start_index()] - 4.0187).abs() < 1e-4);
+/// assert!(value_iteration(&GRIDWORLD, 1.5, Tolerance::default(), &mut v).is_err());
+/// ```
+pub fn value_iteration<M: TabularModel + ?Sized>(
+    model: &M,
+    gamma: f64,
+    tolerance: Tolerance,
+    values: &mut [f64],
+) -> Result<Convergence, SolveError> {
+    check(model, gamma, tolerance, values)?;
+    sweep_until(model, gamma, tolerance, values, |s, v| {
+        let mut best = f64::NEG_INFINITY;
+        for a in 0..model.num_actions() {
+            best = best.max(q_value(model, gamma, v, s, a)?);
+        }
+        Ok(best)
+    })
+}
+
+/// Exact policy evaluation: writes V^π into `values` by iterating the Bellman expectation
+/// equation (the contents of `values` are the starting guess).
+///
+/// With γ = 1 and a policy that may never terminate, values diverge and the result says it
+/// did not converge.
+///
+/// # Errors
+///
+/// As [`value_iteration`], and [`SolveError::Policy`] when π(·|s) is not a distribution in a
+/// non-terminal state.
+///
+/// ```
+/// use tinyrl::env::CLIFF_WALKING;
+/// use tinyrl::model::{evaluate_policy, TabularModel, Tolerance, UniformPolicy};
+/// let mut v = [0.0; 38];
+/// evaluate_policy(&CLIFF_WALKING, 0.9, &UniformPolicy(4), Tolerance::default(), &mut v)
+///     .unwrap();
+/// assert!(v[CLIFF_WALKING.start_index()] < -10.0);
+/// ```
+pub fn evaluate_policy<M: TabularModel + ?Sized, P: TabularPolicy + ?Sized>(
+    model: &M,
+    gamma: f64,
+    policy: &P,
+    tolerance: Tolerance,
+    values: &mut [f64],
+) -> Result<Convergence, SolveError> {
+    check(model, gamma, tolerance, values)?;
+    for s in (0..model.num_states()).filter(|&s| !model.is_terminal_index(s)) {
+        let mut total = 0.0;
+        for a in 0..model.num_actions() {
+            let p = policy.probability(s, a);
+            if p.is_nan() || p < 0.0 {
+                return Err(SolveError::Policy(s));
+            }
+            total += p;
+        }
+        let error = libm::fabs(total - 1.0);
+        if error.is_nan() || error > 1e-9 {
+            return Err(SolveError::Policy(s));
+        }
+    }
+    sweep_until(model, gamma, tolerance, values, |s, v| {
+        let mut value = 0.0;
+        for a in 0..model.num_actions() {
+            let p = policy.probability(s, a);
+            if p > 0.0 {
+                value += p * q_value(model, gamma, v, s, a)?;
+            }
+        }
+        Ok(value)
+    })
+}
+
+/// A set of actions (at most 8), as a bit mask; used for optimal actions with ties.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct ActionSet(pub u8);
+
+impl ActionSet {
+    /// Whether `action` is in the set.
+    pub fn contains(self, action: usize) -> bool {
+        action < 8 && self.0 & (1 << action) != 0
+    }
+
+    /// The lowest action in the set.
+    pub fn first(self) -> Option<usize> {
+        (self.0 != 0).then(|| self.0.trailing_zeros() as usize)
+    }
+
+    /// The actions in increasing order.
+    pub fn iter(self) -> impl Iterator<Item = usize> {
+        (0..8).filter(move |&a| self.contains(a))
+    }
+
+    /// Whether the set is empty (as for a terminal state).
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+}
+
+/// The actions whose Q-value under `values` is within `tie` of the best in `state` — the
+/// optimal actions when `values` is V*. Empty for a terminal state. Models with more than 8
+/// actions only report among the first 8.
+///
+/// # Errors
+///
+/// [`SolveError::Model`] for a state out of range.
+///
+/// ```
+/// use tinyrl::env::{Cell, CLIFF_WALKING};
+/// use tinyrl::model::{greedy_actions, value_iteration, TabularModel, Tolerance};
+/// let mut v = [0.0; 38];
+/// value_iteration(&CLIFF_WALKING, 0.9, Tolerance::default(), &mut v).unwrap();
+/// let start = CLIFF_WALKING.start_index();
+/// let best = greedy_actions(&CLIFF_WALKING, 0.9, &v, start, 1e-9).unwrap();
+/// assert_eq!(best.iter().collect::<Vec<_>>(), [0]); // up, away from the cliff
+/// ```
+pub fn greedy_actions<M: TabularModel + ?Sized>(
+    model: &M,
+    gamma: f64,
+    values: &[f64],
+    state: usize,
+    tie: f64,
+) -> Result<ActionSet, SolveError> {
+    if model.is_terminal_index(state) {
+        return Ok(ActionSet(0));
+    }
+    let actions = model.num_actions().min(8);
+    let mut q = [0.0; 8];
+    for (a, slot) in q.iter_mut().enumerate().take(actions) {
+        *slot = q_value(model, gamma, values, state, a)?;
+    }
+    let best = q[..actions]
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut set = 0u8;
+    for (a, &value) in q[..actions].iter().enumerate() {
+        if value >= best - tie {
+            set |= 1 << a;
+        }
+    }
+    Ok(ActionSet(set))
+}

@@ -1,0 +1,143 @@
+//! Random numbers on top of [`rand_core`]: uniform floats, bounded integers, categorical draws
+//! and independent per-run streams.
+//!
+//! Everything here consumes a fixed number of words from the generator for a given call, and
+//! uses only integer arithmetic and exactly rounded float operations, so a seed produces the
+//! same draws on every target.
+
+use rand_core::{RngCore, SeedableRng};
+pub use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// A uniform `f64` in `[0, 1)` with 53 random bits (one `next_u64`).
+///
+/// ```
+/// let mut rng = tinyrl::rng::seeded(7);
+/// let u = tinyrl::rng::uniform_f64(&mut rng);
+/// assert!((0.0..1.0).contains(&u));
+/// ```
+pub fn uniform_f64<R: RngCore + ?Sized>(rng: &mut R) -> f64 {
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A uniform `f32` in `[0, 1)` with 24 random bits (one `next_u32`).
+///
+/// ```
+/// let mut rng = tinyrl::rng::seeded(7);
+/// assert!((0.0..1.0).contains(&tinyrl::rng::uniform_f32(&mut rng)));
+/// ```
+pub fn uniform_f32<R: RngCore + ?Sized>(rng: &mut R) -> f32 {
+    (rng.next_u32() >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
+}
+
+/// A uniform integer in `0..n`, without modulo bias (Lemire's multiply-and-reject).
+///
+/// `n == 0` has no valid answer and returns 0 without drawing.
+///
+/// ```
+/// let mut rng = tinyrl::rng::seeded(1);
+/// assert!(tinyrl::rng::below(&mut rng, 6) < 6);
+/// ```
+pub fn below<R: RngCore + ?Sized>(rng: &mut R, n: u32) -> u32 {
+    if n == 0 {
+        return 0;
+    }
+    let threshold = n.wrapping_neg() % n;
+    loop {
+        let product = u64::from(rng.next_u32()) * u64::from(n);
+        if (product as u32) >= threshold {
+            return (product >> 32) as u32;
+        }
+    }
+}
+
+/// Draws an index with probability proportional to `weights[i]` (one `next_u64`).
+///
+/// Negative and NaN weights count as zero. Returns `None` when no weight is positive.
+///
+/// ```
+/// let mut rng = tinyrl::rng::seeded(3);
+/// assert_eq!(tinyrl::rng::categorical(&mut rng, &[0.0, 2.0, 0.0]), Some(1));
+/// assert_eq!(tinyrl::rng::categorical(&mut rng, &[0.0, -1.0]), None);
+/// ```
+pub fn categorical<R: RngCore + ?Sized>(rng: &mut R, weights: &[f64]) -> Option<usize> {
+    let positive = |w: f64| if w > 0.0 { w } else { 0.0 };
+    let total: f64 = weights.iter().map(|&w| positive(w)).sum();
+    if !(total > 0.0 && total.is_finite()) {
+        return None;
+    }
+    let target = uniform_f64(rng) * total;
+    let mut cumulative = 0.0;
+    let mut last = None;
+    for (i, &w) in weights.iter().enumerate() {
+        if positive(w) > 0.0 {
+            cumulative += positive(w);
+            last = Some(i);
+            if target < cumulative {
+                return last;
+            }
+        }
+    }
+    last
+}
+
+/// The generator for base seed `seed`.
+///
+/// ```
+/// use rand_core::RngCore;
+/// let (mut a, mut b) = (tinyrl::rng::seeded(9), tinyrl::rng::seeded(9));
+/// assert_eq!(a.next_u64(), b.next_u64());
+/// ```
+pub fn seeded(seed: u64) -> Xoshiro256PlusPlus {
+    Xoshiro256PlusPlus::seed_from_u64(seed)
+}
+
+/// An independent generator for unit of work `index` (a run, a state, an episode) under base
+/// seed `seed`.
+///
+/// Deriving streams from `(seed, index)` instead of handing one generator from unit to unit is
+/// what makes results independent of the order and the number of threads that run them.
+///
+/// ```
+/// use rand_core::RngCore;
+/// let a = tinyrl::rng::stream(1, 0).next_u64();
+/// let b = tinyrl::rng::stream(1, 1).next_u64();
+/// assert_ne!(a, b);
+/// assert_eq!(a, tinyrl::rng::stream(1, 0).next_u64());
+/// ```
+pub fn stream(seed: u64, index: u64) -> Xoshiro256PlusPlus {
+    Xoshiro256PlusPlus::seed_from_u64(splitmix64(splitmix64(seed) ^ index))
+}
+
+/// One round of SplitMix64, a bijective mixer of 64-bit words.
+fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn below_covers_the_range_evenly() {
+        let mut rng = seeded(11);
+        let mut counts = [0u32; 5];
+        for _ in 0..50_000 {
+            counts[below(&mut rng, 5) as usize] += 1;
+        }
+        for &c in &counts {
+            assert!((9_500..10_500).contains(&c), "{counts:?}");
+        }
+    }
+
+    #[test]
+    fn categorical_skips_non_positive_weights() {
+        let mut rng = seeded(5);
+        for _ in 0..1000 {
+            let i = categorical(&mut rng, &[f64::NAN, 1.0, -3.0, 1.0]).unwrap();
+            assert!(i == 1 || i == 3);
+        }
+    }
+}

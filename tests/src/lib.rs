@@ -1,0 +1,1 @@
+//! Integration tests of tinyrl live in `tests/`; this library is empty.
