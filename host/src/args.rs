@@ -1,0 +1,173 @@
+//! Value parsers shared by the commands. Each refuses bad input with one line naming the
+//! value and what is allowed; clap prefixes it with the option's name.
+
+use std::fmt;
+use std::str::FromStr;
+use tinyrl::env::EnvId;
+
+/// Bad input found after parsing (a state off the grid, say): reported on one line, exit 2.
+#[derive(Debug)]
+pub struct UsageError(pub String);
+
+impl fmt::Display for UsageError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
+/// Returns early from a command with a [`UsageError`].
+#[macro_export]
+macro_rules! usage {
+    ($($arg:tt)*) => {
+        return Err($crate::args::UsageError(format!($($arg)*)).into())
+    };
+}
+
+fn ids(filter: impl Fn(EnvId) -> bool) -> String {
+    EnvId::ALL
+        .into_iter()
+        .filter(|&id| filter(id))
+        .map(EnvId::name)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Any environment id.
+pub fn env_id(text: &str) -> Result<EnvId, String> {
+    EnvId::from_name(text).ok_or_else(|| {
+        format!(
+            "unknown environment '{text}': allowed are {}",
+            ids(|_| true)
+        )
+    })
+}
+
+/// The id of an environment with a tabular model (a grid world).
+pub fn grid_env_id(text: &str) -> Result<EnvId, String> {
+    let grids = || ids(|id| id.grid().is_some());
+    match EnvId::from_name(text) {
+        Some(id) if id.grid().is_some() => Ok(id),
+        Some(id) => Err(format!(
+            "'{id}' has no tabular model: allowed are {}",
+            grids()
+        )),
+        None => Err(format!(
+            "unknown environment '{text}': allowed are {}",
+            grids()
+        )),
+    }
+}
+
+fn number<T: FromStr>(text: &str, allowed: &str) -> Result<T, String> {
+    text.trim()
+        .parse()
+        .map_err(|_| format!("'{text}' is not a number: {allowed}"))
+}
+
+/// A discount factor in (0, 1].
+pub fn gamma(text: &str) -> Result<f64, String> {
+    let allowed = "gamma must be a number in (0, 1]";
+    let g: f64 = number(text, allowed)?;
+    if g > 0.0 && g <= 1.0 {
+        Ok(g)
+    } else {
+        Err(format!("{g} is out of range: {allowed}"))
+    }
+}
+
+/// A finite number > 0.
+pub fn positive(text: &str) -> Result<f64, String> {
+    let allowed = "it must be a finite number > 0";
+    let x: f64 = number(text, allowed)?;
+    if x > 0.0 && x.is_finite() {
+        Ok(x)
+    } else {
+        Err(format!("{x} is out of range: {allowed}"))
+    }
+}
+
+/// A finite number ≥ 0.
+pub fn non_negative(text: &str) -> Result<f64, String> {
+    let allowed = "it must be a finite number >= 0";
+    let x: f64 = number(text, allowed)?;
+    if x >= 0.0 && x.is_finite() {
+        Ok(x)
+    } else {
+        Err(format!("{x} is out of range: {allowed}"))
+    }
+}
+
+/// A number in [0, 1].
+pub fn unit_interval(text: &str) -> Result<f64, String> {
+    let allowed = "it must be a number in [0, 1]";
+    let x: f64 = number(text, allowed)?;
+    if (0.0..=1.0).contains(&x) {
+        Ok(x)
+    } else {
+        Err(format!("{x} is out of range: {allowed}"))
+    }
+}
+
+/// A whole number ≥ 1.
+pub fn count(text: &str) -> Result<u32, String> {
+    let allowed = "it must be a whole number >= 1";
+    let n: u32 = number(text, allowed)?;
+    if n >= 1 {
+        Ok(n)
+    } else {
+        Err(format!("{n} is out of range: {allowed}"))
+    }
+}
+
+/// A comma-separated list, each item parsed by `item`; empty items are refused.
+pub fn list<T>(text: &str, item: impl Fn(&str) -> Result<T, String>) -> Result<Vec<T>, String> {
+    text.split(',')
+        .enumerate()
+        .map(|(i, part)| {
+            let part = part.trim();
+            if part.is_empty() {
+                Err(format!(
+                    "item {} of '{text}' is empty: give a comma-separated list",
+                    i + 1
+                ))
+            } else {
+                item(part)
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gamma_names_the_value_and_the_range() {
+        assert_eq!(gamma("0.5"), Ok(0.5));
+        assert_eq!(gamma("1"), Ok(1.0));
+        let e = gamma("1.5").unwrap_err();
+        assert!(e.contains("1.5") && e.contains("(0, 1]"), "{e}");
+        assert!(gamma("NaN").is_err());
+        assert!(gamma("0").is_err());
+        assert!(gamma("x").unwrap_err().contains("'x'"));
+    }
+
+    #[test]
+    fn lists_refuse_empty_items() {
+        assert_eq!(list("1, 2,3", count), Ok(vec![1, 2, 3]));
+        assert!(list("1,,3", count).unwrap_err().contains("item 2"));
+        assert!(list("1,0", count).is_err());
+    }
+
+    #[test]
+    fn grid_ids_refuse_acrobot() {
+        assert!(
+            grid_env_id("acrobot")
+                .unwrap_err()
+                .contains("no tabular model")
+        );
+        assert_eq!(grid_env_id("gridworld"), Ok(EnvId::Gridworld));
+    }
+}

@@ -1,0 +1,42 @@
+//! The command tree.
+
+use crate::commands;
+use clap::{Parser, Subcommand};
+use std::io::Write;
+
+/// Reinforcement learning that fits on a microcontroller: environments with exact models,
+/// value iteration, MCTS and linear learners, and the experiments of the study they reproduce.
+#[derive(Debug, Parser)]
+#[command(
+    name = "tinyrl",
+    version,
+    propagate_version = true,
+    max_term_width = 100
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// List every environment with its description, default γ and layout.
+    Envs(commands::envs::Args),
+    /// Solve a grid world exactly by value iteration: V*, the optimal policy, V*(start).
+    Solve(commands::solve::Args),
+    /// Print a grid world's whole tabular model as JSON, for use in other tools.
+    Model(commands::model::Args),
+    /// Step an environment through a list of actions and print every transition.
+    Rollout(commands::rollout::Args),
+}
+
+impl Command {
+    pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
+        match self {
+            Command::Envs(args) => commands::envs::run(args, out),
+            Command::Solve(args) => commands::solve::run(args, out),
+            Command::Model(args) => commands::model::run(args, out),
+            Command::Rollout(args) => commands::rollout::run(args, out),
+        }
+    }
+}

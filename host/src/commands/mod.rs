@@ -1,0 +1,6 @@
+//! One module per subcommand: a clap `Args` struct and `run(args, out)`.
+
+pub mod envs;
+pub mod model;
+pub mod rollout;
+pub mod solve;

@@ -1,0 +1,193 @@
+//! `tinyrl rollout`: step an environment through given actions.
+
+use crate::{args, output};
+use serde::Serialize;
+use serde_json::{Value, json};
+use std::io::Write;
+use tinyrl::env::{Acrobot, AcrobotState, Action, Cell, EnvId, Environment, Episode, GridWorld};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Environment to step (see `tinyrl envs`).
+    #[arg(long, value_name = "ID", value_parser = args::env_id)]
+    pub env: EnvId,
+    /// Start state: `row,col` for grids, `theta1,theta2,omega1,omega2` for acrobot. Default:
+    /// a draw from the start distribution with `--seed`.
+    #[arg(long, value_name = "STATE", allow_hyphen_values = true)]
+    pub from: Option<String>,
+    /// Seed for the start draw and for random transitions.
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub seed: u64,
+    /// Actions by index, comma-separated (grids also take up, right, down, left).
+    #[arg(long, value_name = "A1,A2,…", required = true)]
+    pub actions: String,
+    /// Truncate after this many steps; default: the environment's time limit.
+    #[arg(long, value_name = "N", value_parser = args::count)]
+    pub time_limit: Option<u32>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Serialize)]
+struct StepRecord {
+    action: usize,
+    state: Value,
+    reward: f64,
+    terminated: bool,
+    truncated: bool,
+}
+
+fn grid_action(text: &str) -> Result<usize, String> {
+    Action::ALL
+        .iter()
+        .position(|a| a.name() == text)
+        .or_else(|| text.parse().ok().filter(|&a: &usize| a < 4))
+        .ok_or_else(|| format!("action '{text}' is not allowed: use 0-3 or up, right, down, left"))
+}
+
+fn acrobot_action(text: &str) -> Result<usize, String> {
+    text.parse()
+        .ok()
+        .filter(|&a: &usize| a < 3)
+        .ok_or_else(|| format!("action '{text}' is not allowed: use 0, 1, 2 (torque -1, 0, +1)"))
+}
+
+fn parse_cell(world: &GridWorld, text: &str) -> anyhow::Result<Cell> {
+    let allowed = format!(
+        "give row,col with row in 0..{} and col in 0..{}",
+        world.rows(),
+        world.cols()
+    );
+    let numbers = args::list(text, |t| {
+        t.parse::<u8>()
+            .map_err(|_| format!("'{t}' is not a cell coordinate"))
+    });
+    let cell = match numbers.as_deref() {
+        Ok([row, col]) => Cell::new(*row, *col),
+        _ => crate::usage!("--from '{text}' is not a cell: {allowed}"),
+    };
+    if world.kind(cell).is_none() {
+        crate::usage!("--from {cell} is off the grid: {allowed}");
+    }
+    if world.index_of(cell).is_none() {
+        crate::usage!(
+            "--from {cell} is a wall or cliff, not a state: pick an open cell (see `tinyrl envs`)"
+        );
+    }
+    Ok(cell)
+}
+
+fn parse_acrobot(text: &str) -> anyhow::Result<AcrobotState> {
+    let allowed = "give theta1,theta2,omega1,omega2 with angles in [-pi, pi], |omega1| <= 4pi, |omega2| <= 9pi";
+    let numbers = args::list(text, |t| {
+        t.parse::<f64>()
+            .map_err(|_| format!("'{t}' is not a number"))
+    });
+    match numbers.as_deref() {
+        Ok(&[t1, t2, w1, w2]) => match AcrobotState::new(t1, t2, w1, w2) {
+            Ok(state) => Ok(state),
+            Err(_) => crate::usage!("--from '{text}' is out of bounds: {allowed}"),
+        },
+        _ => crate::usage!("--from '{text}' is not an acrobot state: {allowed}"),
+    }
+}
+
+/// Steps `env` from `start` through `actions`; returns the steps and how many actions were
+/// left when the episode ended.
+fn roll<E: Environment>(
+    env: &E,
+    start: E::State,
+    limit: u32,
+    actions: &[usize],
+    seed: u64,
+    show: impl Fn(&E::State) -> Value,
+) -> anyhow::Result<(Vec<StepRecord>, usize)> {
+    let mut rng = tinyrl::rng::stream(seed, 1);
+    let mut episode = Episode::new(env, start, limit);
+    let mut steps = Vec::new();
+    for &action in actions {
+        if episode.is_over() {
+            break;
+        }
+        let step = episode
+            .step(action, &mut rng)
+            .map_err(|e| args::UsageError(e.to_string()))?;
+        steps.push(StepRecord {
+            action,
+            state: show(&step.state),
+            reward: step.reward,
+            terminated: step.terminated,
+            truncated: step.truncated,
+        });
+    }
+    let left = actions.len() - steps.len();
+    Ok((steps, left))
+}
+
+pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+    let mut start_rng = tinyrl::rng::stream(args.seed, 0);
+    let parse_actions = |item: fn(&str) -> Result<usize, String>| {
+        args::list(&args.actions, item).map_err(|e| args::UsageError(format!("--actions: {e}")))
+    };
+    let (start, (steps, left)) = match args.env.grid() {
+        Some(world) => {
+            let actions = parse_actions(grid_action)?;
+            let start = match &args.from {
+                Some(text) => parse_cell(world, text)?,
+                None => world.initial_state(&mut start_rng),
+            };
+            if world.is_terminal(&start) {
+                crate::usage!("--from {start} is terminal: no step can follow it");
+            }
+            let limit = args.time_limit.unwrap_or(world.time_limit());
+            let show = |c: &Cell| json!([c.row, c.col]);
+            (
+                show(&start),
+                roll(world, start, limit, &actions, args.seed, show)?,
+            )
+        }
+        None => {
+            let acrobot = Acrobot::default();
+            let actions = parse_actions(acrobot_action)?;
+            let start = match &args.from {
+                Some(text) => parse_acrobot(text)?,
+                None => acrobot.initial_state(&mut start_rng),
+            };
+            let limit = args.time_limit.unwrap_or(acrobot.time_limit());
+            let show = |s: &AcrobotState| json!([s.theta1, s.theta2, s.omega1, s.omega2]);
+            (
+                show(&start),
+                roll(&acrobot, start, limit, &actions, args.seed, show)?,
+            )
+        }
+    };
+    if args.json {
+        return output::print_json(
+            out,
+            &json!({ "env": args.env.name(), "start": start, "steps": steps }),
+        );
+    }
+    writeln!(out, "{} from {}", args.env, start)?;
+    for (i, step) in steps.iter().enumerate() {
+        writeln!(
+            out,
+            "{:>4}  action {}  state {}  reward {}  terminated {}  truncated {}",
+            i + 1,
+            step.action,
+            step.state,
+            step.reward,
+            step.terminated,
+            step.truncated
+        )?;
+    }
+    let total: f64 = steps.iter().map(|s| s.reward).sum();
+    writeln!(out, "return {total} over {} steps", steps.len())?;
+    if left > 0 {
+        writeln!(
+            out,
+            "the episode ended; {left} remaining action(s) were not taken"
+        )?;
+    }
+    Ok(())
+}

@@ -1,0 +1,56 @@
+//! The `tinyrl` command line as a library: [`run`] parses arguments, runs one command and
+//! returns the process exit code, writing to the streams it is given so tests can run it
+//! in-process.
+//!
+//! Exit codes: 0 success, 1 a failure while running (an unwritable file, say), 2 bad input —
+//! always reported as one line that names the value and what is allowed.
+
+pub mod args;
+mod cli;
+pub mod commands;
+pub mod grid_view;
+pub mod output;
+pub mod plot;
+pub mod runs;
+
+use clap::Parser;
+use clap::error::ErrorKind;
+use std::ffi::OsString;
+use std::io::Write;
+
+/// Runs the command line `args` (including the program name) and returns the exit code.
+pub fn run<I, T>(args: I, out: &mut dyn Write, err: &mut dyn Write) -> u8
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = match cli::Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) => {
+            let _ = write!(out, "{e}");
+            return 0;
+        }
+        Err(e) => {
+            let _ = writeln!(err, "{}", one_line(&e.render().to_string()));
+            return 2;
+        }
+    };
+    match cli.command.run(out) {
+        Ok(()) => 0,
+        Err(e) => {
+            let _ = writeln!(err, "error: {e:#}");
+            if e.is::<args::UsageError>() { 2 } else { 1 }
+        }
+    }
+}
+
+/// Clap's message up to its first blank line, folded into one line: the error and the values
+/// it names, without the usage block.
+fn one_line(message: &str) -> String {
+    let head: Vec<&str> = message
+        .lines()
+        .take_while(|l| !l.trim().is_empty())
+        .map(str::trim)
+        .collect();
+    head.join(" ")
+}

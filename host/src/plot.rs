@@ -1,0 +1,291 @@
+//! SVG figures: line charts with the min–max range over runs shaded, and policy arrow grids.
+
+use crate::grid_view::arrows;
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::Path;
+use tinyrl::env::{Cell, CellKind, GridWorld};
+use tinyrl::model::ActionSet;
+
+/// One series: its mean over runs at each x, and the smallest and largest run.
+#[derive(Clone, Debug)]
+pub struct Band {
+    /// Legend text.
+    pub label: String,
+    /// The x values.
+    pub x: Vec<f64>,
+    /// Mean over runs at each x.
+    pub mean: Vec<f64>,
+    /// Smallest run at each x.
+    pub min: Vec<f64>,
+    /// Largest run at each x.
+    pub max: Vec<f64>,
+}
+
+impl Band {
+    /// Summarises `runs[run][i]`, the value of each run at `x[i]`. Runs shorter than `x`
+    /// contribute where they have values.
+    pub fn from_runs(label: impl Into<String>, x: Vec<f64>, runs: &[Vec<f64>]) -> Band {
+        let at = |i: usize| runs.iter().filter_map(move |r| r.get(i).copied());
+        let mean = (0..x.len())
+            .map(|i| at(i).sum::<f64>() / at(i).count().max(1) as f64)
+            .collect();
+        let min = (0..x.len())
+            .map(|i| at(i).fold(f64::INFINITY, f64::min))
+            .collect();
+        let max = (0..x.len())
+            .map(|i| at(i).fold(f64::NEG_INFINITY, f64::max))
+            .collect();
+        Band {
+            label: label.into(),
+            x,
+            mean,
+            min,
+            max,
+        }
+    }
+}
+
+/// A chart of one or more [`Band`]s.
+#[derive(Clone, Debug)]
+pub struct BandChart {
+    /// Caption above the plot.
+    pub title: String,
+    /// X axis description.
+    pub x_label: String,
+    /// Y axis description.
+    pub y_label: String,
+    /// Plot x on a log10 scale (budgets).
+    pub log_x: bool,
+    /// The series.
+    pub series: Vec<Band>,
+}
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+fn padded_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if !lo.is_finite() {
+        return 0.0..1.0;
+    }
+    let pad = if hi > lo {
+        (hi - lo) * 0.05
+    } else {
+        lo.abs().max(1.0) * 0.05
+    };
+    lo - pad..hi + pad
+}
+
+/// Renders `chart` as an SVG document.
+pub fn band_chart_svg(chart: &BandChart) -> anyhow::Result<String> {
+    let to_x = |x: f64| {
+        if chart.log_x {
+            x.max(f64::MIN_POSITIVE).log10()
+        } else {
+            x
+        }
+    };
+    let xs = padded_range(
+        chart
+            .series
+            .iter()
+            .flat_map(|s| s.x.iter().map(|&x| to_x(x))),
+    );
+    let ys = padded_range(
+        chart
+            .series
+            .iter()
+            .flat_map(|s| s.min.iter().chain(&s.max).copied()),
+    );
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (720, 440)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut plot = ChartBuilder::on(&root)
+            .caption(&chart.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(xs, ys)?;
+        let format_x = |v: &f64| {
+            let x = if chart.log_x { 10f64.powf(*v) } else { *v };
+            format!("{}", (x * 100.0).round() / 100.0)
+        };
+        plot.configure_mesh()
+            .x_desc(&chart.x_label)
+            .y_desc(&chart.y_label)
+            .x_label_formatter(&format_x)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()?;
+        for (series, color) in chart.series.iter().zip(COLORS.iter().cycle()) {
+            let upper = series
+                .x
+                .iter()
+                .zip(&series.max)
+                .map(|(&x, &y)| (to_x(x), y));
+            let lower = series
+                .x
+                .iter()
+                .zip(&series.min)
+                .rev()
+                .map(|(&x, &y)| (to_x(x), y));
+            let outline: Vec<(f64, f64)> = upper.chain(lower).filter(|p| p.1.is_finite()).collect();
+            plot.draw_series(std::iter::once(Polygon::new(
+                outline,
+                color.mix(0.2).filled(),
+            )))?;
+            let line = series
+                .x
+                .iter()
+                .zip(&series.mean)
+                .map(|(&x, &y)| (to_x(x), y));
+            plot.draw_series(LineSeries::new(line, color.stroke_width(2)))?
+                .label(series.label.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                });
+        }
+        plot.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()?;
+        root.present()?;
+    }
+    Ok(svg)
+}
+
+/// Renders `chart` and writes it to `path` atomically.
+pub fn write_band_chart(path: &Path, chart: &BandChart) -> anyhow::Result<()> {
+    crate::output::write_atomic(path, band_chart_svg(chart)?.as_bytes())
+}
+
+/// One arrow grid of a policy figure.
+pub struct PolicyPanel<'a> {
+    /// Title above the grid (e.g. "value iteration", "MCTS").
+    pub title: String,
+    /// The world drawn.
+    pub world: &'a GridWorld,
+    /// The actions drawn in each state, by state index.
+    pub actions: Vec<ActionSet>,
+    /// States drawn with a warning background (e.g. where the policy is not optimal).
+    pub flagged: Vec<bool>,
+}
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// Arrow grids side by side as an SVG document, with a caption.
+pub fn policy_svg(caption: &str, panels: &[PolicyPanel<'_>]) -> String {
+    const SIDE: usize = 36;
+    const GAP: usize = 30;
+    let width_of = |p: &PolicyPanel<'_>| usize::from(p.world.cols()) * SIDE;
+    let height = panels
+        .iter()
+        .map(|p| usize::from(p.world.rows()) * SIDE)
+        .max()
+        .unwrap_or(0);
+    let width: usize = panels.iter().map(|p| width_of(p) + GAP).sum::<usize>() + GAP;
+    let mut svg = String::new();
+    let _ = writeln!(
+        svg,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{}" font-family="sans-serif">"#,
+        height + 80
+    );
+    let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        svg,
+        r#"<text x="{GAP}" y="22" font-size="15">{}</text>"#,
+        escape(caption)
+    );
+    let mut left = GAP;
+    for panel in panels {
+        let top = 60;
+        let _ = writeln!(
+            svg,
+            r#"<text x="{left}" y="{}" font-size="13">{}</text>"#,
+            top - 8,
+            escape(&panel.title)
+        );
+        for row in 0..panel.world.rows() {
+            for col in 0..panel.world.cols() {
+                let cell = Cell::new(row, col);
+                let (x, y) = (
+                    left + usize::from(col) * SIDE,
+                    top + usize::from(row) * SIDE,
+                );
+                let index = panel.world.index_of(cell);
+                let flagged = index.is_some_and(|i| panel.flagged.get(i).copied().unwrap_or(false));
+                let fill = match panel.world.kind(cell) {
+                    Some(CellKind::Wall) => "#555555",
+                    Some(CellKind::Goal) => "#b7e4b0",
+                    Some(CellKind::Hazard) => "#f4c2c2",
+                    Some(CellKind::Cliff) => "#c9b18b",
+                    _ if flagged => "#ffe08a",
+                    _ => "#f8f8f8",
+                };
+                let _ = writeln!(
+                    svg,
+                    r##"<rect x="{x}" y="{y}" width="{SIDE}" height="{SIDE}" fill="{fill}" stroke="#999"/>"##
+                );
+                let label = match (panel.world.kind(cell), index) {
+                    (Some(CellKind::Goal), _) => "G".to_string(),
+                    (_, Some(i)) => arrows(panel.actions.get(i).copied().unwrap_or_default()),
+                    _ => String::new(),
+                };
+                if !label.is_empty() {
+                    let _ = writeln!(
+                        svg,
+                        r#"<text x="{}" y="{}" font-size="16" text-anchor="middle">{}</text>"#,
+                        x + SIDE / 2,
+                        y + SIDE / 2 + 6,
+                        escape(&label)
+                    );
+                }
+            }
+        }
+        left += width_of(panel) + GAP;
+    }
+    svg.push_str("</svg>\n");
+    svg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn band_summarises_runs_per_x() {
+        let band = Band::from_runs("r", vec![1.0, 2.0], &[vec![1.0, 4.0], vec![3.0, 0.0]]);
+        assert_eq!(band.mean, [2.0, 2.0]);
+        assert_eq!(band.min, [1.0, 0.0]);
+        assert_eq!(band.max, [3.0, 4.0]);
+    }
+
+    #[test]
+    fn charts_are_svg_documents() {
+        let chart = BandChart {
+            title: "t <&>".into(),
+            x_label: "budget".into(),
+            y_label: "return".into(),
+            log_x: true,
+            series: vec![Band::from_runs("a", vec![10.0, 100.0], &[vec![1.0, 2.0]])],
+        };
+        let svg = band_chart_svg(&chart).unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    }
+}
