@@ -60,65 +60,54 @@ pub fn grid_env_id(text: &str) -> Result<EnvId, String> {
     }
 }
 
-fn number<T: FromStr>(text: &str, allowed: &str) -> Result<T, String> {
-    text.trim()
+/// Parses a number and checks it with `ok`; both failures name the value and `allowed`.
+fn checked<T: FromStr + fmt::Display + Copy>(
+    text: &str,
+    allowed: &str,
+    ok: impl Fn(T) -> bool,
+) -> Result<T, String> {
+    let x: T = text
+        .trim()
         .parse()
-        .map_err(|_| format!("'{text}' is not a number: {allowed}"))
+        .map_err(|_| format!("'{text}' is not a number: {allowed}"))?;
+    if ok(x) {
+        Ok(x)
+    } else {
+        Err(format!("{x} is out of range: {allowed}"))
+    }
 }
 
 /// A discount factor in (0, 1].
 pub fn gamma(text: &str) -> Result<f64, String> {
-    let allowed = "gamma must be a number in (0, 1]";
-    let g: f64 = number(text, allowed)?;
-    if g > 0.0 && g <= 1.0 {
-        Ok(g)
-    } else {
-        Err(format!("{g} is out of range: {allowed}"))
-    }
+    checked(text, "gamma must be a number in (0, 1]", |g: f64| {
+        g > 0.0 && g <= 1.0
+    })
 }
 
 /// A finite number > 0.
 pub fn positive(text: &str) -> Result<f64, String> {
-    let allowed = "it must be a finite number > 0";
-    let x: f64 = number(text, allowed)?;
-    if x > 0.0 && x.is_finite() {
-        Ok(x)
-    } else {
-        Err(format!("{x} is out of range: {allowed}"))
-    }
+    checked(text, "it must be a finite number > 0", |x: f64| {
+        x > 0.0 && x.is_finite()
+    })
 }
 
 /// A finite number ≥ 0.
 pub fn non_negative(text: &str) -> Result<f64, String> {
-    let allowed = "it must be a finite number >= 0";
-    let x: f64 = number(text, allowed)?;
-    if x >= 0.0 && x.is_finite() {
-        Ok(x)
-    } else {
-        Err(format!("{x} is out of range: {allowed}"))
-    }
+    checked(text, "it must be a finite number >= 0", |x: f64| {
+        x >= 0.0 && x.is_finite()
+    })
 }
 
 /// A number in [0, 1].
 pub fn unit_interval(text: &str) -> Result<f64, String> {
-    let allowed = "it must be a number in [0, 1]";
-    let x: f64 = number(text, allowed)?;
-    if (0.0..=1.0).contains(&x) {
-        Ok(x)
-    } else {
-        Err(format!("{x} is out of range: {allowed}"))
-    }
+    checked(text, "it must be a number in [0, 1]", |x: f64| {
+        (0.0..=1.0).contains(&x)
+    })
 }
 
 /// A whole number ≥ 1.
 pub fn count(text: &str) -> Result<u32, String> {
-    let allowed = "it must be a whole number >= 1";
-    let n: u32 = number(text, allowed)?;
-    if n >= 1 {
-        Ok(n)
-    } else {
-        Err(format!("{n} is out of range: {allowed}"))
-    }
+    checked(text, "it must be a whole number >= 1", |n: u32| n >= 1)
 }
 
 /// A comma-separated list, each item parsed by `item`; empty items are refused.
