@@ -28,6 +28,8 @@ pub enum Command {
     Model(commands::model::Args),
     /// Step an environment through a list of actions and print every transition.
     Rollout(commands::rollout::Args),
+    /// Rebuild every figure and table of the study, and more, into an offline HTML report.
+    Reproduce(crate::reproduce::Args),
 }
 
 impl Command {
@@ -37,6 +39,7 @@ impl Command {
             Command::Solve(args) => commands::solve::run(args, out),
             Command::Model(args) => commands::model::run(args, out),
             Command::Rollout(args) => commands::rollout::run(args, out),
+            Command::Reproduce(args) => crate::reproduce::run(args, out),
         }
     }
 }

@@ -11,6 +11,7 @@ pub mod commands;
 pub mod grid_view;
 pub mod output;
 pub mod plot;
+pub mod reproduce;
 pub mod runs;
 
 use clap::Parser;

@@ -1,0 +1,29 @@
+//! The experiments of the report, each split into units of work.
+
+mod value_iteration;
+
+use super::{Report, Results, Settings};
+use serde_json::Value;
+
+/// One experiment: its units of work, how to compute one, and how to render the results.
+pub trait Experiment: Sync {
+    /// Key prefix and progress label, e.g. `"mcts-sweeps"`.
+    fn name(&self) -> &'static str;
+    /// The keys of its units, `/`-separated safe words (e.g. `gridworld/budget/100/run-3`),
+    /// in the order they should be listed.
+    fn units(&self, settings: &Settings) -> Vec<String>;
+    /// Computes one unit. Must depend only on `settings` and `key`.
+    fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value>;
+    /// Adds its sections, figures and tables to the report from every unit's result.
+    fn render(
+        &self,
+        settings: &Settings,
+        results: &Results,
+        report: &mut Report,
+    ) -> anyhow::Result<()>;
+}
+
+/// Every experiment, in report order.
+pub fn all() -> Vec<Box<dyn Experiment>> {
+    vec![Box::new(value_iteration::ValueIteration)]
+}

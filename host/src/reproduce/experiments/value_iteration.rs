@@ -1,0 +1,84 @@
+//! Ground truth: V*(start) and the random policy's value for every grid world.
+
+use super::Experiment;
+use crate::commands::solve;
+use crate::reproduce::{Report, Results, Settings};
+use serde_json::{Value, json};
+use tinyrl::env::EnvId;
+use tinyrl::model::{TabularModel, Tolerance, UniformPolicy, evaluate_policy};
+
+pub struct ValueIteration;
+
+impl Experiment for ValueIteration {
+    fn name(&self) -> &'static str {
+        "value-iteration"
+    }
+
+    fn units(&self, _: &Settings) -> Vec<String> {
+        EnvId::ALL
+            .iter()
+            .filter(|id| id.grid().is_some())
+            .map(|id| id.name().to_string())
+            .collect()
+    }
+
+    fn compute(&self, _: &Settings, key: &str) -> anyhow::Result<Value> {
+        let id =
+            EnvId::from_name(key).ok_or_else(|| anyhow::anyhow!("unknown environment {key}"))?;
+        let world = id
+            .grid()
+            .ok_or_else(|| anyhow::anyhow!("{key} is not a grid world"))?;
+        let gamma = id.default_gamma();
+        let solution = solve::solve(id, gamma, Tolerance::default())?;
+        let mut random = vec![0.0; world.num_states()];
+        evaluate_policy(
+            world,
+            gamma,
+            &UniformPolicy(4),
+            Tolerance::default(),
+            &mut random,
+        )?;
+        let start = world.start_index();
+        Ok(json!({
+            "gamma": gamma,
+            "states": world.num_states(),
+            "iterations": solution.run.iterations,
+            "v_star_start": solution.values[start],
+            "v_random_start": random[start],
+        }))
+    }
+
+    fn render(
+        &self,
+        settings: &Settings,
+        results: &Results,
+        report: &mut Report,
+    ) -> anyhow::Result<()> {
+        report.section("Ground truth: value iteration");
+        report.text(
+            "Every grid world has an exact model, so each policy in this report is also judged by its exact value. \
+             V* comes from value iteration to 1e-12 (checked in the tests against an exact linear solve).",
+        );
+        let rows = self
+            .units(settings)
+            .iter()
+            .filter_map(|env| {
+                let r = results.get(env)?;
+                Some(vec![
+                    env.clone(),
+                    r["gamma"].to_string(),
+                    r["states"].to_string(),
+                    format!("{:.4}", r["v_star_start"].as_f64()?),
+                    format!("{:.4}", r["v_random_start"].as_f64()?),
+                ])
+            })
+            .collect();
+        report.table(
+            "value-iteration",
+            "V*(start) and the uniformly random policy's value at the start, at the study's discount factors.",
+            &["environment", "γ", "states", "V*(start)", "V_random(start)"],
+            rows,
+        )?;
+        Ok(())
+    }
+}

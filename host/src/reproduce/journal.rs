@@ -1,0 +1,64 @@
+//! The journal: one JSON file per finished unit of work, written atomically, so an interrupted
+//! run loses at most the units that were in flight, and shards run on other machines can be
+//! gathered by copying their files into one directory.
+
+use crate::output;
+use anyhow::Context;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A directory of finished units, `DIR/journal/<key>.json`, plus the settings they were
+/// computed with (`DIR/journal/settings.json`).
+pub struct Journal {
+    dir: PathBuf,
+}
+
+/// File name of a unit key: keys are `/`-separated paths of safe words.
+fn file_of(dir: &Path, key: &str) -> PathBuf {
+    dir.join(format!("{key}.json"))
+}
+
+impl Journal {
+    /// The journal under `out`.
+    pub fn at(out: &Path) -> Journal {
+        Journal {
+            dir: out.join("journal"),
+        }
+    }
+
+    /// The settings recorded by an earlier run, if any.
+    pub fn settings(&self) -> anyhow::Result<Option<Value>> {
+        let path = self.dir.join("settings.json");
+        match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                Ok(Some(serde_json::from_str(&text).with_context(|| {
+                    format!("{} is corrupt", path.display())
+                })?))
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
+        }
+    }
+
+    /// Records the settings of this run.
+    pub fn record_settings(&self, settings: &Value) -> anyhow::Result<()> {
+        output::write_json(&self.dir.join("settings.json"), settings)
+    }
+
+    /// Every finished unit among `keys`, with its result. A file that does not parse (which an
+    /// atomic write never leaves, but a disk can) counts as not finished.
+    pub fn finished<'k>(&self, keys: impl IntoIterator<Item = &'k str>) -> BTreeMap<String, Value> {
+        keys.into_iter()
+            .filter_map(|key| {
+                let text = std::fs::read_to_string(file_of(&self.dir, key)).ok()?;
+                Some((key.to_string(), serde_json::from_str(&text).ok()?))
+            })
+            .collect()
+    }
+
+    /// Records a finished unit.
+    pub fn record(&self, key: &str, result: &Value) -> anyhow::Result<()> {
+        output::write_json(&file_of(&self.dir, key), result)
+    }
+}

@@ -1,0 +1,212 @@
+//! `tinyrl reproduce`: every figure and table of the study, and the comparisons it lacks, in
+//! one offline HTML report.
+//!
+//! The work is split into *units* (one run of one setting of one experiment), each a pure
+//! function of the run's settings and its key. Units run in parallel and each is recorded in
+//! the [`journal`] as it finishes, so that:
+//! - results do not depend on `--jobs` (every unit draws from its own random stream);
+//! - an interrupted run continues with `--resume` and loses only the units in flight;
+//! - `--shard K/N` computes every N-th unit, and a run without `--shard` over the gathered
+//!   journals renders the report without recomputing.
+
+mod experiments;
+mod journal;
+mod report;
+
+pub use experiments::Experiment;
+pub use report::Report;
+
+use crate::{runs, usage};
+use journal::Journal;
+use rayon::prelude::*;
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// What every unit may depend on. Recorded in the journal, so results computed with other
+/// settings are never mixed in.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Small budgets and few episodes: the same report as a smoke test.
+    pub quick: bool,
+    /// Base seed; every unit derives its own stream from it.
+    pub seed: u64,
+}
+
+impl Settings {
+    fn to_json(&self) -> Value {
+        json!({ "quick": self.quick, "seed": self.seed, "version": env!("CARGO_PKG_VERSION") })
+    }
+
+    /// "quick" or "full", for captions.
+    pub fn mode(&self) -> &'static str {
+        if self.quick { "quick" } else { "full" }
+    }
+}
+
+/// Results of finished units by key.
+pub type Results = BTreeMap<String, Value>;
+
+/// `--shard K/N`: this machine runs units K, K+N, K+2N, … (counting from 1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+/// Parses `K/N` with 1 ≤ K ≤ N.
+pub fn parse_shard(text: &str) -> Result<Shard, String> {
+    let allowed = "give K/N with whole numbers 1 <= K <= N";
+    let (k, n) = text
+        .split_once('/')
+        .ok_or_else(|| format!("'{text}' is not a shard: {allowed}"))?;
+    match (k.trim().parse::<usize>(), n.trim().parse::<usize>()) {
+        (Ok(index), Ok(count)) if index >= 1 && index <= count => Ok(Shard { index, count }),
+        _ => Err(format!("'{text}' is not a shard: {allowed}")),
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Directory for the report, its figures, data and journal.
+    #[arg(long, value_name = "DIR", default_value = "report")]
+    pub out: PathBuf,
+    /// Small budgets and few episodes: the whole report in well under a minute.
+    #[arg(long)]
+    pub quick: bool,
+    /// Worker threads; default: every core. Results do not depend on it.
+    #[arg(long, value_name = "N", value_parser = crate::args::count)]
+    pub jobs: Option<u32>,
+    /// Continue an interrupted run in DIR, reusing the units its journal records.
+    #[arg(long)]
+    pub resume: bool,
+    /// Compute only every N-th unit, starting with the K-th (for job arrays); gather the
+    /// journals into one DIR and run again without --shard to render.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub shard: Option<Shard>,
+    /// Base seed.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+}
+
+struct Unit<'e> {
+    experiment: &'e dyn Experiment,
+    key: String,
+}
+
+pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+    let settings = Settings {
+        quick: args.quick,
+        seed: args.seed,
+    };
+    let experiments = experiments::all();
+    let plan: Vec<Unit<'_>> = experiments
+        .iter()
+        .flat_map(|e| {
+            e.units(&settings).into_iter().map(move |k| Unit {
+                experiment: e.as_ref(),
+                key: format!("{}/{k}", e.name()),
+            })
+        })
+        .collect();
+    let journal = Journal::at(&args.out);
+    if let Some(recorded) = journal.settings()? {
+        if recorded != settings.to_json() {
+            usage!(
+                "{} holds results computed with other settings ({recorded}): choose another --out or remove it",
+                args.out.display()
+            );
+        }
+    }
+    let finished = journal.finished(plan.iter().map(|u| u.key.as_str()));
+    let mine: Vec<&Unit<'_>> = plan
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| args.shard.is_none_or(|s| i % s.count == s.index - 1))
+        .map(|(_, u)| u)
+        .collect();
+    let todo: Vec<&Unit<'_>> = mine
+        .iter()
+        .copied()
+        .filter(|u| !finished.contains_key(&u.key))
+        .collect();
+    let done_of_mine = mine.len() - todo.len();
+    if done_of_mine > 0 && !todo.is_empty() && !args.resume {
+        usage!(
+            "{} already holds {done_of_mine} of these {} units: pass --resume to compute the remaining {}, or choose another --out",
+            args.out.display(),
+            mine.len(),
+            todo.len()
+        );
+    }
+    journal.record_settings(&settings.to_json())?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.jobs.map_or(0, |j| j as usize))
+        .build()?;
+    let started = std::time::Instant::now();
+    pool.install(|| compute(&settings, &journal, &todo))?;
+    let elapsed = started.elapsed().as_secs_f64();
+    writeln!(
+        out,
+        "computed {} units in {elapsed:.1} s ({} were already in the journal)",
+        todo.len(),
+        done_of_mine
+    )?;
+    if let Some(shard) = args.shard {
+        writeln!(
+            out,
+            "shard {}/{} done: gather every shard's {}/journal into one directory and run `tinyrl reproduce --out DIR` to render",
+            shard.index,
+            shard.count,
+            args.out.display()
+        )?;
+        return Ok(());
+    }
+    let results = journal.finished(plan.iter().map(|u| u.key.as_str()));
+    let subtitle = format!(
+        "tinyrl {} — {} run, seed {}; every unit of work is recorded in journal/",
+        env!("CARGO_PKG_VERSION"),
+        settings.mode(),
+        settings.seed
+    );
+    let mut report = Report::new(
+        &args.out,
+        "tinyrl: the study reproduced, and beyond",
+        &subtitle,
+    );
+    for experiment in &experiments {
+        let prefix = format!("{}/", experiment.name());
+        let own: Results = results
+            .iter()
+            .filter_map(|(k, v)| k.strip_prefix(&prefix).map(|k| (k.to_string(), v.clone())))
+            .collect();
+        experiment.render(&settings, &own, &mut report)?;
+    }
+    let page = report.write()?;
+    writeln!(out, "report: {}", page.display())?;
+    Ok(())
+}
+
+/// Computes `todo` in parallel, recording each unit as it finishes.
+fn compute(settings: &Settings, journal: &Journal, todo: &[&Unit<'_>]) -> anyhow::Result<()> {
+    let overall = runs::progress_bar(todo.len() as u64, "reproduce");
+    let log = !std::io::stderr().is_terminal();
+    let finished = AtomicUsize::new(0);
+    let result = todo.par_iter().try_for_each(|unit| -> anyhow::Result<()> {
+        let value = unit
+            .experiment
+            .compute(settings, unit.key.split_once('/').map_or("", |(_, k)| k))
+            .map_err(|e| anyhow::anyhow!("{}: {e:#}", unit.key))?;
+        journal.record(&unit.key, &value)?;
+        overall.inc(1);
+        let n = finished.fetch_add(1, Ordering::Relaxed) + 1;
+        if log && (n * 10 / todo.len().max(1)) != ((n - 1) * 10 / todo.len().max(1)) {
+            eprintln!("reproduce: {n}/{} units done ({})", todo.len(), unit.key);
+        }
+        Ok(())
+    });
+    overall.finish_and_clear();
+    result
+}
