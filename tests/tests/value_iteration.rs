@@ -1,0 +1,273 @@
+//! Value iteration and exact policy evaluation against an independent oracle (a dense linear
+//! solve of the Bellman expectation equation) and against published values.
+
+use tinyrl::env::{
+    CAT_MONSTERS, CLIFF_WALKING, CLIFF_WALKING_TERMINAL, EnvId, GRIDWORLD, GridWorld,
+};
+use tinyrl::model::{
+    Convergence, SolveError, TabularModel, TabularPolicy, Tolerance, UniformPolicy,
+    evaluate_policy, value_iteration,
+};
+
+/// Solves `a · x = b` for a square, non-singular `a` (row-major, `n × n`) by Gaussian
+/// elimination with partial pivoting. Written here, independent of the crate's solvers.
+fn solve_dense(mut a: Vec<f64>, mut b: Vec<f64>) -> Vec<f64> {
+    let n = b.len();
+    assert_eq!(a.len(), n * n);
+    for col in 0..n {
+        let pivot = (col..n)
+            .max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))
+            .unwrap();
+        assert!(a[pivot * n + col].abs() > 1e-12, "singular system");
+        if pivot != col {
+            for k in 0..n {
+                a.swap(col * n + k, pivot * n + k);
+            }
+            b.swap(col, pivot);
+        }
+        for row in col + 1..n {
+            let factor = a[row * n + col] / a[col * n + col];
+            if factor != 0.0 {
+                for k in col..n {
+                    a[row * n + k] -= factor * a[col * n + k];
+                }
+                b[row] -= factor * b[col];
+            }
+        }
+    }
+    let mut x = vec![0.0; n];
+    for row in (0..n).rev() {
+        let tail: f64 = (row + 1..n).map(|k| a[row * n + k] * x[k]).sum();
+        x[row] = (b[row] - tail) / a[row * n + row];
+    }
+    x
+}
+
+/// V^π by solving (I − γ P_π) v = r_π, with terminal states fixed at 0 and nothing
+/// bootstrapped after a terminal transition.
+fn exact_value<M: TabularModel, P: TabularPolicy>(model: &M, gamma: f64, policy: &P) -> Vec<f64> {
+    let n = model.num_states();
+    let mut a = vec![0.0; n * n];
+    let mut b = vec![0.0; n];
+    for s in 0..n {
+        a[s * n + s] = 1.0;
+        if model.is_terminal_index(s) {
+            continue;
+        }
+        for action in 0..model.num_actions() {
+            let p = policy.probability(s, action);
+            if p == 0.0 {
+                continue;
+            }
+            for t in model.transitions(s, action).unwrap() {
+                b[s] += p * t.probability * t.reward;
+                if !t.terminal {
+                    a[s * n + t.next] -= gamma * p * t.probability;
+                }
+            }
+        }
+    }
+    solve_dense(a, b)
+}
+
+/// Q(s, a) under `values`, computed here from the raw transitions.
+fn q(model: &GridWorld, gamma: f64, values: &[f64], s: usize, a: usize) -> f64 {
+    model
+        .transitions(s, a)
+        .unwrap()
+        .iter()
+        .map(|t| {
+            t.probability
+                * (t.reward
+                    + if t.terminal {
+                        0.0
+                    } else {
+                        gamma * values[t.next]
+                    })
+        })
+        .sum()
+}
+
+fn solve(world: &GridWorld, gamma: f64) -> (Vec<f64>, Convergence) {
+    let mut v = vec![0.0; world.num_states()];
+    let run = value_iteration(world, gamma, Tolerance::default(), &mut v).unwrap();
+    assert!(run.converged, "{run:?}");
+    (v, run)
+}
+
+fn grids() -> impl Iterator<Item = (EnvId, &'static GridWorld)> {
+    EnvId::ALL
+        .into_iter()
+        .filter_map(|id| id.grid().map(|g| (id, g)))
+}
+
+/// V* from value iteration equals the exact value of its greedy policy, and that exact value
+/// admits no improving action anywhere (so the policy is optimal and V* is its value).
+#[test]
+fn value_iteration_matches_exact_solve_of_its_greedy_policy() {
+    for (id, world) in grids() {
+        for gamma in [id.default_gamma(), 0.9] {
+            let (v, _) = solve(world, gamma);
+            let greedy: Vec<usize> = (0..world.num_states())
+                .map(|s| {
+                    (0..4)
+                        .max_by(|&a, &b| {
+                            q(world, gamma, &v, s, a).total_cmp(&q(world, gamma, &v, s, b))
+                        })
+                        .unwrap()
+                })
+                .collect();
+            let policy = |s: usize, a: usize| if greedy[s] == a { 1.0 } else { 0.0 };
+            let exact = exact_value(world, gamma, &policy);
+            for s in 0..world.num_states() {
+                assert!(
+                    (v[s] - exact[s]).abs() <= 1e-9,
+                    "{id} γ={gamma} state {s}: VI {} exact {}",
+                    v[s],
+                    exact[s]
+                );
+                for a in 0..4 {
+                    assert!(
+                        q(world, gamma, &exact, s, a) <= exact[s] + 1e-9,
+                        "{id} γ={gamma}: action {a} improves state {s}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn uniform_policy_evaluation_matches_exact_solve() {
+    for (id, world) in grids() {
+        for gamma in [id.default_gamma(), 0.9] {
+            let mut v = vec![0.0; world.num_states()];
+            let run = evaluate_policy(
+                world,
+                gamma,
+                &UniformPolicy(4),
+                Tolerance::default(),
+                &mut v,
+            )
+            .unwrap();
+            assert!(run.converged, "{id} {run:?}");
+            let exact = exact_value(world, gamma, &UniformPolicy(4));
+            for s in 0..world.num_states() {
+                assert!(
+                    (v[s] - exact[s]).abs() <= 1e-9,
+                    "{id} γ={gamma} state {s}: {} vs {}",
+                    v[s],
+                    exact[s]
+                );
+            }
+        }
+    }
+}
+
+/// Published values of V*(start) (the issues quote them; the 687-Gridworld one at γ = 0.9 is
+/// the course's). Cliff Walking's is also −(1 − 0.9¹³)/(1 − 0.9): thirteen steps of −1 along
+/// the top of the cliff.
+#[test]
+fn published_start_values() {
+    let cases: [(&GridWorld, f64, f64); 4] = [
+        (&GRIDWORLD, 0.9, 4.0187),
+        (&GRIDWORLD, 0.95, 6.3930),
+        (&CAT_MONSTERS, 0.925, 2.6639),
+        (&CLIFF_WALKING, 0.9, -7.4581),
+    ];
+    for (world, gamma, published) in cases {
+        let (v, _) = solve(world, gamma);
+        let start = v[world.start_index()];
+        println!("γ={gamma}: V*(start) = {start:.6} (published {published})");
+        assert!(
+            (start - published).abs() <= 1e-4,
+            "γ={gamma}: V*(start) = {start}, published {published}"
+        );
+    }
+    let (v, _) = solve(&CLIFF_WALKING, 0.9);
+    let path = -(1.0 - 0.9f64.powi(13)) / (1.0 - 0.9);
+    assert!((v[CLIFF_WALKING.start_index()] - path).abs() <= 1e-9);
+}
+
+#[test]
+fn gamma_outside_zero_one_is_an_error() {
+    let mut v = vec![0.0; GRIDWORLD.num_states()];
+    for gamma in [
+        0.0,
+        -0.0,
+        -0.5,
+        1.0 + 1e-12,
+        2.0,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ] {
+        let vi = value_iteration(&GRIDWORLD, gamma, Tolerance::default(), &mut v);
+        assert!(
+            matches!(vi, Err(SolveError::Gamma(g)) if g.to_bits() == gamma.to_bits()),
+            "{gamma}: {vi:?}"
+        );
+        let pe = evaluate_policy(
+            &GRIDWORLD,
+            gamma,
+            &UniformPolicy(4),
+            Tolerance::default(),
+            &mut v,
+        );
+        assert!(matches!(pe, Err(SolveError::Gamma(_))), "{gamma}: {pe:?}");
+    }
+    // Other bad arguments are errors as well.
+    let bad_tol = Tolerance {
+        tol: 0.0,
+        ..Tolerance::default()
+    };
+    assert!(matches!(
+        value_iteration(&GRIDWORLD, 0.9, bad_tol, &mut v),
+        Err(SolveError::Tolerance(_))
+    ));
+    let mut short = vec![0.0; 3];
+    assert_eq!(
+        value_iteration(&GRIDWORLD, 0.9, Tolerance::default(), &mut short),
+        Err(SolveError::Length {
+            expected: 23,
+            actual: 3
+        })
+    );
+    let not_a_distribution = |_: usize, _: usize| 0.5;
+    assert!(matches!(
+        evaluate_policy(
+            &GRIDWORLD,
+            0.9,
+            &not_a_distribution,
+            Tolerance::default(),
+            &mut v
+        ),
+        Err(SolveError::Policy(_))
+    ));
+}
+
+/// With γ = 1, Cliff Walking still has a solution (proper policies reach the goal, and every
+/// improper one pays −1 forever), so value iteration converges — to −13 at the start, the
+/// thirteen-step path. A run capped below what it needs says it did not converge.
+#[test]
+fn undiscounted_cliff_walking_converges_and_a_capped_run_says_it_did_not() {
+    for world in [&CLIFF_WALKING, &CLIFF_WALKING_TERMINAL] {
+        let mut v = vec![0.0; world.num_states()];
+        let run = value_iteration(world, 1.0, Tolerance::default(), &mut v).unwrap();
+        assert!(run.converged, "{run:?}");
+        assert!(
+            (v[world.start_index()] - -13.0).abs() <= 1e-9,
+            "{}",
+            v[world.start_index()]
+        );
+        let capped = Tolerance {
+            max_iterations: 3,
+            ..Tolerance::default()
+        };
+        let mut w = vec![0.0; world.num_states()];
+        let short = value_iteration(world, 1.0, capped, &mut w).unwrap();
+        assert!(!short.converged, "{short:?}");
+        assert_eq!(short.iterations, 3);
+        assert!(short.residual > capped.tol);
+    }
+}
