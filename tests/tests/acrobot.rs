@@ -20,15 +20,22 @@ fn bounded(bound: f64) -> impl Strategy<Value = f64> {
     ]
 }
 
+/// Any valid state: half from the whole box (these carry so much energy that most reach the
+/// goal height within a few steps), half from near the bottom, where the tip stays low for
+/// many steps — both angles inside ±1.5 rad, ω1 within ±3, ω2 within ±4 — and a few from the
+/// velocity bounds with the pendulum hanging, so the clip is hit over and over.
 fn valid_state() -> impl Strategy<Value = AcrobotState> {
-    (bounded(PI), bounded(PI), bounded(MAX_W1), bounded(MAX_W2)).prop_map(
-        |(theta1, theta2, omega1, omega2)| AcrobotState {
-            theta1,
-            theta2,
-            omega1,
-            omega2,
-        },
-    )
+    prop_oneof![
+        (bounded(PI), bounded(PI), bounded(MAX_W1), bounded(MAX_W2)),
+        (-1.5..=1.5, -1.5..=1.5, -3.0..=3.0, -4.0..=4.0),
+        (-0.2..=0.2, -0.2..=0.2, bounded(MAX_W1), bounded(MAX_W2)),
+    ]
+    .prop_map(|(theta1, theta2, omega1, omega2)| AcrobotState {
+        theta1,
+        theta2,
+        omega1,
+        omega2,
+    })
 }
 
 fn assert_in_bounds(s: &AcrobotState) -> Result<(), TestCaseError> {
@@ -51,6 +58,8 @@ fn assert_in_bounds(s: &AcrobotState) -> Result<(), TestCaseError> {
 
 proptest! {
     #![proptest_config(ProptestConfig {
+        // Four times proptest's default: a case costs microseconds.
+        cases: 1024,
         failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
         ..ProptestConfig::default()
     })]

@@ -68,7 +68,9 @@ fn index_and_cell_round_trip() {
     for (id, world) in grids() {
         let n = world.num_states();
         for s in 0..n {
-            let cell = world.cell_of(s).unwrap_or_else(|| panic!("{id}: no cell for {s}"));
+            let cell = world
+                .cell_of(s)
+                .unwrap_or_else(|| panic!("{id}: no cell for {s}"));
             assert_eq!(world.index_of(cell), Some(s), "{id}: {cell}");
             assert!(is_state_cell(world, cell), "{id}: {cell}");
             assert_eq!(world.is_terminal(&cell), world.is_terminal_index(s), "{id}");

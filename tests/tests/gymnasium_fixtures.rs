@@ -58,7 +58,11 @@ fn half_ulp_f32(x: f64) -> f64 {
 fn acrobot_matches_gymnasium_step_by_step() {
     let text = include_str!("../fixtures/acrobot_trajectories.json");
     let fixture: AcrobotFixture = serde_json::from_str(text).unwrap();
-    assert!(fixture.source.starts_with("gymnasium"), "{}", fixture.source);
+    assert!(
+        fixture.source.starts_with("gymnasium"),
+        "{}",
+        fixture.source
+    );
     assert!(fixture.trajectories.len() >= 20);
     let acrobot = Acrobot::default();
     let mut rng = rng::seeded(0);
@@ -132,13 +136,16 @@ fn acrobot_matches_gymnasium_step_by_step() {
     assert_eq!(skipped, 2);
 }
 
+/// One outcome as the fixture writes it: (probability, next state, reward, terminated).
+type Outcome = (f64, usize, f64, bool);
+
 #[derive(Deserialize)]
 struct CliffFixture {
     shape: [usize; 2],
     actions: Vec<String>,
     /// `transitions[state][action]` = list of (p, next, reward, terminated), with
     /// state = row * 12 + col.
-    transitions: Vec<Vec<Vec<(f64, usize, f64, bool)>>>,
+    transitions: Vec<Vec<Vec<Outcome>>>,
 }
 
 fn cliff_fixture() -> CliffFixture {
@@ -161,7 +168,7 @@ fn gym_cell(index: usize) -> Cell {
 }
 
 /// Our outcomes of `(cell, action)`, with next states renamed to Gymnasium's indices.
-fn our_outcomes(world: &GridWorld, cell: Cell, action: usize) -> Vec<(f64, usize, f64, bool)> {
+fn our_outcomes(world: &GridWorld, cell: Cell, action: usize) -> Vec<Outcome> {
     let s = world.index_of(cell).unwrap();
     world
         .transitions(s, action)
