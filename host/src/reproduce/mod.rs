@@ -112,13 +112,13 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         })
         .collect();
     let journal = Journal::at(&args.out);
-    if let Some(recorded) = journal.settings()? {
-        if recorded != settings.to_json() {
-            usage!(
-                "{} holds results computed with other settings ({recorded}): choose another --out or remove it",
-                args.out.display()
-            );
-        }
+    if let Some(recorded) = journal.settings()?
+        && recorded != settings.to_json()
+    {
+        usage!(
+            "{} holds results computed with other settings ({recorded}): choose another --out or remove it",
+            args.out.display()
+        );
     }
     let finished = journal.finished(plan.iter().map(|u| u.key.as_str()));
     let mine: Vec<&Unit<'_>> = plan
