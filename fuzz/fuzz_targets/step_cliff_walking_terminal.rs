@@ -1,0 +1,5 @@
+#![no_main]
+libfuzzer_sys::fuzz_target!(|data: &[u8]| tinyrl_fuzz::fuzz_steps(
+    &tinyrl::env::CLIFF_WALKING_TERMINAL,
+    data
+));

@@ -1,0 +1,278 @@
+//! The logic behind tinyrl's fuzz targets, shared so that each target is a one-line call.
+//!
+//! A fuzz input is decoded with [`arbitrary::Unstructured`] into a generator seed, states
+//! (valid or not: grid cells with any `u8` row and column, Acrobot fields that may be NaN, ±∞
+//! or just outside their bounds) and actions (mostly small, sometimes any `usize`), and then
+//! into a short run of steps. The decoders lean towards the edges of validity, so plain random
+//! bytes already reach the interesting cases and no seed corpus is needed.
+//!
+//! The property checked on every step: the core returns an error that applies to the input, or
+//! a valid step — the next state is valid (a grid state has an index; an Acrobot state is
+//! finite and inside its bounds), the reward is finite, `terminated` equals `is_terminal` of
+//! the next state, and the same generator state gives the same result. It never panics.
+
+use arbitrary::{Result, Unstructured};
+use core::f64::consts::PI;
+use tinyrl::env::{
+    Acrobot, AcrobotState, Cell, CellKind, CliffRule, EnvId, Environment, Episode, GridWorld, Step,
+    StepError,
+};
+use tinyrl::rng::{self, Xoshiro256PlusPlus};
+
+/// The most steps one input drives; enough to walk into goals, cliffs and time limits.
+const MAX_STEPS: usize = 64;
+
+/// An environment whose states the fuzzer can invent and whose steps it can judge.
+pub trait Fuzzable: Environment {
+    /// Any state, valid or not, leaning towards the edges of validity.
+    fn arbitrary_state(&self, u: &mut Unstructured) -> Result<Self::State>;
+
+    /// Whether `state` is one the environment can be in: the fuzzer's own oracle, written from
+    /// the documented rules rather than by calling the core's check.
+    fn is_valid_state(&self, state: &Self::State) -> bool;
+
+    /// Checks what can be said about a successor beyond its validity.
+    fn check_successor(&self, from: &Self::State, step: &Step<Self::State>);
+}
+
+impl Fuzzable for GridWorld {
+    fn arbitrary_state(&self, u: &mut Unstructured) -> Result<Cell> {
+        if u.ratio(1, 8)? {
+            return Ok(Cell::new(u.arbitrary()?, u.arbitrary()?));
+        }
+        // On the grid or one past its edge.
+        Ok(Cell::new(
+            u.int_in_range(0..=self.rows())?,
+            u.int_in_range(0..=self.cols())?,
+        ))
+    }
+
+    fn is_valid_state(&self, cell: &Cell) -> bool {
+        match self.kind(*cell) {
+            None | Some(CellKind::Wall) => false,
+            Some(CellKind::Cliff) => self.layout().cliff == CliffRule::EndsEpisode,
+            Some(_) => true,
+        }
+    }
+
+    fn check_successor(&self, from: &Cell, step: &Step<Cell>) {
+        let to = step.state;
+        assert!(self.index_of(to).is_some(), "{to:?} has no state index");
+        let distance = from.row.abs_diff(to.row) + from.col.abs_diff(to.col);
+        let back_to_start =
+            to == self.start_cell() && self.layout().cliff == CliffRule::BackToStart;
+        assert!(
+            distance <= 1 || back_to_start,
+            "{from:?} -> {to:?} is not one move"
+        );
+    }
+}
+
+impl Fuzzable for Acrobot {
+    fn arbitrary_state(&self, u: &mut Unstructured) -> Result<AcrobotState> {
+        Ok(AcrobotState {
+            theta1: edgy_f64(u, PI)?,
+            theta2: edgy_f64(u, PI)?,
+            omega1: edgy_f64(u, 4.0 * PI)?,
+            omega2: edgy_f64(u, 9.0 * PI)?,
+        })
+    }
+
+    fn is_valid_state(&self, s: &AcrobotState) -> bool {
+        // `abs() <= bound` is false for NaN.
+        s.theta1.abs() <= PI
+            && s.theta2.abs() <= PI
+            && s.omega1.abs() <= 4.0 * PI
+            && s.omega2.abs() <= 9.0 * PI
+    }
+
+    fn check_successor(&self, _from: &AcrobotState, step: &Step<AcrobotState>) {
+        let s = step.state;
+        assert!(s.is_valid(), "{s:?} is not valid by the core's own check");
+        assert!(s.observation().iter().all(|x| x.is_finite()), "{s:?}");
+        assert!(s.energy().is_finite(), "{s:?}");
+    }
+}
+
+/// A float for a field whose valid range is `[-bound, bound]`: usually inside, often exactly
+/// on or just past an edge, sometimes a special value or any bit pattern at all.
+fn edgy_f64(u: &mut Unstructured, bound: f64) -> Result<f64> {
+    let unit = (u.arbitrary::<u64>()? >> 11) as f64 / (1u64 << 53) as f64;
+    Ok(match u.int_in_range(0u8..=7)? {
+        0..=3 => bound * (2.0 * unit - 1.0),
+        4 => *u.choose(&[
+            0.0,
+            -0.0,
+            bound,
+            -bound,
+            bound.next_up(),
+            (-bound).next_down(),
+            f64::NAN,
+            -f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            f64::EPSILON,
+        ])?,
+        5 | 6 => bound * (1.0 + unit) * if u.arbitrary()? { 1.0 } else { -1.0 },
+        _ => f64::from_bits(u.arbitrary()?),
+    })
+}
+
+/// An action: mostly one of `0..=n` (so one past the last valid one), sometimes any `usize`.
+fn arbitrary_action(u: &mut Unstructured, n: usize) -> Result<usize> {
+    if u.ratio(1, 8)? {
+        u.arbitrary()
+    } else {
+        u.int_in_range(0..=n)
+    }
+}
+
+/// Steps `env` once from `state` and checks the outcome; returns the successor on success.
+///
+/// # Panics
+///
+/// When the outcome breaks the property in the crate docs: that is the finding.
+pub fn check_step<E: Fuzzable>(
+    env: &E,
+    state: &E::State,
+    action: usize,
+    rng: &mut Xoshiro256PlusPlus,
+) -> Option<E::State> {
+    let mut replay = rng.clone();
+    let result = env.step(state, action, rng);
+    let actions = env.num_actions();
+    let valid = env.is_valid_state(state);
+    let terminal = valid && env.is_terminal(state);
+    let input = || format!("{state:?} with action {action}");
+    match result {
+        Err(StepError::InvalidAction {
+            action: a,
+            actions: n,
+        }) => {
+            assert!(
+                a == action && n == actions && action >= actions,
+                "{}",
+                input()
+            );
+        }
+        Err(StepError::InvalidState) => assert!(!valid, "{} refused as invalid", input()),
+        Err(StepError::TerminalState) => assert!(terminal, "{} refused as terminal", input()),
+        Err(StepError::EpisodeOver) => panic!("a bare step said the episode is over"),
+        Ok(step) => {
+            assert!(
+                action < actions && valid && !terminal,
+                "{} was accepted",
+                input()
+            );
+            assert!(env.is_valid_state(&step.state), "{} gave {step:?}", input());
+            assert!(step.reward.is_finite(), "{} gave {step:?}", input());
+            assert_eq!(step.terminated, env.is_terminal(&step.state), "{}", input());
+            env.check_successor(state, &step);
+        }
+    }
+    assert_eq!(
+        result,
+        env.step(state, action, &mut replay),
+        "same generator state, different outcome for {}",
+        input()
+    );
+    result.ok().map(|step| step.state)
+}
+
+/// Decodes `data` into a seed, a state and up to [`MAX_STEPS`] steps, each from the previous
+/// successor or from a fresh arbitrary state, and checks every step with [`check_step`].
+pub fn fuzz_steps<E: Fuzzable>(env: &E, data: &[u8]) {
+    // Running out of input just ends the run.
+    let _ = drive_steps(env, &mut Unstructured::new(data));
+}
+
+fn drive_steps<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
+    let mut rng = rng::seeded(u.arbitrary()?);
+    let mut state = env.arbitrary_state(u)?;
+    for _ in 0..MAX_STEPS {
+        if u.is_empty() {
+            break;
+        }
+        if u.ratio(1, 4)? {
+            state = env.arbitrary_state(u)?;
+        }
+        let action = arbitrary_action(u, env.num_actions())?;
+        if let Some(next) = check_step(env, &state, action, &mut rng) {
+            state = next;
+        }
+    }
+    Ok(())
+}
+
+/// Decodes `data` into an environment, a start (drawn or arbitrary), a time limit and
+/// actions, drives an [`Episode`] with them and checks its bookkeeping against the
+/// environment's own `step`.
+pub fn fuzz_episode(data: &[u8]) {
+    let u = &mut Unstructured::new(data);
+    let _ = u.choose(&EnvId::ALL).and_then(|id| match id.grid() {
+        Some(grid) => drive_episode(grid, u),
+        None => drive_episode(&Acrobot::default(), u),
+    });
+}
+
+fn drive_episode<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
+    let mut rng = rng::seeded(u.arbitrary()?);
+    let start = if u.arbitrary()? {
+        env.initial_state(&mut rng)
+    } else {
+        env.arbitrary_state(u)?
+    };
+    let limit = if u.ratio(1, 8)? {
+        u.arbitrary()?
+    } else {
+        u.int_in_range(0..=MAX_STEPS as u32)?
+    };
+    let mut episode = Episode::new(env, start, limit);
+    if env.is_valid_state(&start) {
+        let over = limit == 0 || env.is_terminal(&start);
+        assert_eq!(episode.is_over(), over, "{start:?}, limit {limit}");
+    } else if limit == 0 {
+        assert!(episode.is_over());
+    }
+    let mut over = episode.is_over();
+    for _ in 0..MAX_STEPS + 2 {
+        if u.is_empty() {
+            break;
+        }
+        let action = arbitrary_action(u, env.num_actions())?;
+        let (before, steps) = (episode.state(), episode.steps());
+        let expected = env.step(&before, action, &mut rng.clone());
+        match episode.step(action, &mut rng) {
+            Err(StepError::EpisodeOver) => assert!(over, "refused a step of a live episode"),
+            Err(e) => {
+                assert!(!over, "an ended episode stepped its environment");
+                assert_eq!(Err(e), expected);
+                // Debug text, so that a NaN state compares equal to itself.
+                assert_eq!(format!("{:?}", episode.state()), format!("{before:?}"));
+                assert_eq!(episode.steps(), steps, "a refused step was counted");
+            }
+            Ok(s) => {
+                assert!(!over, "an ended episode stepped its environment");
+                let step = expected.expect("the episode stepped where the environment refused");
+                assert_eq!(
+                    (s.state, s.reward, s.terminated),
+                    (step.state, step.reward, step.terminated)
+                );
+                assert_eq!(episode.steps(), steps + 1);
+                assert_eq!(episode.state(), s.state);
+                assert!(
+                    env.is_valid_state(&s.state) && s.reward.is_finite(),
+                    "{s:?}"
+                );
+                assert_eq!(s.terminated, env.is_terminal(&s.state));
+                assert_eq!(s.truncated, !s.terminated && episode.steps() >= limit);
+                over = s.terminated || s.truncated;
+                assert_eq!(episode.is_over(), over);
+            }
+        }
+    }
+    Ok(())
+}
