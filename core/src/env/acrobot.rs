@@ -178,22 +178,24 @@ impl Default for Acrobot {
 type Augmented = [f64; 5];
 
 /// Time derivative of the augmented state under the book dynamics, in Gymnasium's operation
-/// order (the order matters for bit-level agreement).
+/// order (the order matters for bit-level agreement). `cos θ2` and `sin θ2`, which Gymnasium
+/// evaluates two and three times, come from one `sincos`: the same values (see the test
+/// `sincos_is_sin_and_cos`) for less than half the trigonometry.
 fn derivatives(s: &Augmented) -> Augmented {
     let (theta1, theta2, dtheta1, dtheta2, torque) = (s[0], s[1], s[2], s[3], s[4]);
     let (m1, m2, l1, lc1, lc2, i1, i2, g) = (
         MASS_1, MASS_2, LENGTH_1, COM_1, COM_2, INERTIA_1, INERTIA_2, GRAVITY,
     );
-    let d1 = m1 * (lc1 * lc1) + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * cos(theta2)) + i1 + i2;
-    let d2 = m2 * (lc2 * lc2 + l1 * lc2 * cos(theta2)) + i2;
+    let (sin2, cos2) = libm::sincos(theta2);
+    let d1 = m1 * (lc1 * lc1) + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * cos2) + i1 + i2;
+    let d2 = m2 * (lc2 * lc2 + l1 * lc2 * cos2) + i2;
     let phi2 = m2 * lc2 * g * cos(theta1 + theta2 - PI / 2.0);
-    let phi1 = -m2 * l1 * lc2 * (dtheta2 * dtheta2) * sin(theta2)
-        - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin(theta2)
+    let phi1 = -m2 * l1 * lc2 * (dtheta2 * dtheta2) * sin2
+        - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin2
         + (m1 * lc1 + m2 * l1) * g * cos(theta1 - PI / 2.0)
         + phi2;
-    let ddtheta2 =
-        (torque + d2 / d1 * phi1 - m2 * l1 * lc2 * (dtheta1 * dtheta1) * sin(theta2) - phi2)
-            / (m2 * (lc2 * lc2) + i2 - (d2 * d2) / d1);
+    let ddtheta2 = (torque + d2 / d1 * phi1 - m2 * l1 * lc2 * (dtheta1 * dtheta1) * sin2 - phi2)
+        / (m2 * (lc2 * lc2) + i2 - (d2 * d2) / d1);
     let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
     [dtheta1, dtheta2, ddtheta1, ddtheta2, 0.0]
 }
@@ -299,6 +301,20 @@ mod tests {
         assert_eq!(wrap(-PI), -PI);
         assert!((wrap(PI + 0.5) - (0.5 - PI)).abs() < 1e-15);
         assert!((wrap(-PI - 0.5) - (PI - 0.5)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn sincos_is_sin_and_cos() {
+        // RK4's intermediate angles can leave [−π, π] by a few turns.
+        for i in -100_000..=100_000 {
+            let x = f64::from(i) * (4.0 * PI / 100_000.0);
+            let (s, c) = libm::sincos(x);
+            assert_eq!(
+                (s.to_bits(), c.to_bits()),
+                (sin(x).to_bits(), cos(x).to_bits()),
+                "{x}"
+            );
+        }
     }
 
     #[test]
