@@ -515,7 +515,7 @@ impl GridWorld {
             Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
         match self.index_of(*cell) {
             None => Err(StepError::InvalidState),
-            Some(_) if self.is_terminal(cell) => Err(StepError::TerminalState),
+            Some(_) if self.state_is_terminal(*cell) => Err(StepError::TerminalState),
             Some(_) => Ok(action),
         }
     }
@@ -523,6 +523,26 @@ impl GridWorld {
     fn state_is_terminal(&self, cell: Cell) -> bool {
         matches!(self.kind(cell), Some(CellKind::Goal | CellKind::Cliff))
     }
+}
+
+/// Which of `slips` a uniform draw `u` in [0, 1) picks: the first outcome whose cumulative
+/// probability exceeds `u`, or the last possible one when rounding leaves `u` at or above the
+/// total. An outcome of probability 0 adds nothing to the cumulative sum, so it is never the
+/// first to exceed `u`.
+///
+/// Counting the cumulative sums at or below `u`, rather than looping until one exceeds it,
+/// leaves no branch that depends on `u` for a random walk to mispredict. The sums are the
+/// loop's own, so the choice is the same bit for bit.
+fn slip_index(slips: &[(f64, Option<Action>); 4], u: f64) -> usize {
+    let (mut cumulative, mut below, mut last) = (0.0, 0, 0);
+    for (i, &(p, _)) in slips.iter().enumerate() {
+        cumulative += p;
+        below += usize::from(u >= cumulative);
+        if p > 0.0 {
+            last = i;
+        }
+    }
+    below.min(last)
 }
 
 impl Environment for GridWorld {
@@ -561,17 +581,7 @@ impl Environment for GridWorld {
         let slips = self.slips(action);
         let mut direction = slips[0].1;
         if slips[0].0 < 1.0 {
-            let u = rng::uniform_f64(rng);
-            let mut cumulative = 0.0;
-            for &(p, d) in &slips {
-                if p > 0.0 {
-                    direction = d;
-                    cumulative += p;
-                    if u < cumulative {
-                        break;
-                    }
-                }
-            }
+            direction = slips[slip_index(&slips, rng::uniform_f64(rng))].1;
         }
         let target = match direction {
             Some(d) => self.moved(*state, d),
