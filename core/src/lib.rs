@@ -14,6 +14,8 @@
 //! - [`model`] — the grid worlds' exact transition distributions, with value iteration and exact
 //!   policy evaluation in `f64`: the ground truth every planner and learner is judged against.
 //! - [`rng`] — uniform floats, bounded integers and per-run streams on top of `rand_core`.
+//! - [`selftest`] — a seeded workload over all of the above with one digest per part, run by
+//!   the Cortex-M firmware and by the host to prove both compute the same bits.
 //!
 //! Three rules hold throughout:
 //!
@@ -58,3 +60,4 @@
 pub mod env;
 pub mod model;
 pub mod rng;
+pub mod selftest;
