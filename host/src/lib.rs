@@ -38,6 +38,8 @@ where
     };
     match cli.command.run(out) {
         Ok(()) => 0,
+        // A reader that stops early (`tinyrl … | head`) is not a failure.
+        Err(e) if e.chain().any(is_broken_pipe) => 0,
         Err(e) => {
             let _ = writeln!(err, "error: {e:#}");
             if e.is::<args::UsageError>() { 2 } else { 1 }
@@ -54,4 +56,9 @@ fn one_line(message: &str) -> String {
         .map(str::trim)
         .collect();
     head.join(" ")
+}
+
+fn is_broken_pipe(e: &(dyn std::error::Error + 'static)) -> bool {
+    e.downcast_ref::<std::io::Error>()
+        .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
 }

@@ -3,4 +3,5 @@
 pub mod envs;
 pub mod model;
 pub mod rollout;
+pub mod selftest;
 pub mod solve;
