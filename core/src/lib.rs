@@ -13,6 +13,14 @@
 //!   one engine, [`env::GridWorld`], configured by an ASCII [`env::Layout`].
 //! - [`model`] — the grid worlds' exact transition distributions, with value iteration and exact
 //!   policy evaluation in `f64`: the ground truth every planner and learner is judged against.
+//! - [`features`] — binary features as lists of active indices: one-hot grid states and a
+//!   tiles3-style tile coder for Acrobot.
+//! - [`policy`] — the linear softmax policy and linear value function over those features,
+//!   with what the learners share (schedules, errors, statistics, the [`policy::Learner`]
+//!   trait, exact evaluation of a learned grid policy).
+//! - [`reinforce`] and [`actor_critic`] — REINFORCE with baseline, one-step Actor-Critic and
+//!   Actor-Critic with sparse eligibility traces, each readable top to bottom with its
+//!   hyperparameters in one struct.
 //! - [`rng`] — uniform floats, bounded integers and per-run streams on top of `rand_core`.
 //!
 //! Three rules hold throughout:
@@ -55,6 +63,10 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
+pub mod actor_critic;
 pub mod env;
+pub mod features;
 pub mod model;
+pub mod policy;
+pub mod reinforce;
 pub mod rng;

@@ -1,0 +1,338 @@
+//! Binary features for the linear learners: one-hot states for the grid worlds and tile coding
+//! for Acrobot.
+//!
+//! A feature vector here is always binary and sparse, so it is represented by the list of its
+//! active indices, [`Active`] (at most [`MAX_ACTIVE`] of them). A linear function of it is the
+//! sum of a few weights, and its gradient is 1 on those indices and 0 elsewhere — which is what
+//! keeps a learner step cheap regardless of the table size.
+
+use crate::env::{AcrobotState, Cell, GridWorld};
+use crate::env::{MAX_VELOCITY_1, MAX_VELOCITY_2};
+use core::f64::consts::PI;
+use core::fmt;
+
+/// The most features one state may activate (and so the most tilings a [`TileCoder`] has).
+pub const MAX_ACTIVE: usize = 32;
+
+/// The active feature indices of one state, in a fixed-capacity list. Indices may repeat (two
+/// tilings hashed to one entry); the learners then count that entry twice, as the gradient of a
+/// linear function with a feature value of 2 would.
+pub type Active = heapless::Vec<u32, MAX_ACTIVE>;
+
+/// A map from states to binary feature vectors, given by their active indices.
+pub trait Features<S> {
+    /// The length of the feature vector: every index in [`Features::active`] is below it.
+    fn num_features(&self) -> usize;
+
+    /// The active indices for `state`. Never panics; a state outside the coder's domain gets
+    /// some valid (possibly empty) list.
+    fn active(&self, state: &S) -> Active;
+}
+
+/// One-hot features over a grid world's states: state `i` activates index `i`.
+///
+/// Cells that are not states (walls, off the grid) activate nothing, so a linear function is 0
+/// there and the softmax policy is uniform.
+///
+/// ```
+/// use tinyrl::env::{Cell, GRIDWORLD};
+/// use tinyrl::features::{Features, OneHot};
+/// let one_hot = OneHot::new(&GRIDWORLD);
+/// assert_eq!(one_hot.num_features(), 23);
+/// assert_eq!(one_hot.active(&Cell::new(0, 1)).as_slice(), &[1]);
+/// assert!(one_hot.active(&Cell::new(2, 2)).is_empty()); // an obstacle
+/// ```
+#[derive(Clone, Copy, Debug)]
+pub struct OneHot<'g> {
+    grid: &'g GridWorld,
+}
+
+impl<'g> OneHot<'g> {
+    /// One-hot features for `grid`.
+    pub const fn new(grid: &'g GridWorld) -> Self {
+        Self { grid }
+    }
+
+    /// The grid the features are for.
+    pub const fn grid(&self) -> &'g GridWorld {
+        self.grid
+    }
+}
+
+impl Features<Cell> for OneHot<'_> {
+    fn num_features(&self) -> usize {
+        crate::model::TabularModel::num_states(self.grid)
+    }
+
+    fn active(&self, cell: &Cell) -> Active {
+        let mut active = Active::new();
+        if let Some(i) = self.grid.index_of(*cell) {
+            // Capacity is MAX_ACTIVE ≥ 1.
+            let _ = active.push(i as u32);
+        }
+        active
+    }
+}
+
+/// The shape of a tile coding: how many tilings, how many tiles per dimension, how large the
+/// hashed table is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TileShape {
+    /// Number of offset tilings, 1 to [`MAX_ACTIVE`]: the number of active features per state.
+    /// More tilings give finer resolution and smoother generalisation at the same tile width.
+    pub tilings: u32,
+    /// Tiles per dimension in each tiling (the tile width is the range divided by this).
+    pub tiles: u32,
+    /// Entries of the table the tiles are hashed into: the length of the feature vector.
+    /// It must be at least `tilings` (so one state's tiles can all be distinct).
+    pub table_size: u32,
+}
+
+/// Why a [`TileShape`] was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TileError {
+    /// There must be at least one tiling.
+    ZeroTilings,
+    /// At most [`MAX_ACTIVE`] tilings.
+    TooManyTilings(u32),
+    /// There must be at least one tile per dimension.
+    ZeroTiles,
+    /// The table needs at least one entry per tiling.
+    TableTooSmall {
+        /// Entries asked for.
+        table_size: u32,
+        /// Tilings asked for.
+        tilings: u32,
+    },
+}
+
+impl fmt::Display for TileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Self::ZeroTilings => f.write_str("tilings 0 is not allowed: it must be at least 1"),
+            Self::TooManyTilings(n) => {
+                write!(f, "tilings {n} is not allowed: at most {MAX_ACTIVE}")
+            }
+            Self::ZeroTiles => f.write_str("tiles 0 is not allowed: it must be at least 1"),
+            Self::TableTooSmall {
+                table_size,
+                tilings,
+            } => write!(
+                f,
+                "table size {table_size} is too small for {tilings} tilings: it must be at least {tilings}"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for TileError {}
+
+/// A tile coder in the spirit of Sutton's `tiles3`: several tilings of the unit cube, each
+/// displaced by its own asymmetric offset (tiling `t` is shifted by `t·(1, 3, 5, 7, …)/tilings`
+/// of a tile width), with per-dimension wrap-around, and each active tile hashed
+/// deterministically (no random state) into a table of fixed size.
+///
+/// [`TileCoder::code`] tiles any point given in units of its dimension's range; as
+/// [`Features<AcrobotState>`] it tiles (θ1, θ2, ω1, ω2) with the angles wrapping over
+/// [−π, π] and the velocities over their clip ranges [−4π, 4π] and [−9π, 9π].
+///
+/// ```
+/// use tinyrl::env::AcrobotState;
+/// use tinyrl::features::{Features, TileCoder, TileShape};
+/// let coder = TileCoder::new(TileShape { tilings: 8, tiles: 6, table_size: 4096 })?;
+/// let x = coder.active(&AcrobotState { theta1: 0.1, theta2: -0.2, omega1: 0.0, omega2: 1.0 });
+/// assert_eq!(x.len(), 8);
+/// assert!(x.iter().all(|&i| i < 4096));
+/// // Any input stays inside the table.
+/// let wild = coder.active(&AcrobotState { theta1: f64::NAN, theta2: 1e300, omega1: f64::INFINITY, omega2: -7.0 });
+/// assert!(wild.iter().all(|&i| i < 4096));
+/// # Ok::<(), tinyrl::features::TileError>(())
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TileCoder {
+    shape: TileShape,
+}
+
+impl TileCoder {
+    /// A tile coder of the given shape.
+    ///
+    /// # Errors
+    ///
+    /// [`TileError`] for zero or more than [`MAX_ACTIVE`] tilings, zero tiles, or a table
+    /// smaller than the number of tilings.
+    pub const fn new(shape: TileShape) -> Result<Self, TileError> {
+        if shape.tilings == 0 {
+            return Err(TileError::ZeroTilings);
+        }
+        if shape.tilings as usize > MAX_ACTIVE {
+            return Err(TileError::TooManyTilings(shape.tilings));
+        }
+        if shape.tiles == 0 {
+            return Err(TileError::ZeroTiles);
+        }
+        if shape.table_size < shape.tilings {
+            return Err(TileError::TableTooSmall {
+                table_size: shape.table_size,
+                tilings: shape.tilings,
+            });
+        }
+        Ok(Self { shape })
+    }
+
+    /// The shape this coder was built with.
+    pub const fn shape(&self) -> TileShape {
+        self.shape
+    }
+
+    /// The active tiles of point `unit`, each coordinate in units of its range (0 and 1 are the
+    /// ends). A coordinate with `wrap[d]` is taken modulo 1; one without is clamped to [0, 1].
+    /// NaN counts as 0 and infinities as the nearest end, so every input gives `tilings`
+    /// indices inside the table.
+    pub fn code<const D: usize>(&self, unit: [f64; D], wrap: [bool; D]) -> Active {
+        let tilings = i64::from(self.shape.tilings);
+        let tiles = i64::from(self.shape.tiles);
+        // Quantise once to 1/tilings of a tile: q ∈ [0, tiles·tilings].
+        let mut q = [0i64; D];
+        for d in 0..D {
+            let mut u = unit[d];
+            if !u.is_finite() {
+                u = if u == f64::INFINITY && !wrap[d] {
+                    1.0
+                } else {
+                    0.0
+                };
+            }
+            u = if wrap[d] {
+                u - libm::floor(u)
+            } else {
+                u.clamp(0.0, 1.0)
+            };
+            // u ∈ [0, 1] (a wrapped u can round up to 1.0; the modulo below folds it back).
+            let scaled = libm::floor(u * (tiles * tilings) as f64) as i64;
+            q[d] = scaled.clamp(0, tiles * tilings);
+        }
+        let mut active = Active::new();
+        for t in 0..tilings {
+            let mut h = splitmix64(t as u64);
+            for d in 0..D {
+                let offset = t * (2 * d as i64 + 1);
+                let mut c = (q[d] + offset) / tilings;
+                if wrap[d] {
+                    c %= tiles;
+                }
+                h = splitmix64(h ^ c as u64);
+            }
+            // tilings ≤ MAX_ACTIVE, checked in `new`.
+            let _ = active.push((h % u64::from(self.shape.table_size)) as u32);
+        }
+        active
+    }
+}
+
+impl Features<AcrobotState> for TileCoder {
+    fn num_features(&self) -> usize {
+        self.shape.table_size as usize
+    }
+
+    fn active(&self, s: &AcrobotState) -> Active {
+        let angle = |x: f64| (x + PI) / (2.0 * PI);
+        let speed = |x: f64, max: f64| (x + max) / (2.0 * max);
+        self.code(
+            [
+                angle(s.theta1),
+                angle(s.theta2),
+                speed(s.omega1, MAX_VELOCITY_1),
+                speed(s.omega2, MAX_VELOCITY_2),
+            ],
+            [true, true, false, false],
+        )
+    }
+}
+
+/// One round of SplitMix64: a fixed, well-mixing hash of 64-bit words.
+const fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn coder(tilings: u32, tiles: u32) -> TileCoder {
+        TileCoder::new(TileShape {
+            tilings,
+            tiles,
+            table_size: 1 << 20,
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn nearby_points_share_most_tiles_and_far_points_few() {
+        let c = coder(8, 4);
+        let shared = |a: [f64; 2], b: [f64; 2]| {
+            let (x, y) = (c.code(a, [false; 2]), c.code(b, [false; 2]));
+            x.iter().zip(y.iter()).filter(|(p, q)| p == q).count()
+        };
+        assert_eq!(shared([0.3, 0.3], [0.3, 0.3]), 8);
+        assert!(shared([0.3, 0.3], [0.31, 0.3]) >= 6);
+        assert_eq!(shared([0.1, 0.1], [0.9, 0.9]), 0);
+    }
+
+    #[test]
+    fn wrapped_dimensions_join_their_ends() {
+        let c = coder(4, 6);
+        assert_eq!(c.code([0.0], [true]), c.code([1.0], [true]));
+        assert_eq!(
+            c.code([0.999_999_9], [true]),
+            c.code([-0.000_000_1], [true])
+        );
+        assert_ne!(c.code([0.0], [false]), c.code([1.0], [false]));
+    }
+
+    #[test]
+    fn acrobot_angles_wrap_at_pi() {
+        let c = coder(8, 6);
+        let at = |theta1| {
+            c.active(&AcrobotState {
+                theta1,
+                theta2: 0.0,
+                omega1: 0.0,
+                omega2: 0.0,
+            })
+        };
+        assert_eq!(at(PI), at(-PI));
+    }
+
+    #[test]
+    fn shapes_are_checked() {
+        let ok = TileShape {
+            tilings: 8,
+            tiles: 6,
+            table_size: 64,
+        };
+        assert!(TileCoder::new(ok).is_ok());
+        assert_eq!(
+            TileCoder::new(TileShape { tilings: 0, ..ok }),
+            Err(TileError::ZeroTilings)
+        );
+        assert_eq!(
+            TileCoder::new(TileShape { tilings: 33, ..ok }),
+            Err(TileError::TooManyTilings(33))
+        );
+        assert_eq!(
+            TileCoder::new(TileShape { tiles: 0, ..ok }),
+            Err(TileError::ZeroTiles)
+        );
+        assert!(matches!(
+            TileCoder::new(TileShape {
+                table_size: 7,
+                ..ok
+            }),
+            Err(TileError::TableTooSmall { .. })
+        ));
+    }
+}

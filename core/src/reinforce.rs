@@ -1,0 +1,256 @@
+//! REINFORCE with baseline (Sutton & Barto §13.4; the study's Algorithm 2) over linear
+//! features.
+//!
+//! Per episode: roll out S₀, A₀, R₁, …, S_T with the current policy, storing the steps in a
+//! bounded buffer; then for t = 0 … T−1, with G_t = Σ γ^{k−t−1} R_k,
+//!
+//! ```text
+//! δ ← G_t − v(S_t)
+//! w ← w + (α_w / n) · δ · ∇v(S_t)
+//! θ ← θ + (α_θ / n) · γ^t · δ · ∇ln π(A_t | S_t)
+//! ```
+//!
+//! where n is the number of active features of S_t. On truncation the return is completed
+//! with γ^{T−t}·v(S_T) (the clock ran out; the state still has a future); on termination it
+//! is not. A buffer of `N` steps that fills up cuts the episode there, treated as a
+//! truncation, and the episode's statistics say so.
+
+use crate::env::{Environment, Episode, StepError};
+use crate::features::Features;
+use crate::policy::{
+    EpisodeStats, LearnError, Learner, Linear, LinearValue, Schedule, SoftmaxPolicy, check_common,
+    linear_pair, policy_loss,
+};
+use rand_core::RngCore;
+
+/// Hyperparameters of [`Reinforce`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReinforceConfig {
+    /// Discount γ in (0, 1].
+    pub gamma: f64,
+    /// Policy step size α_θ (divided by the number of active features), ≥ 0.
+    pub alpha_policy: f64,
+    /// Baseline step size α_w (divided by the number of active features), ≥ 0.
+    pub alpha_value: f64,
+    /// How both step sizes change over episodes.
+    pub schedule: Schedule,
+}
+
+impl ReinforceConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    ///
+    /// [`LearnError`] naming the first bad field.
+    pub fn check(&self) -> Result<(), LearnError> {
+        check_common(
+            self.gamma,
+            self.alpha_policy,
+            self.alpha_value,
+            self.schedule,
+        )
+    }
+}
+
+/// One stored step of an episode: the state, the action, and the reward (replaced by the
+/// return G_t once the episode is over).
+#[derive(Clone, Copy, Debug)]
+struct Stored<S> {
+    state: S,
+    action: u8,
+    reward: f64,
+}
+
+/// REINFORCE with baseline, with an episode buffer of `N` steps.
+///
+/// ```
+/// use tinyrl::env::GRIDWORLD;
+/// use tinyrl::features::OneHot;
+/// use tinyrl::policy::{Learner, Schedule};
+/// use tinyrl::reinforce::{Reinforce, ReinforceConfig};
+/// let config = ReinforceConfig { gamma: 0.95, alpha_policy: 0.1, alpha_value: 0.1, schedule: Schedule::Constant };
+/// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
+/// let mut learner = Reinforce::<_, _, 1000>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
+/// let mut rng = tinyrl::rng::seeded(0);
+/// let stats = learner.train_episode(&GRIDWORLD, &mut rng)?;
+/// assert!(stats.length > 0);
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
+#[derive(Debug)]
+pub struct Reinforce<'w, S, F, const N: usize> {
+    config: ReinforceConfig,
+    features: F,
+    policy: SoftmaxPolicy<&'w mut [f32]>,
+    value: LinearValue<&'w mut [f32]>,
+    buffer: heapless::Vec<Stored<S>, N>,
+    episodes: u32,
+}
+
+impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
+    /// A learner for `actions` actions over `features`, training the caller's weights `theta`
+    /// (`actions × features.num_features()`, action-major) and `w` (`features.num_features()`).
+    ///
+    /// # Errors
+    ///
+    /// [`LearnError`] for a bad hyperparameter or weight slices of the wrong length.
+    pub fn new(
+        config: ReinforceConfig,
+        features: F,
+        actions: usize,
+        theta: &'w mut [f32],
+        w: &'w mut [f32],
+    ) -> Result<Self, LearnError> {
+        config.check()?;
+        let (policy, value) = linear_pair(features.num_features(), actions, theta, w)?;
+        Ok(Self {
+            config,
+            features,
+            policy,
+            value,
+            buffer: heapless::Vec::new(),
+            episodes: 0,
+        })
+    }
+
+    /// Episodes trained so far (the schedule's clock).
+    pub fn episodes(&self) -> u32 {
+        self.episodes
+    }
+}
+
+impl<S, F, const N: usize> Linear for Reinforce<'_, S, F, N> {
+    fn policy(&self) -> SoftmaxPolicy<&[f32]> {
+        self.policy.view()
+    }
+
+    fn value(&self) -> LinearValue<&[f32]> {
+        self.value.view()
+    }
+}
+
+impl<E, F, const N: usize> Learner<E> for Reinforce<'_, E::State, F, N>
+where
+    E: Environment,
+    F: Features<E::State>,
+{
+    fn train_episode<R: RngCore + ?Sized>(
+        &mut self,
+        env: &E,
+        rng: &mut R,
+    ) -> Result<EpisodeStats, StepError> {
+        let gamma = self.config.gamma;
+        let mut stats = EpisodeStats::default();
+
+        // 1. Roll out one episode into the buffer.
+        self.buffer.clear();
+        let mut episode = Episode::start(env, rng);
+        let mut tail = 0.0; // v(S_T) after truncation, 0 after termination
+        while !episode.is_over() {
+            let state = episode.state();
+            if self.buffer.is_full() {
+                stats.overflow = 1;
+                stats.truncated = true;
+                tail = self.value.value(&self.features.active(&state));
+                break;
+            }
+            let action = self.policy.sample(&self.features.active(&state), rng);
+            let step = episode.step(action, rng)?;
+            stats.total_reward += step.reward;
+            // Not full (checked above), so the push succeeds.
+            let _ = self.buffer.push(Stored {
+                state,
+                action: action as u8,
+                reward: step.reward,
+            });
+            if step.truncated {
+                stats.truncated = true;
+                tail = self.value.value(&self.features.active(&step.state));
+            }
+        }
+        stats.length = self.buffer.len() as u32;
+
+        // 2. Returns, backwards: G_t = R_{t+1} + γ·G_{t+1}, G_T = tail.
+        let mut g = tail;
+        for stored in self.buffer.iter_mut().rev() {
+            g = stored.reward + gamma * g;
+            stored.reward = g;
+        }
+
+        // 3. Updates, forwards, with γ^t on the policy step.
+        let multiplier = self.config.schedule.multiplier(self.episodes);
+        let (alpha_theta, alpha_w) = (
+            self.config.alpha_policy * multiplier,
+            self.config.alpha_value * multiplier,
+        );
+        let mut discount = 1.0;
+        for stored in &self.buffer {
+            let x = self.features.active(&stored.state);
+            if !x.is_empty() {
+                let n = x.len() as f64;
+                let delta = stored.reward - self.value.value(&x);
+                self.value.step(&x, alpha_w / n * delta);
+                let p = self.policy.probabilities(&x);
+                let action = usize::from(stored.action);
+                self.policy
+                    .step(&x, action, &p, alpha_theta / n * discount * delta);
+                stats.value_loss += 0.5 * delta * delta;
+                stats.policy_loss += policy_loss(discount * delta, p[action]);
+            }
+            discount *= gamma;
+        }
+        if stats.length > 0 {
+            stats.value_loss /= f64::from(stats.length);
+            stats.policy_loss /= f64::from(stats.length);
+        }
+        self.episodes = self.episodes.saturating_add(1);
+        Ok(stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::{CLIFF_WALKING, GRIDWORLD};
+    use crate::features::OneHot;
+
+    fn config() -> ReinforceConfig {
+        ReinforceConfig {
+            gamma: 0.9,
+            alpha_policy: 0.1,
+            alpha_value: 0.1,
+            schedule: Schedule::Constant,
+        }
+    }
+
+    #[test]
+    fn a_full_buffer_cuts_the_episode_and_says_so() {
+        let (mut theta, mut w) = ([0.0f32; 4 * 38], [0.0f32; 38]);
+        let mut learner =
+            Reinforce::<_, _, 5>::new(config(), OneHot::new(&CLIFF_WALKING), 4, &mut theta, &mut w)
+                .unwrap();
+        let stats = learner
+            .train_episode(&CLIFF_WALKING, &mut crate::rng::seeded(3))
+            .unwrap();
+        assert_eq!((stats.length, stats.overflow), (5, 1));
+        assert!(stats.truncated);
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
+        let bad = ReinforceConfig {
+            alpha_value: -1.0,
+            ..config()
+        };
+        let err = Reinforce::<_, _, 5>::new(bad, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w);
+        assert!(matches!(err, Err(LearnError::StepSize { .. })));
+        let err = Reinforce::<_, _, 5>::new(
+            config(),
+            OneHot::new(&GRIDWORLD),
+            4,
+            &mut theta[1..],
+            &mut w,
+        );
+        assert!(matches!(err, Err(LearnError::WeightLength { .. })));
+    }
+}
