@@ -6,7 +6,7 @@
 //! ```text
 //! δ ← R + γ·v(S′) − v(S)          (v(S′) = 0 if S′ is terminal; kept on truncation)
 //! w ← w + (α_w / n) · δ · ∇v(S)
-//! θ ← θ + (α_θ / n) · I · δ · ∇ln π(A | S)
+//! θ ← θ + (α_θ / n) · I · (δ · ∇ln π(A | S) + β · ∇H(π(· | S)))
 //! I ← γ·I                         (I = 1 at the start of every episode)
 //! ```
 //!
@@ -16,7 +16,7 @@
 //! z_w ← γλ·z_w + ∇v(S)
 //! z_θ ← γλ·z_θ + I·∇ln π(A | S)
 //! w ← w + (α_w / n) · δ · z_w
-//! θ ← θ + (α_θ / n) · δ · z_θ
+//! θ ← θ + (α_θ / n) · (δ · z_θ + I · β · ∇H(π(· | S)))
 //! ```
 //!
 //! The traces are **sparse**: a bounded list ([`Traces`]) of the features whose trace is still
@@ -28,11 +28,11 @@
 //! n is the number of active features of S, so the step sizes mean the same for one-hot and
 //! tile-coded features.
 
-use crate::env::{Environment, Episode, StepError};
+use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::{Active, Features};
 use crate::policy::{
     ActionValues, EpisodeStats, LearnError, Learner, Linear, LinearValue, MAX_ACTIONS, Schedule,
-    SoftmaxPolicy, check_common, finite_scale, linear_pair, nudge, policy_loss,
+    SoftmaxPolicy, check_common, finite_scale, learning_gamma, linear_pair, nudge, policy_loss,
 };
 use rand_core::RngCore;
 
@@ -56,11 +56,40 @@ pub struct ActorCriticConfig {
     pub alpha_policy: f64,
     /// Critic step size α_w (divided by the number of active features), ≥ 0.
     pub alpha_value: f64,
+    /// Entropy regularisation β ≥ 0 (CleanRL's `ent_coef`): the policy step also climbs
+    /// β·∇H(π(·|S)), which keeps the policy from turning deterministic before it has found
+    /// the goal. 0 is the plain algorithm.
+    pub entropy: f64,
     /// How both step sizes change over episodes.
     pub schedule: Schedule,
 }
 
 impl ActorCriticConfig {
+    /// Tuned defaults for each bundled environment (γ from [`learning_gamma`]; features as
+    /// for [`crate::reinforce::ReinforceConfig::for_env`]).
+    ///
+    /// | environment | α_θ | α_w | β (entropy) |
+    /// |---|---|---|---|
+    /// | gridworld | 0.3 | 0.2 | 0 |
+    /// | cat-monsters | 0.1 | 0.1 | 0.3 |
+    /// | cliff-walking | 0.1 | 0.3 | 0.5 |
+    /// | acrobot | 0.1 | 0.1 | 0 |
+    pub const fn for_env(id: EnvId) -> Self {
+        let (alpha_policy, alpha_value, entropy) = match id {
+            EnvId::Gridworld => (0.3, 0.2, 0.0),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.3),
+            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.1, 0.3, 0.5),
+            EnvId::Acrobot => (0.1, 0.1, 0.0),
+        };
+        Self {
+            gamma: learning_gamma(id),
+            alpha_policy,
+            alpha_value,
+            entropy,
+            schedule: Schedule::Constant,
+        }
+    }
+
     /// Checks every field.
     ///
     /// # Errors
@@ -71,6 +100,7 @@ impl ActorCriticConfig {
             self.gamma,
             self.alpha_policy,
             self.alpha_value,
+            self.entropy,
             self.schedule,
         )
     }
@@ -90,11 +120,43 @@ pub struct ActorCriticLambdaConfig {
     /// A trace entry whose largest magnitude falls below this is dropped (≥ 0). It bounds the
     /// list at about `tilings · ln(threshold)/ln(γλ)` entries.
     pub trace_threshold: f64,
+    /// Entropy regularisation β ≥ 0 (CleanRL's `ent_coef`): the policy step also climbs
+    /// β·∇H(π(·|S)), which keeps the policy from turning deterministic before it has found
+    /// the goal. 0 is the plain algorithm.
+    pub entropy: f64,
     /// How both step sizes change over episodes.
     pub schedule: Schedule,
 }
 
 impl ActorCriticLambdaConfig {
+    /// Tuned defaults for each bundled environment (γ from [`learning_gamma`]; features as
+    /// for [`crate::reinforce::ReinforceConfig::for_env`]; trace threshold 0.01, use with
+    /// [`TRACE_CAPACITY`] entries).
+    ///
+    /// | environment | α_θ | α_w | λ | β (entropy) |
+    /// |---|---|---|---|---|
+    /// | gridworld | 0.5 | 0.2 | 0.8 | 0 |
+    /// | cat-monsters | 0.1 | 0.1 | 0.8 | 0.3 |
+    /// | cliff-walking | 0.05 | 0.3 | 0.8 | 1 |
+    /// | acrobot | 0.06 | 0.2 | 0.8 | 0 |
+    pub const fn for_env(id: EnvId) -> Self {
+        let (alpha_policy, alpha_value, lambda, entropy) = match id {
+            EnvId::Gridworld => (0.5, 0.2, 0.8, 0.0),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.8, 0.3),
+            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.05, 0.3, 0.8, 1.0),
+            EnvId::Acrobot => (0.06, 0.2, 0.8, 0.0),
+        };
+        Self {
+            gamma: learning_gamma(id),
+            alpha_policy,
+            alpha_value,
+            lambda,
+            trace_threshold: 0.01,
+            entropy,
+            schedule: Schedule::Constant,
+        }
+    }
+
     /// Checks every field.
     ///
     /// # Errors
@@ -105,6 +167,7 @@ impl ActorCriticLambdaConfig {
             self.gamma,
             self.alpha_policy,
             self.alpha_value,
+            self.entropy,
             self.schedule,
         )?;
         if !(0.0..=1.0).contains(&self.lambda) {
@@ -185,7 +248,7 @@ where
 /// use tinyrl::env::GRIDWORLD;
 /// use tinyrl::features::OneHot;
 /// use tinyrl::policy::{Learner, Linear, Schedule};
-/// let config = ActorCriticConfig { gamma: 0.95, alpha_policy: 0.5, alpha_value: 0.5, schedule: Schedule::Constant };
+/// let config = ActorCriticConfig { gamma: 0.95, alpha_policy: 0.5, alpha_value: 0.5, entropy: 0.0, schedule: Schedule::Constant };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = ActorCritic::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
 /// let mut rng = tinyrl::rng::seeded(0);
@@ -307,6 +370,10 @@ impl<S, F: Features<S>> Online<S> for ActorCritic<'_, F> {
             self.value.step(x, alpha_w * delta);
             self.policy
                 .step(x, action, p, alpha_theta * self.discount * delta);
+            if self.config.entropy > 0.0 {
+                let scale = alpha_theta * self.discount * self.config.entropy;
+                self.policy.entropy_step(x, p, scale);
+            }
         }
         let losses = (
             policy_loss(self.discount * delta, p[action.min(MAX_ACTIONS - 1)]),
@@ -341,6 +408,9 @@ impl<E: Environment, F: Features<E::State>> Learner<E> for ActorCritic<'_, F> {
         run_online(self, env, rng)
     }
 }
+
+/// A trace capacity that the default settings never fill on the bundled environments.
+pub const TRACE_CAPACITY: usize = 256;
 
 /// One feature's eligibility: its critic trace and one actor trace per action.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -419,7 +489,7 @@ impl<const N: usize> Traces<N> {
 /// use tinyrl::policy::{Learner, Linear, Schedule};
 /// let config = ActorCriticLambdaConfig {
 ///     gamma: 0.95, alpha_policy: 0.5, alpha_value: 0.5, lambda: 0.8,
-///     trace_threshold: 1e-3, schedule: Schedule::Constant,
+///     trace_threshold: 1e-3, entropy: 0.0, schedule: Schedule::Constant,
 /// };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = ActorCriticLambda::<_, 64>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
@@ -564,6 +634,12 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
         let decay = (gamma * self.config.lambda) as f32;
         let threshold = self.config.trace_threshold as f32;
         let features = self.policy.num_features();
+        if self.config.entropy > 0.0 {
+            let scale = self.config.alpha_policy * self.multiplier / n
+                * self.discount
+                * self.config.entropy;
+            self.policy.entropy_step(x, p, scale);
+        }
         let (w, theta) = (self.value.weights_mut(), self.policy.weights_mut());
         let entries = &mut self.traces.entries;
         let mut k = 0;
@@ -636,6 +712,7 @@ mod tests {
             alpha_value: 0.3,
             lambda,
             trace_threshold: 0.0,
+            entropy: 0.0,
             schedule: Schedule::Constant,
         }
     }
@@ -649,6 +726,7 @@ mod tests {
             gamma: one.gamma,
             alpha_policy: one.alpha_policy,
             alpha_value: one.alpha_value,
+            entropy: 0.0,
             schedule: one.schedule,
         };
         let features = OneHot::new(&GRIDWORLD);
@@ -672,6 +750,7 @@ mod tests {
             gamma: 0.5,
             alpha_policy: 0.0,
             alpha_value: 1.0,
+            entropy: 0.0,
             schedule: Schedule::Constant,
         };
         let mut ac =

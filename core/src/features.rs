@@ -88,6 +88,16 @@ pub struct TileShape {
     pub table_size: u32,
 }
 
+impl TileShape {
+    /// The default for Acrobot: 8 tilings of 6 tiles per dimension (Sutton's 1996 Acrobot
+    /// used 6 intervals per dimension) hashed into 16384 entries.
+    pub const ACROBOT: TileShape = TileShape {
+        tilings: 8,
+        tiles: 6,
+        table_size: 16384,
+    };
+}
+
 /// Why a [`TileShape`] was refused.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TileError {

@@ -17,7 +17,7 @@
 //! Weight storage is anything that is `AsRef<[f32]>` (and `AsMut` to learn): a slice the caller
 //! owns, a const-generic array, or a `Vec` on a host.
 
-use crate::env::{Cell, Environment, Episode, StepError};
+use crate::env::{Cell, EnvId, Environment, Episode, StepError};
 use crate::features::{Features, OneHot};
 use crate::model::TabularPolicy;
 use core::fmt;
@@ -47,6 +47,8 @@ pub enum LearnError {
     DecayFactor(f64),
     /// A step schedule must decay every 1 or more episodes.
     DecayEvery,
+    /// The entropy coefficient must be finite and non-negative.
+    Entropy(f64),
     /// The trace threshold must be finite and non-negative.
     TraceThreshold(f64),
     /// The number of actions must be 1 to [`MAX_ACTIONS`].
@@ -73,6 +75,10 @@ impl fmt::Display for LearnError {
                 write!(f, "decay factor {x} is not allowed: it must be in (0, 1]")
             }
             Self::DecayEvery => f.write_str("decay every 0 episodes is not allowed: at least 1"),
+            Self::Entropy(x) => write!(
+                f,
+                "entropy coefficient {x} is not allowed: it must be finite and non-negative"
+            ),
             Self::TraceThreshold(x) => write!(
                 f,
                 "trace threshold {x} is not allowed: it must be finite and non-negative"
@@ -142,15 +148,33 @@ impl Schedule {
     }
 }
 
+/// The discount the study used for learning in each environment: 0.95 on the 687-Gridworld
+/// (its planning γ is 0.99), 0.925 on Cat vs Monsters, 0.9 on Cliff Walking, 1 on Acrobot.
+///
+/// ```
+/// use tinyrl::env::EnvId;
+/// assert_eq!(tinyrl::policy::learning_gamma(EnvId::Gridworld), 0.95);
+/// ```
+pub const fn learning_gamma(id: EnvId) -> f64 {
+    match id {
+        EnvId::Gridworld => 0.95,
+        _ => id.default_gamma(),
+    }
+}
+
 /// Checks the hyperparameters every learner shares.
 pub(crate) fn check_common(
     gamma: f64,
     alpha_policy: f64,
     alpha_value: f64,
+    entropy: f64,
     schedule: Schedule,
 ) -> Result<(), LearnError> {
     if !(gamma > 0.0 && gamma <= 1.0) {
         return Err(LearnError::Gamma(gamma));
+    }
+    if !(entropy >= 0.0 && entropy.is_finite()) {
+        return Err(LearnError::Entropy(entropy));
     }
     for (name, value) in [("alpha_policy", alpha_policy), ("alpha_value", alpha_value)] {
         if !(value >= 0.0 && value.is_finite()) {
@@ -311,6 +335,29 @@ impl<W: AsRef<[f32]> + AsMut<[f32]>> SoftmaxPolicy<W> {
         for (b, &p) in probabilities.iter().enumerate().take(self.actions) {
             let indicator = if b == action { 1.0 } else { 0.0 };
             let delta = scale * (indicator - p);
+            let block = &mut theta[b * features..(b + 1) * features];
+            for &i in active {
+                if let Some(w) = block.get_mut(i as usize) {
+                    nudge(w, delta);
+                }
+            }
+        }
+    }
+
+    /// θ ← θ + scale · ∇H(π(· | x)), the gradient of the policy's entropy, given
+    /// `probabilities` = π(· | x): ∂H/∂h_b = −π_b·(ln π_b + H).
+    pub fn entropy_step(&mut self, active: &[u32], probabilities: &ActionValues, scale: f64) {
+        let scale = finite_scale(scale);
+        let features = self.features;
+        let actions = self.actions;
+        let log = |p: f64| libm::log(p.max(f64::MIN_POSITIVE));
+        let entropy: f64 = -probabilities[..actions]
+            .iter()
+            .map(|&p| p * log(p))
+            .sum::<f64>();
+        let theta = self.theta.as_mut();
+        for (b, &p) in probabilities.iter().enumerate().take(actions) {
+            let delta = scale * (-p * (log(p) + entropy));
             let block = &mut theta[b * features..(b + 1) * features];
             for &i in active {
                 if let Some(w) = block.get_mut(i as usize) {

@@ -7,7 +7,7 @@
 //! ```text
 //! δ ← G_t − v(S_t)
 //! w ← w + (α_w / n) · δ · ∇v(S_t)
-//! θ ← θ + (α_θ / n) · γ^t · δ · ∇ln π(A_t | S_t)
+//! θ ← θ + (α_θ / n) · γ^t · (δ · ∇ln π(A_t | S_t) + β · ∇H(π(· | S_t)))
 //! ```
 //!
 //! where n is the number of active features of S_t. On truncation the return is completed
@@ -15,11 +15,11 @@
 //! is not. A buffer of `N` steps that fills up cuts the episode there, treated as a
 //! truncation, and the episode's statistics say so.
 
-use crate::env::{Environment, Episode, StepError};
+use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::Features;
 use crate::policy::{
     EpisodeStats, LearnError, Learner, Linear, LinearValue, Schedule, SoftmaxPolicy, check_common,
-    linear_pair, policy_loss,
+    learning_gamma, linear_pair, policy_loss,
 };
 use rand_core::RngCore;
 
@@ -32,11 +32,43 @@ pub struct ReinforceConfig {
     pub alpha_policy: f64,
     /// Baseline step size α_w (divided by the number of active features), ≥ 0.
     pub alpha_value: f64,
+    /// Entropy regularisation β ≥ 0 (CleanRL's `ent_coef`): the policy step also climbs
+    /// β·∇H(π(·|S)), which keeps the policy from turning deterministic before it has found
+    /// the goal. 0 is the plain algorithm.
+    pub entropy: f64,
     /// How both step sizes change over episodes.
     pub schedule: Schedule,
 }
 
 impl ReinforceConfig {
+    /// Tuned defaults for each bundled environment (γ is the study's for learning: 0.95 on
+    /// the 687-Gridworld, 0.925 on Cat vs Monsters, 0.9 on Cliff Walking, 1 on Acrobot). The
+    /// grid worlds use [`crate::features::OneHot`], Acrobot [`TileShape::ACROBOT`].
+    ///
+    /// | environment | α_θ | α_w | β (entropy) | schedule |
+    /// |---|---|---|---|---|
+    /// | gridworld | 0.1 | 0.3 | 0 | constant |
+    /// | cat-monsters | 0.05 | 0.1 | 0.3 | constant |
+    /// | cliff-walking | 0.02 | 0.05 | 0.3 | constant |
+    /// | acrobot | 0.01 | 0.05 | 0 | constant |
+    ///
+    /// [`TileShape::ACROBOT`]: crate::features::TileShape::ACROBOT
+    pub const fn for_env(id: EnvId) -> Self {
+        let (alpha_policy, alpha_value, entropy) = match id {
+            EnvId::Gridworld => (0.1, 0.3, 0.0),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.05, 0.1, 0.3),
+            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.02, 0.05, 0.3),
+            EnvId::Acrobot => (0.01, 0.05, 0.0),
+        };
+        Self {
+            gamma: learning_gamma(id),
+            alpha_policy,
+            alpha_value,
+            entropy,
+            schedule: Schedule::Constant,
+        }
+    }
+
     /// Checks every field.
     ///
     /// # Errors
@@ -47,6 +79,7 @@ impl ReinforceConfig {
             self.gamma,
             self.alpha_policy,
             self.alpha_value,
+            self.entropy,
             self.schedule,
         )
     }
@@ -68,7 +101,7 @@ struct Stored<S> {
 /// use tinyrl::features::OneHot;
 /// use tinyrl::policy::{Learner, Schedule};
 /// use tinyrl::reinforce::{Reinforce, ReinforceConfig};
-/// let config = ReinforceConfig { gamma: 0.95, alpha_policy: 0.1, alpha_value: 0.1, schedule: Schedule::Constant };
+/// let config = ReinforceConfig { gamma: 0.95, alpha_policy: 0.1, alpha_value: 0.1, entropy: 0.0, schedule: Schedule::Constant };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = Reinforce::<_, _, 1000>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
 /// let mut rng = tinyrl::rng::seeded(0);
@@ -193,6 +226,10 @@ where
                 let action = usize::from(stored.action);
                 self.policy
                     .step(&x, action, &p, alpha_theta / n * discount * delta);
+                if self.config.entropy > 0.0 {
+                    let scale = alpha_theta / n * discount * self.config.entropy;
+                    self.policy.entropy_step(&x, &p, scale);
+                }
                 stats.value_loss += 0.5 * delta * delta;
                 stats.policy_loss += policy_loss(discount * delta, p[action]);
             }
@@ -218,6 +255,7 @@ mod tests {
             gamma: 0.9,
             alpha_policy: 0.1,
             alpha_value: 0.1,
+            entropy: 0.0,
             schedule: Schedule::Constant,
         }
     }

@@ -1,0 +1,350 @@
+//! The linear learners: properties of features, policy and updates, and learning thresholds on
+//! the grid worlds judged by exact policy evaluation against value iteration (median over 5
+//! seeds `rng::stream(0, run)`, default hyperparameters).
+//!
+//! Acrobot thresholds are in `learners_acrobot.rs`.
+
+use proptest::prelude::*;
+use tinyrl::actor_critic::{
+    ActorCritic, ActorCriticConfig, ActorCriticLambda, ActorCriticLambdaConfig, Ending,
+    TRACE_CAPACITY,
+};
+use tinyrl::env::{
+    AcrobotState, Action, CAT_MONSTERS, CLIFF_WALKING, Cell, EnvId, Environment, GRIDWORLD,
+    GridWorld, StartRule,
+};
+use tinyrl::features::{Features, OneHot, TileCoder, TileShape};
+use tinyrl::model::{TabularModel, Tolerance, evaluate_policy, value_iteration};
+use tinyrl::policy::{
+    GridPolicy, Learner, Linear, MAX_ACTIONS, Mode, SoftmaxPolicy, learning_gamma, softmax,
+};
+use tinyrl::reinforce::{Reinforce, ReinforceConfig};
+
+const SEEDS: u64 = 5;
+const EPISODES: u32 = 2000;
+
+#[derive(Clone, Copy, Debug)]
+enum Algo {
+    Reinforce,
+    ActorCritic,
+    ActorCriticLambda,
+}
+
+fn train<L: Learner<GridWorld>>(learner: &mut L, env: &GridWorld, run: u64) -> Vec<f32> {
+    let mut rng = tinyrl::rng::stream(0, run);
+    for _ in 0..EPISODES {
+        learner.train_episode(env, &mut rng).unwrap();
+    }
+    learner.policy().weights().to_vec()
+}
+
+/// Trains `algo` with the defaults for `id` on `env` (the training starts) and returns the
+/// policy weights.
+fn train_grid(id: EnvId, env: &GridWorld, algo: Algo, run: u64) -> Vec<f32> {
+    let features = OneHot::new(id.grid().unwrap());
+    let n = features.num_features();
+    let (mut theta, mut w) = (vec![0.0f32; 4 * n], vec![0.0f32; n]);
+    match algo {
+        Algo::Reinforce => {
+            let config = ReinforceConfig::for_env(id);
+            let mut l = Box::new(
+                Reinforce::<_, _, 1000>::new(config, features, 4, &mut theta, &mut w).unwrap(),
+            );
+            train(&mut *l, env, run)
+        }
+        Algo::ActorCritic => {
+            let config = ActorCriticConfig::for_env(id);
+            let mut l = ActorCritic::new(config, features, 4, &mut theta, &mut w).unwrap();
+            train(&mut l, env, run)
+        }
+        Algo::ActorCriticLambda => {
+            let config = ActorCriticLambdaConfig::for_env(id);
+            let mut l = Box::new(
+                ActorCriticLambda::<_, TRACE_CAPACITY>::new(
+                    config, features, 4, &mut theta, &mut w,
+                )
+                .unwrap(),
+            );
+            train(&mut *l, env, run)
+        }
+    }
+}
+
+/// V* of `grid` at γ.
+fn v_star(grid: &GridWorld, gamma: f64) -> Vec<f64> {
+    let mut v = vec![0.0; grid.num_states()];
+    assert!(
+        value_iteration(grid, gamma, Tolerance::default(), &mut v)
+            .unwrap()
+            .converged
+    );
+    v
+}
+
+/// The exact value of the greedy policy of `theta` in every state (−∞ where it does not
+/// converge, i.e. never terminates from there at γ = 1 — not the case for γ < 1).
+fn greedy_values(grid: &GridWorld, gamma: f64, theta: &[f32]) -> Vec<f64> {
+    let policy = SoftmaxPolicy::new(theta, 4).unwrap();
+    let greedy = GridPolicy::new(OneHot::new(grid), &policy, Mode::Greedy);
+    let mut v = vec![0.0; grid.num_states()];
+    evaluate_policy(grid, gamma, &greedy, Tolerance::default(), &mut v).unwrap();
+    v
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
+/// Greedy exact values at the start, one per seed.
+fn start_values(id: EnvId, env: &GridWorld, algo: Algo) -> Vec<f64> {
+    let grid = id.grid().unwrap();
+    let gamma = learning_gamma(id);
+    (0..SEEDS)
+        .map(|run| greedy_values(grid, gamma, &train_grid(id, env, algo, run))[grid.start_index()])
+        .collect()
+}
+
+#[test]
+fn gridworld_value_iteration_gives_the_published_v_star() {
+    let v = v_star(&GRIDWORLD, 0.95);
+    assert!((v[GRIDWORLD.start_index()] - 6.3930).abs() < 1e-4);
+}
+
+fn gridworld_reaches_98_percent(algo: Algo) {
+    let target = 0.98 * v_star(&GRIDWORLD, 0.95)[GRIDWORLD.start_index()];
+    let values = start_values(EnvId::Gridworld, &GRIDWORLD, algo);
+    assert!(
+        median(values.clone()) >= target,
+        "{algo:?}: {values:?} vs {target}"
+    );
+}
+
+#[test]
+fn gridworld_reinforce() {
+    gridworld_reaches_98_percent(Algo::Reinforce);
+}
+
+#[test]
+fn gridworld_actor_critic() {
+    gridworld_reaches_98_percent(Algo::ActorCritic);
+}
+
+#[test]
+fn gridworld_actor_critic_lambda() {
+    gridworld_reaches_98_percent(Algo::ActorCriticLambda);
+}
+
+/// Cat vs Monsters: every seed ≥ 0.95·V*(start); the wall-bumping trap is worth −0.667.
+fn cat_monsters_escapes_the_trap(algo: Algo) {
+    let target = 0.95 * v_star(&CAT_MONSTERS, 0.925)[CAT_MONSTERS.start_index()];
+    let values = start_values(EnvId::CatMonsters, &CAT_MONSTERS, algo);
+    assert!(
+        values.iter().all(|&v| v >= target),
+        "{algo:?}: {values:?} vs {target}"
+    );
+}
+
+#[test]
+fn cat_monsters_actor_critic() {
+    cat_monsters_escapes_the_trap(Algo::ActorCritic);
+}
+
+#[test]
+fn cat_monsters_actor_critic_lambda() {
+    cat_monsters_escapes_the_trap(Algo::ActorCriticLambda);
+}
+
+/// Follows the deterministic greedy policy from `cell` on Cliff Walking; true if it reaches
+/// the goal within 100 moves.
+fn reaches_goal(theta: &[f32], mut cell: Cell) -> bool {
+    let policy = SoftmaxPolicy::new(theta, 4).unwrap();
+    let greedy = GridPolicy::new(OneHot::new(&CLIFF_WALKING), &policy, Mode::Greedy);
+    let mut rng = tinyrl::rng::seeded(0);
+    for _ in 0..100 {
+        let Some(action) = greedy.greedy_action(cell) else {
+            return CLIFF_WALKING.is_terminal(&cell);
+        };
+        cell = CLIFF_WALKING.step(&cell, action, &mut rng).unwrap().state;
+    }
+    CLIFF_WALKING.is_terminal(&cell)
+}
+
+/// Cliff Walking at γ 0.9, trained from uniform starts: the median seed's greedy policy
+/// reaches the goal from every cell and is worth ≥ −8.4 from the start (V* = −7.4581).
+fn cliff_walking_reaches_the_goal(algo: Algo) {
+    let v = v_star(&CLIFF_WALKING, 0.9);
+    assert!((v[CLIFF_WALKING.start_index()] - -7.4581).abs() < 1e-4);
+    let train = CLIFF_WALKING.with_start(StartRule::Uniform);
+    let mut outcomes: Vec<(f64, bool)> = (0..SEEDS)
+        .map(|run| {
+            let theta = train_grid(EnvId::CliffWalking, &train, algo, run);
+            let start = greedy_values(&CLIFF_WALKING, 0.9, &theta)[CLIFF_WALKING.start_index()];
+            let everywhere = (0..CLIFF_WALKING.num_states())
+                .filter_map(|s| CLIFF_WALKING.cell_of(s))
+                .all(|cell| reaches_goal(&theta, cell));
+            (start, everywhere)
+        })
+        .collect();
+    outcomes.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (value, everywhere) = outcomes[outcomes.len() / 2];
+    assert!(everywhere && value >= -8.4, "{algo:?}: {outcomes:?}");
+}
+
+#[test]
+fn cliff_walking_actor_critic() {
+    cliff_walking_reaches_the_goal(Algo::ActorCritic);
+}
+
+#[test]
+fn cliff_walking_actor_critic_lambda() {
+    cliff_walking_reaches_the_goal(Algo::ActorCriticLambda);
+}
+
+#[test]
+fn a_learned_greedy_policy_names_real_actions() {
+    let theta = train_grid(EnvId::Gridworld, &GRIDWORLD, Algo::ActorCritic, 0);
+    let policy = SoftmaxPolicy::new(&theta[..], 4).unwrap();
+    let greedy = GridPolicy::new(OneHot::new(&GRIDWORLD), &policy, Mode::Greedy);
+    // Next to the goal, the greedy policy steps into it.
+    assert_eq!(
+        greedy.greedy_action(Cell::new(3, 4)),
+        Some(Action::Down as usize)
+    );
+    assert_eq!(greedy.greedy_action(Cell::new(4, 4)), None);
+}
+
+fn tile_coder() -> impl Strategy<Value = TileCoder> {
+    (1u32..=32, 1u32..=20, 0u32..100_000).prop_map(|(tilings, tiles, extra)| {
+        TileCoder::new(TileShape {
+            tilings,
+            tiles,
+            table_size: tilings + extra,
+        })
+        .unwrap()
+    })
+}
+
+fn any_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        any::<f64>(),
+        -20.0..20.0f64,
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY)
+    ]
+}
+
+proptest! {
+    #[test]
+    fn softmax_is_a_distribution_for_any_weights(
+        theta in prop::collection::vec(any::<f32>().prop_filter("finite", |x| x.is_finite()), 3 * 16),
+        active in prop::collection::vec(0u32..20, 0..32),
+    ) {
+        let policy = SoftmaxPolicy::new(&theta[..], 3).unwrap();
+        let p = policy.probabilities(&active);
+        prop_assert!(p.iter().all(|x| x.is_finite() && *x >= 0.0));
+        prop_assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        prop_assert!(policy.greedy(&active) < 3);
+    }
+
+    #[test]
+    fn softmax_of_any_preferences_is_a_distribution(h in prop::array::uniform8(any_f64()), n in 1usize..=MAX_ACTIONS) {
+        let p = softmax(&h, n);
+        prop_assert!(p.iter().all(|x| x.is_finite() && *x >= 0.0));
+        prop_assert!((p[..n].iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tile_indices_stay_in_the_table(
+        coder in tile_coder(),
+        s in (any_f64(), any_f64(), any_f64(), any_f64()),
+    ) {
+        let state = AcrobotState { theta1: s.0, theta2: s.1, omega1: s.2, omega2: s.3 };
+        let active = coder.active(&state);
+        prop_assert_eq!(active.len(), coder.shape().tilings as usize);
+        prop_assert!(active.iter().all(|&i| i < coder.shape().table_size));
+    }
+
+    #[test]
+    fn an_update_from_finite_inputs_never_makes_nan(
+        theta in prop::collection::vec(-1e30f32..1e30, 4 * 23),
+        w in prop::collection::vec(-1e30f32..1e30, 23),
+        reward in -1e300f64..1e300,
+        alpha in 0.0f64..1e300,
+        lambda in 0.0f64..=1.0,
+        action in 0usize..4,
+        (s, t) in (0usize..23, 0usize..23),
+        ending in prop_oneof![Just(Ending::Continues), Just(Ending::Terminated), Just(Ending::Truncated)],
+    ) {
+        let (mut theta, mut w) = (theta, w);
+        let config = ActorCriticLambdaConfig {
+            gamma: 0.9, alpha_policy: alpha, alpha_value: alpha, lambda,
+            trace_threshold: 0.0, entropy: 0.5, schedule: tinyrl::policy::Schedule::Constant,
+        };
+        let features = OneHot::new(&GRIDWORLD);
+        let mut learner = ActorCriticLambda::<_, 8>::new(config, features, 4, &mut theta, &mut w).unwrap();
+        let (s, t) = (GRIDWORLD.cell_of(s).unwrap(), GRIDWORLD.cell_of(t).unwrap());
+        learner.begin_episode();
+        for _ in 0..3 {
+            let (pl, vl) = learner.update(&s, action, reward, &t, ending);
+            prop_assert!(!pl.is_nan() && !vl.is_nan());
+        }
+        prop_assert!(learner.policy().weights().iter().all(|x| !x.is_nan()));
+        prop_assert!(learner.value().weights().iter().all(|x| !x.is_nan()));
+    }
+}
+
+/// Same seed, same weights, bit for bit — for each algorithm.
+#[test]
+fn the_same_seed_gives_the_same_weights_bit_for_bit() {
+    for algo in [Algo::Reinforce, Algo::ActorCritic, Algo::ActorCriticLambda] {
+        let bits = |theta: Vec<f32>| theta.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let short = |run| {
+            let features = OneHot::new(&CAT_MONSTERS);
+            let (mut theta, mut w) = (vec![0.0f32; 4 * 21], vec![0.0f32; 21]);
+            let mut rng = tinyrl::rng::stream(7, run);
+            let id = EnvId::CatMonsters;
+            for _ in 0..50 {
+                match algo {
+                    Algo::Reinforce => {
+                        let mut l = Reinforce::<_, _, 1000>::new(
+                            ReinforceConfig::for_env(id),
+                            features,
+                            4,
+                            &mut theta,
+                            &mut w,
+                        )
+                        .unwrap();
+                        l.train_episode(&CAT_MONSTERS, &mut rng).unwrap();
+                    }
+                    Algo::ActorCritic => {
+                        let mut l = ActorCritic::new(
+                            ActorCriticConfig::for_env(id),
+                            features,
+                            4,
+                            &mut theta,
+                            &mut w,
+                        )
+                        .unwrap();
+                        l.train_episode(&CAT_MONSTERS, &mut rng).unwrap();
+                    }
+                    Algo::ActorCriticLambda => {
+                        let mut l = ActorCriticLambda::<_, 64>::new(
+                            ActorCriticLambdaConfig::for_env(id),
+                            features,
+                            4,
+                            &mut theta,
+                            &mut w,
+                        )
+                        .unwrap();
+                        l.train_episode(&CAT_MONSTERS, &mut rng).unwrap();
+                    }
+                }
+            }
+            theta
+        };
+        assert_eq!(bits(short(1)), bits(short(1)), "{algo:?}");
+        assert_ne!(bits(short(1)), bits(short(2)), "{algo:?}");
+    }
+}
