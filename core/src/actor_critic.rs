@@ -73,13 +73,13 @@ impl ActorCriticConfig {
     /// | gridworld | 0.3 | 0.2 | 0 |
     /// | cat-monsters | 0.1 | 0.1 | 0.3 |
     /// | cliff-walking | 0.1 | 0.3 | 0.5 |
-    /// | acrobot | 0.1 | 0.1 | 0 |
+    /// | acrobot | 0.03 | 0.3 | 0 |
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, entropy) = match id {
             EnvId::Gridworld => (0.3, 0.2, 0.0),
             EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.3),
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.1, 0.3, 0.5),
-            EnvId::Acrobot => (0.1, 0.1, 0.0),
+            EnvId::Acrobot => (0.03, 0.3, 0.0),
         };
         Self {
             gamma: learning_gamma(id),

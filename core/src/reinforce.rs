@@ -50,7 +50,7 @@ impl ReinforceConfig {
     /// | gridworld | 0.1 | 0.3 | 0 | constant |
     /// | cat-monsters | 0.05 | 0.1 | 0.3 | constant |
     /// | cliff-walking | 0.02 | 0.05 | 0.3 | constant |
-    /// | acrobot | 0.01 | 0.05 | 0 | constant |
+    /// | acrobot | 0.0003 | 0.05 | 0 | constant |
     ///
     /// [`TileShape::ACROBOT`]: crate::features::TileShape::ACROBOT
     pub const fn for_env(id: EnvId) -> Self {
@@ -58,7 +58,7 @@ impl ReinforceConfig {
             EnvId::Gridworld => (0.1, 0.3, 0.0),
             EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.05, 0.1, 0.3),
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.02, 0.05, 0.3),
-            EnvId::Acrobot => (0.01, 0.05, 0.0),
+            EnvId::Acrobot => (0.0003, 0.05, 0.0),
         };
         Self {
             gamma: learning_gamma(id),
