@@ -13,6 +13,9 @@
 //!   one engine, [`env::GridWorld`], configured by an ASCII [`env::Layout`].
 //! - [`model`] — the grid worlds' exact transition distributions, with value iteration and exact
 //!   policy evaluation in `f64`: the ground truth every planner and learner is judged against.
+//! - [`mcts`] — Monte Carlo Tree Search over a caller-owned node pool: the study's UCT search,
+//!   and, as options, value normalisation, tree reuse, leaf evaluators, priors (PUCT) and
+//!   Bellman backups.
 //! - [`rng`] — uniform floats, bounded integers and per-run streams on top of `rand_core`.
 //!
 //! Three rules hold throughout:
@@ -56,5 +59,6 @@
 #![deny(missing_docs)]
 
 pub mod env;
+pub mod mcts;
 pub mod model;
 pub mod rng;
