@@ -293,6 +293,49 @@ impl<S: Copy> Node<S> {
     }
 }
 
+/// Shared statistics of one state in a transposition table: every node holding the state
+/// reads and writes the same value (see [`Tree::with_transpositions`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Entry {
+    visits: u32,
+    value: f32,
+}
+
+impl Entry {
+    /// An unused entry, for filling tables (usable in `const` context).
+    pub const VACANT: Entry = Entry {
+        visits: 0,
+        value: 0.0,
+    };
+
+    /// Backups that wrote this state.
+    pub fn visits(&self) -> u32 {
+        self.visits
+    }
+
+    /// The state's shared value.
+    pub fn value(&self) -> f64 {
+        f64::from(self.value)
+    }
+}
+
+/// A transposition table: caller-owned entries and the function that gives a state its
+/// entry's index (`None`, or an index past the table, for states that are not shared).
+pub struct Transpositions<'p, S> {
+    /// One entry per shared state.
+    pub table: &'p mut [Entry],
+    /// The index of a state's entry, e.g. a grid world's `index_of`.
+    pub key: &'p (dyn Fn(&S) -> Option<usize> + Sync),
+}
+
+impl<S> fmt::Debug for Transpositions<'_, S> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Transpositions")
+            .field("entries", &self.table.len())
+            .finish()
+    }
+}
+
 /// A search tree over a caller-owned pool of nodes.
 ///
 /// Slot 0 is always the root; nodes `0..len()` are the tree and the rest of the pool is free.
@@ -305,6 +348,7 @@ pub struct Tree<'p, S> {
     /// Smallest and largest action value seen, for [`Settings::normalize`].
     bounds: (f64, f64),
     limited: bool,
+    shared: Option<Transpositions<'p, S>>,
 }
 
 impl<'p, S: Copy + PartialEq> Tree<'p, S> {
@@ -322,15 +366,85 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
             len: 0,
             bounds: (f64::INFINITY, f64::NEG_INFINITY),
             limited: false,
+            shared: None,
         };
         tree.reset(root);
         Ok(tree)
+    }
+
+    /// A tree whose nodes share statistics by state through `shared` — for small discrete
+    /// state spaces. Every node reads a state's value from its entry, every backup through a
+    /// node writes it, and a newly added state already in the table takes its value instead
+    /// of a rollout. Under [`Backup::Bellman`] that turns the search into asynchronous value
+    /// iteration along the sampled trajectories (much like RTDP), so what one branch learns
+    /// about a state every branch uses. The table is cleared with the tree.
+    ///
+    /// # Errors
+    ///
+    /// [`MctsError::EmptyPool`] when `pool` is empty.
+    ///
+    /// ```
+    /// use tinyrl::env::{Cell, GRIDWORLD};
+    /// use tinyrl::mcts::{Backup, Entry, Mcts, Node, Settings, Transpositions, Tree};
+    /// let key = |c: &Cell| GRIDWORLD.index_of(*c);
+    /// let mut table = [Entry::VACANT; 23];
+    /// let mut pool = vec![Node::vacant(Cell::new(0, 0)); 2000];
+    /// let shared = Transpositions { table: &mut table, key: &key };
+    /// let mut tree = Tree::with_transpositions(&mut pool, shared, GRIDWORLD.start_cell())?;
+    /// let settings = Settings { budget: 2000, backup: Backup::Bellman, ..Settings::default() };
+    /// let result = Mcts::new(&GRIDWORLD, settings)?.search(&mut tree, &mut tinyrl::rng::seeded(0))?;
+    /// assert!(result.action == 1 || result.action == 2); // right or down, towards the goal
+    /// # Ok::<(), tinyrl::mcts::MctsError>(())
+    /// ```
+    pub fn with_transpositions(
+        pool: &'p mut [Node<S>],
+        shared: Transpositions<'p, S>,
+        root: S,
+    ) -> Result<Self, MctsError> {
+        let mut tree = Self::new(pool, root)?;
+        tree.shared = Some(shared);
+        tree.reset(root);
+        Ok(tree)
+    }
+
+    /// The shared entry of `state`, if the tree has a table and the state a slot in it.
+    fn entry(&self, state: &S) -> Option<Entry> {
+        let shared = self.shared.as_ref()?;
+        shared.table.get((shared.key)(state)?).copied()
+    }
+
+    /// The value of a node: its state's shared value when there is one, else its own.
+    fn value_of(&self, node: &Node<S>) -> f64 {
+        match self.entry(&node.state) {
+            Some(e) if e.visits > 0 => e.value(),
+            _ => node.value(),
+        }
+    }
+
+    /// Writes `value` as the shared value of `state` (a running mean of returns, or the
+    /// latest Bellman value when `replace`).
+    fn share(&mut self, state: &S, value: f64, replace: bool) {
+        let Some(shared) = self.shared.as_mut() else {
+            return;
+        };
+        if let Some(e) = (shared.key)(state).and_then(|k| shared.table.get_mut(k)) {
+            e.visits = e.visits.saturating_add(1);
+            let v = f64::from(e.value);
+            e.value = if replace {
+                value as f32
+            } else {
+                (v + (value - v) / f64::from(e.visits)) as f32
+            };
+        }
     }
 
     /// Drops the whole tree and starts again from `root`.
     pub fn reset(&mut self, root: S) {
         self.pool[0] = Node::vacant(root);
         self.len = 1;
+        if let Some(shared) = self.shared.as_mut() {
+            shared.table.fill(Entry::VACANT);
+        }
         self.bounds = (f64::INFINITY, f64::NEG_INFINITY);
         self.limited = false;
     }
@@ -414,6 +528,9 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
             return false;
         };
         self.compact(root as u32);
+        if let Some(shared) = self.shared.as_mut() {
+            shared.table.fill(Entry::VACANT);
+        }
         self.bounds = (f64::INFINITY, f64::NEG_INFINITY);
         self.limited = false;
         true
@@ -852,7 +969,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             };
             stats.visits[a] = stats.visits[a].saturating_add(child.visits);
             weights[a] += w;
-            stats.values[a] += w * (child.reward() + self.settings.gamma * child.value());
+            stats.values[a] += w * (child.reward() + self.settings.gamma * tree.value_of(child));
             stats.tail = c;
             c = child.next_sibling;
         }
@@ -966,6 +1083,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             }
             let rest = if step.terminated {
                 0.0
+            } else if let Some(e) = tree.entry(&step.state).filter(|e| e.visits > 0) {
+                e.value()
             } else {
                 let remaining = s.depth - depth;
                 self.evaluator
@@ -1012,6 +1131,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                     g = best;
                 }
             }
+            let state = tree.pool[index as usize].state;
+            tree.share(&state, g, bellman);
             g = reward + self.settings.gamma * g;
         }
     }

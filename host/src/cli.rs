@@ -28,6 +28,12 @@ pub enum Command {
     Model(commands::model::Args),
     /// Step an environment through a list of actions and print every transition.
     Rollout(commands::rollout::Args),
+    /// Play episodes acting by MCTS at every step: returns and root estimates.
+    Mcts(commands::mcts::Args),
+    /// The study's Figures 2-9: MCTS over a range of budgets or depths, CSV, JSON and SVG.
+    Sweep(commands::sweep::Args),
+    /// The study's Algorithm 4: MCTS from every state of a grid world against value iteration.
+    Policy(commands::policy::Args),
 }
 
 impl Command {
@@ -37,6 +43,9 @@ impl Command {
             Command::Solve(args) => commands::solve::run(args, out),
             Command::Model(args) => commands::model::run(args, out),
             Command::Rollout(args) => commands::rollout::run(args, out),
+            Command::Mcts(args) => commands::mcts::run(args, out),
+            Command::Sweep(args) => commands::sweep::run(args, out),
+            Command::Policy(args) => commands::policy::run(args, out),
         }
     }
 }

@@ -10,6 +10,7 @@ mod cli;
 pub mod commands;
 pub mod grid_view;
 pub mod output;
+pub mod planning;
 pub mod plot;
 pub mod runs;
 

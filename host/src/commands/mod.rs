@@ -1,6 +1,9 @@
 //! One module per subcommand: a clap `Args` struct and `run(args, out)`.
 
 pub mod envs;
+pub mod mcts;
 pub mod model;
+pub mod policy;
 pub mod rollout;
 pub mod solve;
+pub mod sweep;

@@ -1,0 +1,256 @@
+//! `tinyrl sweep`: the study's Figures 2–9 — MCTS over a range of budgets or depths, several
+//! runs each, with the estimated V(S0) beside the true value of the policy followed.
+//!
+//! What is computed per (value, run), run r using streams derived from (seed, value index ·
+//! runs + r):
+//! - **estimated V(S0)**: the root estimate of one search from the start state, the study's
+//!   figure;
+//! - **true value**: for the grids, the exact value at the start of the policy that policy
+//!   finding (one search per state) produces at that setting, by exact policy evaluation;
+//!   for Acrobot, the return of one episode acting by MCTS at every step.
+
+use crate::planning::{Plan, SearchArgs, Workspace, find_policy, play_episode, search_once};
+use crate::plot::{Band, BandChart, write_band_chart};
+use crate::{args, output, runs};
+use serde::Serialize;
+use std::io::Write;
+use std::path::PathBuf;
+use tinyrl::env::{Acrobot, EnvId};
+use tinyrl::model::TabularModel;
+
+/// The parameter a sweep varies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Vary {
+    Budget,
+    Depth,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Environment (see `tinyrl envs`).
+    #[arg(long, value_name = "ID", value_parser = args::env_id)]
+    pub env: EnvId,
+    /// The parameter to vary.
+    #[arg(long, value_enum)]
+    pub vary: Vary,
+    /// Its values, comma-separated whole numbers ≥ 1.
+    #[arg(long, value_name = "V1,V2,…", value_parser = |t: &str| args::list(t, args::count))]
+    pub values: Vec<u32>,
+    /// Runs per value.
+    #[arg(long, value_name = "N", default_value_t = 5, value_parser = args::count)]
+    pub runs: u32,
+    /// Directory for sweep-ENV-VARY.{csv,json,svg}.
+    #[arg(long, value_name = "DIR", default_value = "results")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub search: SearchArgs,
+}
+
+#[derive(Serialize, Clone)]
+struct Row {
+    value: u32,
+    run: u32,
+    v_root: f64,
+    v_policy: f64,
+}
+
+#[derive(Serialize)]
+struct Summary {
+    value: u32,
+    v_root_mean: f64,
+    v_root_min: f64,
+    v_root_max: f64,
+    v_policy_mean: f64,
+    v_policy_min: f64,
+    v_policy_max: f64,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    env: &'static str,
+    vary: Vary,
+    runs: u32,
+    settings: Plan,
+    true_value: &'static str,
+    summary: Vec<Summary>,
+    rows: &'a [Row],
+}
+
+fn stats(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64, f64) {
+    let n = xs.clone().count().max(1) as f64;
+    (
+        xs.clone().sum::<f64>() / n,
+        xs.clone().fold(f64::INFINITY, f64::min),
+        xs.fold(f64::NEG_INFINITY, f64::max),
+    )
+}
+
+pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+    let base = args.search.resolve(args.env)?;
+    let plans: Vec<Plan> = args
+        .values
+        .iter()
+        .map(|&v| {
+            let mut search = args.search.clone();
+            match args.vary {
+                Vary::Budget => search.budget = Some(v),
+                Vary::Depth => search.depth = Some(v),
+            }
+            search.resolve(args.env)
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let runs_per = args.runs as usize;
+    let units = plans.len() * runs_per;
+    let acrobot = Acrobot::default();
+    let unit = |i: usize| -> anyhow::Result<Row> {
+        let plan = &plans[i / runs_per];
+        let seed = tinyrl::rng::stream(plan.seed, i as u64);
+        let (v_root, v_policy) = match args.env.grid() {
+            Some(world) => {
+                let start = world.start_cell();
+                let mut work = Workspace::new(world, plan, start);
+                let mut rng = seed;
+                let first = search_once(world, plan, &mut work, start, &mut rng)?;
+                // Each run's policy finding gets its own base seed.
+                let found = find_policy(world, plan, plan.seed ^ ((i as u64 + 1) << 32), false)?;
+                (first.root_value, found.values[world.start_index()])
+            }
+            None => {
+                let mut rng = seed;
+                let episode = play_episode(&acrobot, plan, &mut rng)?;
+                (episode.v_root_first, episode.total)
+            }
+        };
+        Ok(Row {
+            value: args.values[i / runs_per],
+            run: (i % runs_per) as u32,
+            v_root,
+            v_policy,
+        })
+    };
+    let rows: Vec<Row> = runs::parallel_map(units, "runs", unit)
+        .into_iter()
+        .collect::<anyhow::Result<_>>()?;
+    let true_value = if args.env.grid().is_some() {
+        "exact value at the start of the policy found by MCTS from every state"
+    } else {
+        "return of an episode acting by MCTS at every step"
+    };
+    let summary: Vec<Summary> = args
+        .values
+        .iter()
+        .enumerate()
+        .map(|(k, &value)| {
+            let chunk = &rows[k * runs_per..(k + 1) * runs_per];
+            let (rm, rl, rh) = stats(chunk.iter().map(|r| r.v_root));
+            let (pm, pl, ph) = stats(chunk.iter().map(|r| r.v_policy));
+            Summary {
+                value,
+                v_root_mean: rm,
+                v_root_min: rl,
+                v_root_max: rh,
+                v_policy_mean: pm,
+                v_policy_min: pl,
+                v_policy_max: ph,
+            }
+        })
+        .collect();
+    let vary = match args.vary {
+        Vary::Budget => "budget",
+        Vary::Depth => "depth",
+    };
+    let stem = format!("sweep-{}-{vary}", args.env);
+    let csv = output::csv_bytes(
+        &["value", "run", "v_root", "v_policy"],
+        rows.iter().map(|r| {
+            [
+                r.value.to_string(),
+                r.run.to_string(),
+                r.v_root.to_string(),
+                r.v_policy.to_string(),
+            ]
+        }),
+    )?;
+    output::write_atomic(&args.out.join(format!("{stem}.csv")), &csv)?;
+    output::write_json(
+        &args.out.join(format!("{stem}.json")),
+        &Report {
+            env: args.env.name(),
+            vary: args.vary,
+            runs: args.runs,
+            settings: base,
+            true_value,
+            summary,
+            rows: &rows,
+        },
+    )?;
+    let x: Vec<f64> = args.values.iter().map(|&v| f64::from(v)).collect();
+    let per_run = |f: fn(&Row) -> f64| -> Vec<Vec<f64>> {
+        (0..runs_per)
+            .map(|r| {
+                (0..plans.len())
+                    .map(|k| f(&rows[k * runs_per + r]))
+                    .collect()
+            })
+            .collect()
+    };
+    let policy_label = if args.env.grid().is_some() {
+        "true value of the MCTS policy (exact)"
+    } else {
+        "episode return of the MCTS policy"
+    };
+    let chart = BandChart {
+        title: format!(
+            "{}: return vs MCTS {vary} ({} runs; c={}, γ={}, {})",
+            args.env,
+            args.runs,
+            base.c,
+            base.gamma,
+            match args.vary {
+                Vary::Budget => format!("depth={}", base.depth),
+                Vary::Depth => format!("budget={}", base.budget),
+            }
+        ),
+        x_label: vary.to_string(),
+        y_label: "return from S0".into(),
+        log_x: args.vary == Vary::Budget,
+        series: vec![
+            Band::from_runs(
+                "estimated V(S0) (root estimate)",
+                x.clone(),
+                &per_run(|r| r.v_root),
+            ),
+            Band::from_runs(policy_label, x, &per_run(|r| r.v_policy)),
+        ],
+    };
+    write_band_chart(&args.out.join(format!("{stem}.svg")), &chart)?;
+    writeln!(
+        out,
+        "{}: MCTS {vary} sweep, {} runs each, {}",
+        args.env,
+        args.runs,
+        base.describe()
+    )?;
+    writeln!(
+        out,
+        "{vary:>8}  estimated V(S0) mean [min, max]   true value mean [min, max]"
+    )?;
+    for k in 0..plans.len() {
+        let chunk = &rows[k * runs_per..(k + 1) * runs_per];
+        let (rm, rl, rh) = stats(chunk.iter().map(|r| r.v_root));
+        let (pm, pl, ph) = stats(chunk.iter().map(|r| r.v_policy));
+        writeln!(
+            out,
+            "{:>8}  {rm:>9.3} [{rl:>8.3}, {rh:>8.3}]   {pm:>9.3} [{pl:>8.3}, {ph:>8.3}]",
+            args.values[k]
+        )?;
+    }
+    writeln!(out, "true value: {true_value}")?;
+    writeln!(
+        out,
+        "wrote {}",
+        args.out.join(format!("{stem}.{{csv,json,svg}}")).display()
+    )?;
+    Ok(())
+}

@@ -1,0 +1,522 @@
+//! MCTS in the host: the search options every MCTS command shares, the `study` and `best`
+//! presets, and the three things the commands do with a search — decide once, play an
+//! episode, find a policy for every state of a grid world.
+
+use crate::args;
+use anyhow::Context;
+use serde::Serialize;
+use tinyrl::env::{Acrobot, AcrobotState, Cell, EnvId, Environment, Episode, GridWorld};
+use tinyrl::mcts::{
+    Backup, Entry, Evaluator, Mcts, Node, OutcomeModel, RandomRollout, SearchResult, Settings,
+    Transpositions, Tree,
+};
+use tinyrl::model::{DeterministicPolicy, TabularModel, Tolerance, evaluate_policy};
+use tinyrl::rng::Xoshiro256PlusPlus;
+
+/// Which settings the options start from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// The study's parameters, from its figure captions.
+    Study,
+    /// The best settings found here (see the README's table).
+    Best,
+}
+
+/// The leaf value of a newly added state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Leaf {
+    /// A uniformly random rollout to the depth limit (the study).
+    Rollout,
+    /// Acrobot only: the pendulum's mechanical energy, scaled to steps of return.
+    Energy,
+    /// An upper bound on the return (optimism drives the search to unexplored states).
+    Optimistic,
+    /// Zero.
+    Zero,
+}
+
+/// How values are backed up.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackupArg {
+    /// Mean of Monte Carlo returns (the study).
+    MonteCarlo,
+    /// MaxUCT / DP-UCT Bellman backups.
+    Bellman,
+}
+
+/// The search options shared by `tinyrl mcts`, `sweep` and `policy`. Every option left out
+/// comes from the preset.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SearchArgs {
+    /// Start from the study's settings or from the best ones found here.
+    #[arg(long, value_enum, default_value = "study")]
+    pub preset: Preset,
+    /// Iterations per decision (≥ 1).
+    #[arg(long, value_name = "N", value_parser = args::count)]
+    pub budget: Option<u32>,
+    /// Depth limit from the root, tree plus rollout (≥ 1).
+    #[arg(long, value_name = "N", value_parser = args::count)]
+    pub depth: Option<u32>,
+    /// UCT exploration constant c (finite, ≥ 0).
+    #[arg(long, value_name = "C", value_parser = args::non_negative)]
+    pub c: Option<f64>,
+    /// Discount factor in (0, 1].
+    #[arg(long, value_name = "G", value_parser = args::gamma)]
+    pub gamma: Option<f64>,
+    /// Node pool capacity (≥ 1); default: enough never to fill.
+    #[arg(long, value_name = "N", value_parser = args::count)]
+    pub pool: Option<u32>,
+    /// Leaf value of new states.
+    #[arg(long, value_enum)]
+    pub leaf: Option<Leaf>,
+    /// Value backups.
+    #[arg(long, value_enum)]
+    pub backup: Option<BackupArg>,
+    /// Normalise action values to [0, 1] before adding the exploration term.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    pub normalize: Option<bool>,
+    /// Keep the subtree of the taken action for the next decision.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    pub reuse: Option<bool>,
+    /// Grids only: share statistics between nodes of the same state.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    pub transpositions: Option<bool>,
+    /// Grids only: weight outcomes by the model's probabilities in Bellman backups.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    pub model: Option<bool>,
+    /// Base seed; unit of work i (episode, run, state) uses stream (seed, i).
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// Fully resolved search settings, as printed in JSON.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Plan {
+    pub preset: Preset,
+    pub budget: u32,
+    pub depth: u32,
+    pub c: f64,
+    pub gamma: f64,
+    pub pool: u32,
+    pub leaf: Leaf,
+    pub backup: BackupArg,
+    pub normalize: bool,
+    pub reuse: bool,
+    pub transpositions: bool,
+    pub model: bool,
+    pub seed: u64,
+}
+
+/// The study's (c, γ, depth, budget) for each environment, from its figure captions.
+fn study(env: EnvId) -> (f64, f64, u32, u32) {
+    match env {
+        EnvId::Gridworld => (2.0, 0.99, 200, 10_000),
+        EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (5.0, 0.9, 50, 10_000),
+        EnvId::CatMonsters | EnvId::CatMonstersCs687 => (4.0, 0.925, 200, 10_000),
+        EnvId::Acrobot => (2.0, 1.0, 100, 500),
+    }
+}
+
+impl SearchArgs {
+    /// The preset for `env` with every given option applied.
+    ///
+    /// # Errors
+    ///
+    /// A usage error for an option the environment cannot take.
+    pub fn resolve(&self, env: EnvId) -> anyhow::Result<Plan> {
+        let (c, gamma, depth, budget) = study(env);
+        let grid = env.grid().is_some();
+        let mut plan = Plan {
+            preset: self.preset,
+            budget,
+            depth,
+            c,
+            gamma,
+            pool: 0,
+            leaf: Leaf::Rollout,
+            backup: BackupArg::MonteCarlo,
+            normalize: false,
+            reuse: false,
+            transpositions: false,
+            model: false,
+            seed: self.seed,
+        };
+        if self.preset == Preset::Best {
+            if grid {
+                plan.backup = BackupArg::Bellman;
+                plan.leaf = Leaf::Optimistic;
+                plan.transpositions = true;
+                plan.model = true;
+                plan.c = best_grid_c(env);
+            } else {
+                plan.leaf = Leaf::Energy;
+                plan.reuse = true;
+                plan.normalize = true;
+                plan.c = 0.5;
+            }
+        }
+        plan.budget = self.budget.unwrap_or(plan.budget);
+        plan.depth = self.depth.unwrap_or(plan.depth);
+        plan.c = self.c.unwrap_or(plan.c);
+        plan.gamma = self.gamma.unwrap_or(plan.gamma);
+        plan.leaf = self.leaf.unwrap_or(plan.leaf);
+        plan.backup = self.backup.unwrap_or(plan.backup);
+        plan.normalize = self.normalize.unwrap_or(plan.normalize);
+        plan.reuse = self.reuse.unwrap_or(plan.reuse);
+        plan.transpositions = self.transpositions.unwrap_or(plan.transpositions);
+        plan.model = self.model.unwrap_or(plan.model);
+        if plan.leaf == Leaf::Energy && grid {
+            crate::usage!("--leaf energy is for acrobot only: use rollout, optimistic or zero")
+        }
+        if !grid && plan.transpositions {
+            crate::usage!("--transpositions is for the grid worlds only")
+        }
+        if !grid && plan.model {
+            crate::usage!("--model is for the grid worlds only: acrobot has no tabular model")
+        }
+        plan.pool = match self.pool {
+            Some(p) => p,
+            // One node per iteration, and room for the kept subtree under reuse.
+            None => plan
+                .budget
+                .saturating_mul(if plan.reuse { 2 } else { 1 })
+                .saturating_add(1),
+        };
+        plan.settings()
+            .validate()
+            .map_err(|e| args::UsageError(e.to_string()))?;
+        Ok(plan)
+    }
+}
+
+/// `--preset best`'s exploration constant for the grids (with Bellman backups, optimistic
+/// leaves, transpositions and model weights; found by the search in the README).
+fn best_grid_c(env: EnvId) -> f64 {
+    match env {
+        EnvId::CliffWalking | EnvId::CliffWalkingTerminal => 0.1,
+        _ => 1.0,
+    }
+}
+
+impl Plan {
+    /// The core's settings.
+    pub fn settings(&self) -> Settings {
+        Settings {
+            budget: self.budget,
+            depth: self.depth,
+            c: self.c,
+            gamma: self.gamma,
+            normalize: self.normalize,
+            backup: match self.backup {
+                BackupArg::MonteCarlo => Backup::MonteCarlo,
+                BackupArg::Bellman => Backup::Bellman,
+            },
+        }
+    }
+
+    /// One line describing the settings, for text output.
+    pub fn describe(&self) -> String {
+        format!(
+            "preset {:?}: budget {}, depth {}, c {}, γ {}, leaf {:?}, {:?} backups{}{}{}{}, pool {}",
+            self.preset,
+            self.budget,
+            self.depth,
+            self.c,
+            self.gamma,
+            self.leaf,
+            self.backup,
+            if self.normalize { ", normalised" } else { "" },
+            if self.reuse { ", tree reuse" } else { "" },
+            if self.transpositions { ", transpositions" } else { "" },
+            if self.model { ", model weights" } else { "" },
+            self.pool
+        )
+        .to_lowercase()
+    }
+}
+
+/// What the host needs from an environment beyond [`Environment`].
+pub trait PlanEnv: Environment + Sync {
+    /// The state's slot in a transposition table, if states are shared.
+    fn key(&self, state: &Self::State) -> Option<usize>;
+    /// Slots a transposition table needs.
+    fn keys(&self) -> usize;
+    /// The leaf value for a non-rollout leaf.
+    fn leaf_value(&self, leaf: Leaf, state: &Self::State, gamma: f64) -> f64;
+    /// P(next | state, action) from an exact model, if there is one.
+    fn probability(&self, state: &Self::State, action: usize, next: &Self::State) -> Option<f64>;
+}
+
+impl PlanEnv for GridWorld {
+    fn key(&self, state: &Cell) -> Option<usize> {
+        self.index_of(*state)
+    }
+    fn keys(&self) -> usize {
+        self.num_states()
+    }
+    fn leaf_value(&self, leaf: Leaf, _state: &Cell, gamma: f64) -> f64 {
+        match leaf {
+            // No return exceeds the goal once plus the best non-goal reward forever.
+            Leaf::Optimistic => {
+                let r = self.layout().rewards;
+                let best = r.step.max(r.hazard).max(r.cliff).max(0.0);
+                r.goal.max(0.0)
+                    + if gamma < 1.0 {
+                        best / (1.0 - gamma)
+                    } else {
+                        best * 1e3
+                    }
+            }
+            _ => 0.0,
+        }
+    }
+    fn probability(&self, state: &Cell, action: usize, next: &Cell) -> Option<f64> {
+        OutcomeModel::probability(self, state, action, next)
+    }
+}
+
+/// Acrobot's energy leaf: −(steps still needed), estimated as the energy still missing to
+/// [`GOAL_ENERGY`] (the pendulum rests at −19.6 J and stands upright at +19.6 J) divided by
+/// the energy pumping gains per step.
+pub const ENERGY_PER_STEP: f64 = 0.5;
+
+/// The energy at which the swing can reach the goal height (tip one link above the pivot).
+pub const GOAL_ENERGY: f64 = 9.8;
+
+impl PlanEnv for Acrobot {
+    fn key(&self, _state: &AcrobotState) -> Option<usize> {
+        None
+    }
+    fn keys(&self) -> usize {
+        0
+    }
+    fn leaf_value(&self, leaf: Leaf, state: &AcrobotState, _gamma: f64) -> f64 {
+        match leaf {
+            Leaf::Energy => -((GOAL_ENERGY - state.energy()).max(0.0) / ENERGY_PER_STEP),
+            _ => 0.0,
+        }
+    }
+    fn probability(&self, _: &AcrobotState, _: usize, _: &AcrobotState) -> Option<f64> {
+        None
+    }
+}
+
+/// The plan's leaf evaluator over a [`PlanEnv`].
+struct HostLeaf<'a, E: PlanEnv> {
+    env: &'a E,
+    leaf: Leaf,
+}
+
+impl<E: PlanEnv> Evaluator<E> for HostLeaf<'_, E> {
+    fn evaluate<R: rand_core::RngCore + ?Sized>(
+        &self,
+        env: &E,
+        state: &E::State,
+        remaining: u32,
+        gamma: f64,
+        rng: &mut R,
+    ) -> Result<f64, tinyrl::env::StepError> {
+        match self.leaf {
+            Leaf::Rollout => RandomRollout.evaluate(env, state, remaining, gamma, rng),
+            leaf => Ok(self.env.leaf_value(leaf, state, gamma)),
+        }
+    }
+}
+
+/// The plan's outcome weights: the model's probabilities with `--model`, else frequencies.
+struct HostModel<'a, E: PlanEnv> {
+    env: &'a E,
+    on: bool,
+}
+
+impl<E: PlanEnv> OutcomeModel<E::State> for HostModel<'_, E> {
+    fn probability(&self, state: &E::State, action: usize, next: &E::State) -> Option<f64> {
+        if self.on {
+            self.env.probability(state, action, next)
+        } else {
+            None
+        }
+    }
+}
+
+/// Storage for one search: the node pool and the transposition table.
+pub struct Workspace<S> {
+    pool: Vec<Node<S>>,
+    table: Vec<Entry>,
+}
+
+impl<S: Copy + PartialEq> Workspace<S> {
+    pub fn new<E: PlanEnv<State = S>>(env: &E, plan: &Plan, placeholder: S) -> Self {
+        Self {
+            pool: vec![Node::vacant(placeholder); plan.pool as usize],
+            table: vec![Entry::VACANT; if plan.transpositions { env.keys() } else { 0 }],
+        }
+    }
+}
+
+/// Runs `f` with a fresh tree rooted at `root` and a `decide` function that searches it.
+fn with_tree<E: PlanEnv, T>(
+    env: &E,
+    plan: &Plan,
+    work: &mut Workspace<E::State>,
+    root: E::State,
+    f: impl FnOnce(
+        &mut Tree<'_, E::State>,
+        &dyn Fn(&mut Tree<'_, E::State>, &mut Xoshiro256PlusPlus) -> anyhow::Result<SearchResult>,
+    ) -> anyhow::Result<T>,
+) -> anyhow::Result<T> {
+    let mcts = Mcts::new(env, plan.settings())?
+        .with_evaluator(HostLeaf {
+            env,
+            leaf: plan.leaf,
+        })
+        .with_model(HostModel {
+            env,
+            on: plan.model,
+        });
+    let decide =
+        |tree: &mut Tree<'_, E::State>, rng: &mut Xoshiro256PlusPlus| Ok(mcts.search(tree, rng)?);
+    let key = |s: &E::State| env.key(s);
+    let mut tree = if plan.transpositions {
+        let shared = Transpositions {
+            table: &mut work.table,
+            key: &key,
+        };
+        Tree::with_transpositions(&mut work.pool, shared, root)?
+    } else {
+        Tree::new(&mut work.pool, root)?
+    };
+    f(&mut tree, &decide)
+}
+
+/// One search from `state`.
+pub fn search_once<E: PlanEnv>(
+    env: &E,
+    plan: &Plan,
+    work: &mut Workspace<E::State>,
+    state: E::State,
+    rng: &mut Xoshiro256PlusPlus,
+) -> anyhow::Result<SearchResult> {
+    with_tree(env, plan, work, state, |tree, decide| decide(tree, rng))
+}
+
+/// An episode played by MCTS.
+#[derive(Clone, Debug, Serialize)]
+pub struct EpisodeOutcome {
+    /// Undiscounted sum of rewards.
+    #[serde(rename = "return")]
+    pub total: f64,
+    /// Discounted by the plan's γ.
+    pub discounted_return: f64,
+    pub steps: u32,
+    /// The root estimate ("estimated V(S0)") of the first decision.
+    pub v_root_first: f64,
+    /// Whether the episode ended in a terminal state (not truncated).
+    pub terminated: bool,
+}
+
+/// Plays one episode from a start drawn with `rng`, acting by MCTS at every step.
+pub fn play_episode<E: PlanEnv>(
+    env: &E,
+    plan: &Plan,
+    rng: &mut Xoshiro256PlusPlus,
+) -> anyhow::Result<EpisodeOutcome> {
+    let start = env.initial_state(rng);
+    let mut work = Workspace::new(env, plan, start);
+    with_tree(env, plan, &mut work, start, |tree, decide| {
+        let mut episode = Episode::new(env, start, env.time_limit());
+        let mut outcome = EpisodeOutcome {
+            total: 0.0,
+            discounted_return: 0.0,
+            steps: 0,
+            v_root_first: f64::NAN,
+            terminated: false,
+        };
+        let mut discount = 1.0;
+        while !episode.is_over() {
+            let result = decide(tree, rng)?;
+            if outcome.steps == 0 {
+                outcome.v_root_first = result.root_value;
+            }
+            let step = episode.step(result.action, rng)?;
+            outcome.total += step.reward;
+            outcome.discounted_return += discount * step.reward;
+            discount *= plan.gamma;
+            outcome.steps += 1;
+            outcome.terminated = step.terminated;
+            if step.terminated || step.truncated {
+                break;
+            }
+            if !(plan.reuse && tree.advance(result.action, &step.state)) {
+                tree.reset(step.state);
+            }
+        }
+        Ok(outcome)
+    })
+}
+
+/// Algorithm 4 of the study: MCTS from every non-terminal state of `world`.
+pub struct PolicyFinding {
+    /// The chosen action per state (0 for terminal states).
+    pub actions: Vec<u8>,
+    /// The root estimate per state (0 for terminal states).
+    pub estimates: Vec<f64>,
+    /// The exact value of the deterministic policy `actions`.
+    pub values: Vec<f64>,
+    /// Whether the exact evaluation converged.
+    pub converged: bool,
+}
+
+/// Searches from every non-terminal state, state `s` with stream `(seed, s)`, each in a
+/// fresh tree; `parallel` spreads the states over threads (identical results either way).
+pub fn find_policy(
+    world: &GridWorld,
+    plan: &Plan,
+    seed: u64,
+    parallel: bool,
+) -> anyhow::Result<PolicyFinding> {
+    let n = world.num_states();
+    let one = |s: usize| -> anyhow::Result<(u8, f64)> {
+        if world.is_terminal_index(s) {
+            return Ok((0, 0.0));
+        }
+        let cell = world.cell_of(s).context("state index out of range")?;
+        let mut work = Workspace::new(world, plan, cell);
+        let mut rng = tinyrl::rng::stream(seed, s as u64);
+        let result = search_once(world, plan, &mut work, cell, &mut rng)?;
+        Ok((result.action as u8, result.root_value))
+    };
+    let results: Vec<anyhow::Result<(u8, f64)>> = if parallel {
+        crate::runs::parallel_map(n, "states", one)
+    } else {
+        (0..n).map(one).collect()
+    };
+    let mut actions = Vec::with_capacity(n);
+    let mut estimates = Vec::with_capacity(n);
+    for r in results {
+        let (a, v) = r?;
+        actions.push(a);
+        estimates.push(v);
+    }
+    let mut values = vec![0.0; n];
+    let tolerance = Tolerance {
+        tol: 1e-10,
+        max_iterations: 1_000_000,
+    };
+    let run = evaluate_policy(
+        world,
+        plan.gamma,
+        &DeterministicPolicy(&actions),
+        tolerance,
+        &mut values,
+    )?;
+    Ok(PolicyFinding {
+        actions,
+        estimates,
+        values,
+        converged: run.converged,
+    })
+}
