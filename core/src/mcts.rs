@@ -1119,9 +1119,14 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             node.add_return(g);
             let r = f64::from(node.reward);
             node.reward = (r + (reward - r) / f64::from(node.visits)) as f32;
+            // A node shares its value only when it is a whole estimate: the Monte Carlo mean,
+            // a leaf's evaluation, or a Bellman max over every action (a max over the actions
+            // tried so far underestimates the state and would mislead every other node).
+            let mut share = true;
             if bellman && !leafish {
                 let n = self.env.num_actions().min(MAX_ACTIONS);
                 let stats = self.action_stats(tree, index);
+                share = stats.visits[..n].iter().all(|&v| v > 0);
                 let best = (0..n)
                     .filter(|&a| stats.visits[a] > 0)
                     .map(|a| stats.values[a])
@@ -1131,8 +1136,10 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                     g = best;
                 }
             }
-            let state = tree.pool[index as usize].state;
-            tree.share(&state, g, bellman);
+            if share {
+                let state = tree.pool[index as usize].state;
+                tree.share(&state, g, bellman);
+            }
             g = reward + self.settings.gamma * g;
         }
     }

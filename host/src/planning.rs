@@ -150,7 +150,7 @@ impl SearchArgs {
                 plan.leaf = Leaf::Optimistic;
                 plan.transpositions = true;
                 plan.model = true;
-                plan.c = best_grid_c(env);
+                plan.c = 1.0;
             } else {
                 plan.leaf = Leaf::Energy;
                 plan.reuse = true;
@@ -189,15 +189,6 @@ impl SearchArgs {
             .validate()
             .map_err(|e| args::UsageError(e.to_string()))?;
         Ok(plan)
-    }
-}
-
-/// `--preset best`'s exploration constant for the grids (with Bellman backups, optimistic
-/// leaves, transpositions and model weights; found by the search in the README).
-fn best_grid_c(env: EnvId) -> f64 {
-    match env {
-        EnvId::CliffWalking | EnvId::CliffWalkingTerminal => 0.1,
-        _ => 1.0,
     }
 }
 
