@@ -1,0 +1,575 @@
+//! MCTS: properties of the bounded-pool search, re-rooting, convergence to Q* on a small MDP
+//! solved by value iteration, the best preset's policy finding against value iteration, and
+//! the CLI's errors.
+
+use proptest::prelude::*;
+use tinyrl::env::{Acrobot, AcrobotState, Cell, EnvId, Environment, GridWorld, Step, StepError};
+use tinyrl::mcts::{
+    Backup, Entry, Mcts, MctsError, Node, OutcomeModel, SearchResult, Settings, Transpositions,
+    Tree,
+};
+use tinyrl::model::{
+    Outcomes, TabularModel, Tolerance, Transition, greedy_actions, q_value, value_iteration,
+};
+
+/// A node's record for comparing trees: everything but the links, in depth-first order.
+type Record<S> = (usize, S, u32, u32, u32, bool, usize);
+
+/// The subtree under `index`, depth first, children in stored order.
+fn subtree<S: Copy + PartialEq>(
+    tree: &Tree<'_, S>,
+    index: usize,
+    depth: usize,
+    out: &mut Vec<Record<S>>,
+) {
+    let n = &tree.nodes()[index];
+    out.push((
+        n.action(),
+        *n.state(),
+        n.visits(),
+        (n.value() as f32).to_bits(),
+        (n.reward() as f32).to_bits(),
+        n.is_terminal(),
+        depth,
+    ));
+    let children: Vec<usize> = tree.children(index).collect();
+    for c in children {
+        subtree(tree, c, depth + 1, out);
+    }
+}
+
+/// A search's result and its whole tree.
+type Searched<S> = (SearchResult, Vec<Record<S>>);
+
+/// Searches a fresh tree of `capacity` nodes from `root`.
+fn search<E: Environment>(
+    env: &E,
+    settings: Settings,
+    root: E::State,
+    capacity: usize,
+    seed: u64,
+) -> Result<Searched<E::State>, MctsError> {
+    let mut pool = vec![Node::vacant(root); capacity];
+    let mut tree = Tree::new(&mut pool, root)?;
+    let result = Mcts::new(env, settings)?.search(&mut tree, &mut tinyrl::rng::seeded(seed))?;
+    let mut records = Vec::new();
+    subtree(&tree, 0, 0, &mut records);
+    assert_eq!(
+        records.len(),
+        tree.len(),
+        "every node in use is reachable from the root"
+    );
+    Ok((result, records))
+}
+
+fn settings_strategy() -> impl Strategy<Value = Settings> {
+    (
+        1u32..150,
+        1u32..60,
+        0.0f64..10.0,
+        0.05f64..=1.0,
+        any::<bool>(),
+        any::<bool>(),
+    )
+        .prop_map(|(budget, depth, c, gamma, normalize, bellman)| Settings {
+            budget,
+            depth,
+            c,
+            gamma,
+            normalize,
+            backup: if bellman {
+                Backup::Bellman
+            } else {
+                Backup::MonteCarlo
+            },
+        })
+}
+
+fn check_search<E: Environment>(
+    env: &E,
+    settings: Settings,
+    root: E::State,
+    capacity: usize,
+    seed: u64,
+) -> Result<(), TestCaseError> {
+    match search(env, settings, root, capacity, seed) {
+        Ok((result, records)) => {
+            prop_assert!(result.action < env.num_actions());
+            prop_assert!(result.nodes_used <= capacity && records.len() <= capacity);
+            prop_assert_eq!(result.iterations, settings.budget);
+            let visits: u32 = result.visits.iter().sum();
+            prop_assert!(visits <= settings.budget);
+            prop_assert_eq!(
+                result.pool_limited,
+                capacity < settings.budget as usize + 1 && result.nodes_used == capacity
+            );
+            let (again, records_again) = search(env, settings, root, capacity, seed).unwrap();
+            prop_assert_eq!(format!("{result:?}"), format!("{again:?}"));
+            prop_assert!(records == records_again, "same seed, same tree");
+        }
+        Err(MctsError::TerminalRoot) => prop_assert!(env.is_terminal(&root)),
+        Err(e) => prop_assert!(false, "unexpected error {e}"),
+    }
+    Ok(())
+}
+
+fn acrobot_state() -> impl Strategy<Value = AcrobotState> {
+    use core::f64::consts::PI;
+    (-PI..PI, -PI..PI, -4.0 * PI..4.0 * PI, -9.0 * PI..9.0 * PI)
+        .prop_map(|(a, b, c, d)| AcrobotState::new(a, b, c, d).unwrap())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn grid_search_is_legal_bounded_and_deterministic(
+        env in 0usize..5, state in 0usize..64, capacity in 1usize..80,
+        settings in settings_strategy(), seed in any::<u64>(),
+    ) {
+        let world: &GridWorld = EnvId::ALL[env].grid().unwrap();
+        let root = world.cell_of(state % world.num_states()).unwrap();
+        check_search(world, settings, root, capacity, seed)?;
+    }
+
+    #[test]
+    fn acrobot_search_is_legal_bounded_and_deterministic(
+        root in acrobot_state(), capacity in 1usize..80,
+        settings in settings_strategy(), seed in any::<u64>(),
+    ) {
+        let settings = Settings { budget: settings.budget.min(60), depth: settings.depth.min(20), ..settings };
+        check_search(&Acrobot::default(), settings, root, capacity, seed)?;
+    }
+
+    #[test]
+    fn rerooting_keeps_exactly_the_subtree(
+        env in 0usize..5, capacity in 1usize..300, budget in 1u32..300,
+        pick in any::<prop::sample::Index>(), seed in any::<u64>(),
+    ) {
+        let world: &GridWorld = EnvId::ALL[env].grid().unwrap();
+        let settings = Settings { budget, depth: 30, gamma: 0.95, ..Settings::default() };
+        let mcts = Mcts::new(world, settings).unwrap();
+        let root = world.start_cell();
+        let mut pool = vec![Node::vacant(root); capacity];
+        let mut tree = Tree::new(&mut pool, root).unwrap();
+        let mut rng = tinyrl::rng::seeded(seed);
+        mcts.search(&mut tree, &mut rng).unwrap();
+        let children: Vec<usize> = tree.children(0).collect();
+        if children.is_empty() {
+            let next = Cell::new(0, 1);
+            prop_assert!(!tree.advance(0, &next));
+            prop_assert_eq!(tree.len(), 1);
+            return Ok(());
+        }
+        let chosen = children[pick.index(children.len())];
+        let (action, next) = (tree.nodes()[chosen].action(), *tree.nodes()[chosen].state());
+        let mut before = Vec::new();
+        subtree(&tree, chosen, 0, &mut before);
+        prop_assert!(tree.advance(action, &next));
+        let mut after = Vec::new();
+        subtree(&tree, 0, 0, &mut after);
+        // The root keeps its incoming action and reward as recorded; compare the rest.
+        prop_assert!(before == after, "subtree statistics unchanged");
+        prop_assert_eq!(tree.len(), before.len(), "nothing outside the subtree survives");
+        // The re-rooted tree searches on, within its capacity.
+        if world.is_terminal(&next) {
+            return Ok(());
+        }
+        let result = mcts.search(&mut tree, &mut rng).unwrap();
+        prop_assert!(result.nodes_used <= capacity);
+        prop_assert!(result.iterations >= budget);
+    }
+}
+
+#[test]
+fn bad_hyperparameters_are_typed_errors() {
+    let world = &tinyrl::env::GRIDWORLD;
+    let base = Settings::default();
+    let cases = [
+        (Settings { budget: 0, ..base }, MctsError::Budget(0)),
+        (Settings { depth: 0, ..base }, MctsError::Depth(0)),
+        (Settings { c: -1.0, ..base }, MctsError::Exploration(-1.0)),
+        (Settings { gamma: 1.5, ..base }, MctsError::Gamma(1.5)),
+        (Settings { gamma: 0.0, ..base }, MctsError::Gamma(0.0)),
+    ];
+    for (settings, error) in cases {
+        assert_eq!(Mcts::new(world, settings).err(), Some(error));
+    }
+    assert!(matches!(
+        Mcts::new(
+            world,
+            Settings {
+                c: f64::NAN,
+                ..base
+            }
+        ),
+        Err(MctsError::Exploration(_))
+    ));
+    assert!(matches!(
+        Mcts::new(
+            world,
+            Settings {
+                c: f64::INFINITY,
+                ..base
+            }
+        ),
+        Err(MctsError::Exploration(_))
+    ));
+    let mut empty: [Node<Cell>; 0] = [];
+    assert_eq!(
+        Tree::new(&mut empty, world.start_cell()).err(),
+        Some(MctsError::EmptyPool)
+    );
+    let mut pool = [Node::vacant(Cell::new(0, 0)); 4];
+    let mut tree = Tree::new(&mut pool, Cell::new(2, 2)).unwrap(); // an obstacle
+    let mcts = Mcts::new(world, Settings { budget: 3, ..base }).unwrap();
+    assert_eq!(
+        mcts.search(&mut tree, &mut tinyrl::rng::seeded(0)).err(),
+        Some(MctsError::Step(StepError::InvalidState))
+    );
+}
+
+/// A small stochastic MDP with known Q*: from `A`, "safe" pays 0.5 and ends; "risky" pays 0
+/// and reaches `B` or the end with probability ½ each. From `B`, "cash" pays 2 and ends;
+/// "back" pays 0 and returns to `A`. With γ = 0.9: Q*(A, safe) = 0.5, Q*(A, risky) = 0.9.
+struct Fork;
+
+const A: u8 = 0;
+const B: u8 = 1;
+const END: u8 = 2;
+
+impl Environment for Fork {
+    type State = u8;
+    fn num_actions(&self) -> usize {
+        2
+    }
+    fn initial_state<R: rand_core::RngCore + ?Sized>(&self, _: &mut R) -> u8 {
+        A
+    }
+    fn is_terminal(&self, s: &u8) -> bool {
+        *s == END
+    }
+    fn step<R: rand_core::RngCore + ?Sized>(
+        &self,
+        s: &u8,
+        a: usize,
+        rng: &mut R,
+    ) -> Result<Step<u8>, StepError> {
+        let outcomes = self.transitions(usize::from(*s), a)?;
+        if outcomes.is_empty() {
+            return Err(StepError::TerminalState);
+        }
+        let weights: Vec<f64> = outcomes.iter().map(|t| t.probability).collect();
+        let t = outcomes[tinyrl::rng::categorical(rng, &weights).unwrap()];
+        Ok(Step {
+            state: t.next as u8,
+            reward: t.reward,
+            terminated: t.terminal,
+        })
+    }
+    fn time_limit(&self) -> u32 {
+        100
+    }
+}
+
+impl TabularModel for Fork {
+    fn num_states(&self) -> usize {
+        3
+    }
+    fn num_actions(&self) -> usize {
+        2
+    }
+    fn start_index(&self) -> usize {
+        0
+    }
+    fn is_terminal_index(&self, s: usize) -> bool {
+        s == usize::from(END)
+    }
+    fn transitions(&self, s: usize, a: usize) -> Result<Outcomes, StepError> {
+        let t = |probability, next: u8, reward| Transition {
+            probability,
+            next: usize::from(next),
+            reward,
+            terminal: next == END,
+        };
+        let list: &[Transition] = match (s as u8, a) {
+            (A, 0) => &[t(1.0, END, 0.5)],
+            (A, 1) => &[t(0.5, B, 0.0), t(0.5, END, 0.0)],
+            (B, 0) => &[t(1.0, END, 2.0)],
+            (B, 1) => &[t(1.0, A, 0.0)],
+            (END, 0 | 1) => &[],
+            (3.., _) => return Err(StepError::InvalidState),
+            _ => {
+                return Err(StepError::InvalidAction {
+                    action: a,
+                    actions: 2,
+                });
+            }
+        };
+        Ok(list.iter().copied().collect())
+    }
+}
+
+impl OutcomeModel<u8> for Fork {
+    fn probability(&self, s: &u8, a: usize, next: &u8) -> Option<f64> {
+        let outcomes = self.transitions(usize::from(*s), a).ok()?;
+        Some(
+            outcomes
+                .iter()
+                .filter(|t| t.next == usize::from(*next))
+                .map(|t| t.probability)
+                .sum(),
+        )
+    }
+}
+
+#[test]
+fn root_values_approach_q_star_as_the_budget_grows() {
+    let gamma = 0.9;
+    let mut v = [0.0; 3];
+    value_iteration(&Fork, gamma, Tolerance::default(), &mut v).unwrap();
+    let q: Vec<f64> = (0..2)
+        .map(|a| q_value(&Fork, gamma, &v, 0, a).unwrap())
+        .collect();
+    assert!(
+        (q[0] - 0.5).abs() < 1e-9 && (q[1] - 0.9).abs() < 1e-9,
+        "{q:?}"
+    );
+    let best = greedy_actions(&Fork, gamma, &v, 0, 1e-9).unwrap();
+    for backup in [Backup::MonteCarlo, Backup::Bellman] {
+        let mut errors = Vec::new();
+        for budget in [30, 300, 3000, 30_000] {
+            let settings = Settings {
+                budget,
+                depth: 40,
+                c: 2.0, // spans the reward range, as UCT's guarantee asks
+                gamma,
+                normalize: false,
+                backup,
+            };
+            let mut error = 0.0;
+            let mut chosen_best = true;
+            for seed in 0..4 {
+                let mut pool = vec![Node::vacant(A); budget as usize + 1];
+                let mut tree = Tree::new(&mut pool, A).unwrap();
+                let mcts = Mcts::new(&Fork, settings).unwrap().with_model(Fork);
+                let r = mcts
+                    .search(&mut tree, &mut tinyrl::rng::seeded(seed))
+                    .unwrap();
+                error += (r.values[0] - q[0]).abs().max((r.values[1] - q[1]).abs()) / 4.0;
+                chosen_best &= best.contains(r.action);
+            }
+            errors.push(error);
+            if budget >= 3000 {
+                assert!(
+                    chosen_best,
+                    "{backup:?} at budget {budget} chose a suboptimal action"
+                );
+            }
+        }
+        // Monte Carlo means converge from far off; Bellman backups with the model's
+        // probabilities are exact as soon as every outcome has been seen.
+        let shrinks = match backup {
+            Backup::MonteCarlo => errors[3] < errors[0] && errors[3] < errors[1],
+            Backup::Bellman => errors.windows(2).all(|w| w[1] <= w[0] + 1e-6),
+        };
+        assert!(shrinks, "{backup:?}: {errors:?}");
+        assert!(errors[3] < 0.05, "{backup:?}: {errors:?}");
+    }
+}
+
+#[test]
+fn transpositions_share_values_between_nodes_of_a_state() {
+    let world = &tinyrl::env::GRIDWORLD;
+    let key = |c: &Cell| world.index_of(*c);
+    let mut table = vec![Entry::VACANT; world.num_states()];
+    let mut pool = vec![Node::vacant(Cell::new(0, 0)); 3000];
+    let settings = Settings {
+        budget: 3000,
+        backup: Backup::Bellman,
+        ..Settings::default()
+    };
+    let mut tree = Tree::with_transpositions(
+        &mut pool,
+        Transpositions {
+            table: &mut table,
+            key: &key,
+        },
+        world.start_cell(),
+    )
+    .unwrap();
+    Mcts::new(world, settings)
+        .unwrap()
+        .search(&mut tree, &mut tinyrl::rng::seeded(5))
+        .unwrap();
+    let (root_state, root_value) = (*tree.root(), tree.nodes()[0].value());
+    // The root is fully expanded, so its Bellman value is the one every node of it reads.
+    let root = &table[world.index_of(root_state).unwrap()];
+    assert!(root.visits() > 0);
+    assert_eq!(root.value().to_bits(), root_value.to_bits());
+    assert!(table.iter().filter(|e| e.visits() > 0).count() >= 5);
+}
+
+/// The acceptance thresholds of `--preset best`: at budget 10 000 per state, policy finding
+/// picks an optimal action in ≥ 90% of the states and its exact value at the start is
+/// ≥ 0.95·V*(start) (on Cliff Walking, where V* < 0, it must reach the goal: above −10).
+#[test]
+fn best_preset_policy_finding_meets_the_thresholds() {
+    use clap::Parser as _;
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        search: tinyrl_host::planning::SearchArgs,
+    }
+    for env in [EnvId::Gridworld, EnvId::CliffWalking, EnvId::CatMonsters] {
+        let cli = Cli::parse_from(["test", "--preset", "best"]);
+        let plan = cli.search.resolve(env).unwrap();
+        assert_eq!(plan.budget, 10_000);
+        let world = env.grid().unwrap();
+        let found = tinyrl_host::planning::find_policy(world, &plan, 0, true).unwrap();
+        let mut v = vec![0.0; world.num_states()];
+        value_iteration(world, plan.gamma, Tolerance::default(), &mut v).unwrap();
+        let live: Vec<usize> = (0..world.num_states())
+            .filter(|&s| !world.is_terminal_index(s))
+            .collect();
+        let agree = live
+            .iter()
+            .filter(|&&s| {
+                greedy_actions(world, plan.gamma, &v, s, 1e-9)
+                    .unwrap()
+                    .contains(usize::from(found.actions[s]))
+            })
+            .count();
+        let start = world.start_index();
+        let (mine, best) = (found.values[start], v[start]);
+        assert!(
+            agree * 10 >= live.len() * 9,
+            "{env}: {agree}/{}",
+            live.len()
+        );
+        let good_enough = if best >= 0.0 {
+            mine >= 0.95 * best
+        } else {
+            mine >= best / 0.95
+        };
+        assert!(good_enough, "{env}: V_mcts(start) {mine} vs V* {best}");
+        if env == EnvId::CliffWalking {
+            assert!(
+                mine > -1.0 / (1.0 - plan.gamma),
+                "cliff walking must reach the goal"
+            );
+        }
+    }
+}
+
+fn tinyrl(args: &[&str]) -> (u8, String, String) {
+    let (mut out, mut err) = (Vec::new(), Vec::new());
+    let code = tinyrl_host::run(
+        std::iter::once("tinyrl").chain(args.iter().copied()),
+        &mut out,
+        &mut err,
+    );
+    (
+        code,
+        String::from_utf8(out).unwrap(),
+        String::from_utf8(err).unwrap(),
+    )
+}
+
+#[test]
+fn bad_mcts_options_are_one_line_errors_with_exit_code_2() {
+    let cases: &[&[&str]] = &[
+        &["mcts", "--env", "gridworld", "--budget", "0"],
+        &["mcts", "--env", "gridworld", "--depth", "0"],
+        &["mcts", "--env", "gridworld", "--c", "-1"],
+        &["mcts", "--env", "gridworld", "--c", "NaN"],
+        &["mcts", "--env", "gridworld", "--gamma", "1.5"],
+        &["mcts", "--env", "gridworld", "--pool", "0"],
+        &["mcts", "--env", "gridworld", "--leaf", "magic"],
+        &["mcts", "--env", "gridworld", "--leaf", "energy"],
+        &["policy", "--env", "acrobot"],
+        &[
+            "sweep",
+            "--env",
+            "gridworld",
+            "--vary",
+            "budget",
+            "--values",
+            "10,,20",
+        ],
+        &[
+            "sweep",
+            "--env",
+            "gridworld",
+            "--vary",
+            "width",
+            "--values",
+            "10",
+        ],
+    ];
+    for args in cases {
+        let (code, _, err) = tinyrl(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn mcts_json_reports_episodes_and_their_summary() {
+    let (code, out, err) = tinyrl(&[
+        "mcts",
+        "--env",
+        "gridworld",
+        "--budget",
+        "200",
+        "--depth",
+        "30",
+        "--episodes",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let episodes = v["episodes"].as_array().unwrap();
+    assert_eq!(episodes.len(), 2);
+    let returns: Vec<f64> = episodes
+        .iter()
+        .map(|e| e["return"].as_f64().unwrap())
+        .collect();
+    let mean = returns.iter().sum::<f64>() / 2.0;
+    assert!((v["mean_return"].as_f64().unwrap() - mean).abs() < 1e-12);
+    assert_eq!(v["settings"]["budget"], 200);
+    for e in episodes {
+        assert!(e["steps"].as_u64().unwrap() >= 1 && e["v_root_first"].is_number());
+    }
+}
+
+#[test]
+fn policy_json_counts_agreement_against_value_iteration() {
+    let (code, out, err) = tinyrl(&[
+        "policy",
+        "--env",
+        "gridworld",
+        "--preset",
+        "best",
+        "--budget",
+        "2000",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["states"], 22);
+    assert_eq!(v["policy"].as_array().unwrap().len(), 5);
+    assert!(v["policy"][2][2].is_null(), "an obstacle has no action");
+    assert!(v["agree"].as_u64().unwrap() <= 22);
+    let mut vstar = [0.0; 23];
+    value_iteration(
+        &tinyrl::env::GRIDWORLD,
+        0.99,
+        Tolerance::default(),
+        &mut vstar,
+    )
+    .unwrap();
+    let start = tinyrl::env::GRIDWORLD.start_index();
+    assert!((v["v_star_start"].as_f64().unwrap() - vstar[start]).abs() < 1e-8);
+}
