@@ -651,12 +651,15 @@ impl<E: Environment + ?Sized> Evaluator<E> for RandomRollout {
     ) -> Result<f64, StepError> {
         let actions = env.num_actions() as u32;
         let (mut state, mut total, mut discount) = (*state, 0.0, 1.0);
+        if env.is_terminal(&state) {
+            return Ok(0.0);
+        }
         for _ in 0..remaining {
-            if env.is_terminal(&state) {
-                break;
-            }
             let step = env.step(&state, rng::below(rng, actions) as usize, rng)?;
             total += discount * step.reward;
+            if step.terminated {
+                break;
+            }
             discount *= gamma;
             state = step.state;
         }
