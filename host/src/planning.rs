@@ -154,8 +154,7 @@ impl SearchArgs {
             } else {
                 plan.leaf = Leaf::Energy;
                 plan.reuse = true;
-                plan.normalize = true;
-                plan.c = 0.5;
+                plan.c = 10.0;
             }
         }
         plan.budget = self.budget.unwrap_or(plan.budget);
