@@ -17,6 +17,8 @@
 //!   and, as options, value normalisation, tree reuse, leaf evaluators, priors (PUCT) and
 //!   Bellman backups.
 //! - [`rng`] — uniform floats, bounded integers and per-run streams on top of `rand_core`.
+//! - [`selftest`] — a seeded workload over all of the above with one digest per part, run by
+//!   the Cortex-M firmware and by the host to prove both compute the same bits.
 //!
 //! Three rules hold throughout:
 //!
@@ -62,3 +64,4 @@ pub mod env;
 pub mod mcts;
 pub mod model;
 pub mod rng;
+pub mod selftest;

@@ -5,5 +5,6 @@ pub mod mcts;
 pub mod model;
 pub mod policy;
 pub mod rollout;
+pub mod selftest;
 pub mod solve;
 pub mod sweep;
