@@ -276,3 +276,133 @@ fn drive_episode<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
     }
     Ok(())
 }
+
+/// Decodes `data` into an environment, a root (drawn or arbitrary, valid or not), a pool
+/// capacity, hyperparameters (including 0, NaN, ±∞ and out-of-range values) and the search's
+/// options, runs the search — sometimes continuing it, re-rooting it or stopping it early — and
+/// checks that the result is a typed error or a legal action from a tree within its capacity.
+pub fn fuzz_search(data: &[u8]) {
+    let u = &mut Unstructured::new(data);
+    let _ = u.choose(&EnvId::ALL).and_then(|id| match id.grid() {
+        Some(grid) => drive_search(grid, u),
+        None => drive_search(&Acrobot::default(), u),
+    });
+}
+
+/// A hyperparameter: usually a sensible value, sometimes an edge or any bit pattern.
+fn edgy_parameter(u: &mut Unstructured, typical: f64) -> Result<f64> {
+    Ok(match u.int_in_range(0u8..=3)? {
+        0 | 1 => typical * (u.arbitrary::<u8>()? as f64 / 128.0),
+        2 => *u.choose(&[
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN_POSITIVE,
+            1e300,
+        ])?,
+        _ => f64::from_bits(u.arbitrary()?),
+    })
+}
+
+fn drive_search<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
+    use tinyrl::mcts::{Backup, Heuristic, Mcts, MctsError, Node, Settings, Tree};
+    let mut rng = rng::seeded(u.arbitrary()?);
+    let root = if u.arbitrary()? {
+        env.initial_state(&mut rng)
+    } else {
+        env.arbitrary_state(u)?
+    };
+    let capacity = u.int_in_range(0..=300usize)?;
+    let settings = Settings {
+        budget: if u.ratio(1, 16)? {
+            0
+        } else {
+            u.int_in_range(1..=400)?
+        },
+        depth: if u.ratio(1, 16)? {
+            0
+        } else {
+            u.int_in_range(1..=60)?
+        },
+        c: edgy_parameter(u, 2.0)?,
+        gamma: edgy_parameter(u, 1.0)?,
+        normalize: u.arbitrary()?,
+        backup: if u.arbitrary()? {
+            Backup::Bellman
+        } else {
+            Backup::MonteCarlo
+        },
+    };
+    let valid = settings.budget > 0
+        && settings.depth > 0
+        && settings.c >= 0.0
+        && settings.c.is_finite()
+        && settings.gamma > 0.0
+        && settings.gamma <= 1.0;
+    let mcts = match Mcts::new(env, settings) {
+        Ok(mcts) => mcts,
+        Err(e) => {
+            assert!(!valid, "{settings:?} refused: {e}");
+            return Ok(());
+        }
+    };
+    assert!(valid, "{settings:?} accepted");
+    let leaf_value = edgy_parameter(u, 10.0)?;
+    let mcts = mcts.with_evaluator(Heuristic(move |_: &E::State| leaf_value));
+    let rollouts = Mcts::new(env, settings).expect("accepted above");
+    let mut pool = vec![Node::vacant(root); capacity];
+    let mut tree = match Tree::new(&mut pool, root) {
+        Ok(tree) => tree,
+        Err(e) => {
+            assert_eq!(e, MctsError::EmptyPool);
+            assert_eq!(capacity, 0);
+            return Ok(());
+        }
+    };
+    for _ in 0..3 {
+        let stop_after: u32 = u.int_in_range(0..=settings.budget)?;
+        let heuristic = u.arbitrary()?;
+        let result = if heuristic {
+            mcts.search_until(&mut tree, &mut rng, |done| done >= stop_after)
+        } else {
+            rollouts.search_until(&mut tree, &mut rng, |done| done >= stop_after)
+        };
+        let result = match result {
+            Ok(result) => result,
+            Err(MctsError::TerminalRoot) => {
+                assert!(env.is_terminal(tree.root()));
+                return Ok(());
+            }
+            Err(MctsError::Step(e)) => {
+                assert!(
+                    !env.is_valid_state(tree.root()),
+                    "{:?} refused: {e}",
+                    tree.root()
+                );
+                return Ok(());
+            }
+            Err(e) => panic!("unexpected error {e}"),
+        };
+        assert!(result.action < env.num_actions(), "{result:?}");
+        assert!(result.nodes_used <= capacity && tree.len() <= capacity);
+        assert!(tree.children(0).count() < tree.len().max(1) + 1);
+        if u.is_empty() {
+            break;
+        }
+        // Re-root on the chosen action and one of its outcomes (or a made-up state).
+        let next = match env.step(tree.root(), result.action, &mut rng) {
+            Ok(step) if !step.terminated => step.state,
+            _ => break,
+        };
+        let kept = tree.advance(result.action, &next);
+        assert!(tree.root() == &next);
+        if !kept {
+            assert_eq!(tree.len(), 1);
+        }
+    }
+    Ok(())
+}
