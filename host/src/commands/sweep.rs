@@ -26,6 +26,14 @@ pub enum Vary {
     Depth,
 }
 
+/// The swept values (one clap value holding the whole comma-separated list).
+#[derive(Clone, Debug)]
+pub struct Values(pub Vec<u32>);
+
+fn values(text: &str) -> Result<Values, String> {
+    args::list(text, args::count).map(Values)
+}
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Environment (see `tinyrl envs`).
@@ -35,8 +43,8 @@ pub struct Args {
     #[arg(long, value_enum)]
     pub vary: Vary,
     /// Its values, comma-separated whole numbers ≥ 1.
-    #[arg(long, value_name = "V1,V2,…", value_parser = |t: &str| args::list(t, args::count))]
-    pub values: Vec<u32>,
+    #[arg(long, value_name = "V1,V2,…", value_parser = values)]
+    pub values: Values,
     /// Runs per value.
     #[arg(long, value_name = "N", default_value_t = 5, value_parser = args::count)]
     pub runs: u32,
@@ -90,6 +98,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let base = args.search.resolve(args.env)?;
     let plans: Vec<Plan> = args
         .values
+        .0
         .iter()
         .map(|&v| {
             let mut search = args.search.clone();
@@ -123,7 +132,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             }
         };
         Ok(Row {
-            value: args.values[i / runs_per],
+            value: args.values.0[i / runs_per],
             run: (i % runs_per) as u32,
             v_root,
             v_policy,
@@ -139,6 +148,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     };
     let summary: Vec<Summary> = args
         .values
+        .0
         .iter()
         .enumerate()
         .map(|(k, &value)| {
@@ -185,7 +195,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             rows: &rows,
         },
     )?;
-    let x: Vec<f64> = args.values.iter().map(|&v| f64::from(v)).collect();
+    let x: Vec<f64> = args.values.0.iter().map(|&v| f64::from(v)).collect();
     let per_run = |f: fn(&Row) -> f64| -> Vec<Vec<f64>> {
         (0..runs_per)
             .map(|r| {
@@ -243,7 +253,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         writeln!(
             out,
             "{:>8}  {rm:>9.3} [{rl:>8.3}, {rh:>8.3}]   {pm:>9.3} [{pl:>8.3}, {ph:>8.3}]",
-            args.values[k]
+            args.values.0[k]
         )?;
     }
     writeln!(out, "true value: {true_value}")?;
