@@ -573,3 +573,10 @@ fn policy_json_counts_agreement_against_value_iteration() {
     let start = tinyrl::env::GRIDWORLD.start_index();
     assert!((v["v_star_start"].as_f64().unwrap() - vstar[start]).abs() < 1e-8);
 }
+
+#[test]
+fn nodes_are_24_bytes_for_grids_and_56_for_acrobot() {
+    assert_eq!(core::mem::size_of::<Node<Cell>>(), 24);
+    assert_eq!(core::mem::size_of::<Node<AcrobotState>>(), 56);
+    assert_eq!(core::mem::size_of::<Entry>(), 8);
+}
