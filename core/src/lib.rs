@@ -21,6 +21,9 @@
 //! - [`reinforce`] and [`actor_critic`] — REINFORCE with baseline, one-step Actor-Critic and
 //!   Actor-Critic with sparse eligibility traces, each readable top to bottom with its
 //!   hyperparameters in one struct.
+//! - [`mcts`] — Monte Carlo Tree Search over a caller-owned node pool: the study's UCT search,
+//!   and, as options, value normalisation, tree reuse, leaf evaluators, priors (PUCT) and
+//!   Bellman backups.
 //! - [`rng`] — uniform floats, bounded integers and per-run streams on top of `rand_core`.
 //! - [`selftest`] — a seeded workload over all of the above with one digest per part, run by
 //!   the Cortex-M firmware and by the host to prove both compute the same bits.
@@ -68,6 +71,7 @@
 pub mod actor_critic;
 pub mod env;
 pub mod features;
+pub mod mcts;
 pub mod model;
 pub mod policy;
 pub mod reinforce;
