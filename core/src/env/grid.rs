@@ -262,6 +262,15 @@ pub struct GridWorld {
     num_states: u8,
     num_starts: u8,
     start: Cell,
+    /// `moves[offset][direction]`: the offset a move reaches from cell `offset`, after bumps
+    /// into walls and edges — precomputed so a step is a table lookup.
+    moves: [[u8; 4]; MAX_CELLS],
+    /// The cell at each offset (saves a division per step).
+    cells: [Cell; MAX_CELLS],
+    /// Cumulative slip probabilities in the order intended, veer right, veer left, stay.
+    cumulative: [f64; 4],
+    /// The last slip outcome with a positive probability (rounding never picks past it).
+    last_slip: u8,
 }
 
 impl GridWorld {
@@ -373,6 +382,42 @@ impl GridWorld {
             }
             c += 1;
         }
+        let mut cells_at = [Cell::new(0, 0); MAX_CELLS];
+        let mut moves = [[0u8; 4]; MAX_CELLS];
+        let mut c = 0;
+        while c < cells {
+            let (row, col) = (c / cols, c % cols);
+            cells_at[c] = Cell::new(row as u8, col as u8);
+            // Up, right, down, left; off the grid or into a wall stays in place.
+            let targets = [
+                if row > 0 { c - cols } else { c },
+                if col + 1 < cols { c + 1 } else { c },
+                if row + 1 < rows { c + cols } else { c },
+                if col > 0 { c - 1 } else { c },
+            ];
+            let mut d = 0;
+            while d < 4 {
+                let t = targets[d];
+                moves[c][d] = if matches!(kinds[t], CellKind::Wall) {
+                    c as u8
+                } else {
+                    t as u8
+                };
+                d += 1;
+            }
+            c += 1;
+        }
+        let mut cumulative = [0.0; 4];
+        let (mut total, mut last_slip) = (0.0, 0u8);
+        let mut k = 0;
+        while k < 4 {
+            total += probabilities[k];
+            cumulative[k] = total;
+            if probabilities[k] > 0.0 {
+                last_slip = k as u8;
+            }
+            k += 1;
+        }
         Ok(GridWorld {
             layout,
             rows: rows as u8,
@@ -384,6 +429,10 @@ impl GridWorld {
             num_states: num_states as u8,
             num_starts: num_starts as u8,
             start: Cell::new((start / cols) as u8, (start % cols) as u8),
+            moves,
+            cells: cells_at,
+            cumulative,
+            last_slip,
         })
     }
 
@@ -465,28 +514,39 @@ impl GridWorld {
         }
     }
 
-    /// The cell a move in `direction` reaches from `cell`: `cell` itself at the edge or a wall.
-    fn moved(&self, cell: Cell, direction: Action) -> Cell {
-        let target = match direction {
-            Action::Up => Cell::new(cell.row.wrapping_sub(1), cell.col),
-            Action::Right => Cell::new(cell.row, cell.col + 1),
-            Action::Down => Cell::new(cell.row + 1, cell.col),
-            Action::Left => Cell::new(cell.row, cell.col.wrapping_sub(1)),
-        };
-        match self.kind(target) {
-            None | Some(CellKind::Wall) => cell,
-            Some(_) => target,
+    /// The offset of `cell` if it is a state from which a step may be taken.
+    fn steppable(&self, cell: Cell) -> Result<usize, StepError> {
+        let offset = self.cell_offset(cell).ok_or(StepError::InvalidState)?;
+        if self.state_of_cell[offset] == NO_STATE {
+            return Err(StepError::InvalidState);
         }
+        if matches!(self.kinds[offset], CellKind::Goal | CellKind::Cliff) {
+            return Err(StepError::TerminalState);
+        }
+        Ok(offset)
     }
 
-    /// The outcome of arriving at `cell` (after a move or a bump): where the agent ends up, the
-    /// reward, and whether that ends the episode.
-    fn arrive(&self, cell: Cell) -> Step<Cell> {
+    /// The offset a move reaches from `offset` for slip outcome `slip` (0 intended, 1 veer
+    /// right, 2 veer left, 3 stay) of `action`.
+    fn target(&self, offset: usize, action: Action, slip: usize) -> usize {
+        let direction = match slip {
+            0 => action,
+            1 => action.veer_right(),
+            2 => action.veer_left(),
+            _ => return offset,
+        };
+        usize::from(self.moves[offset][direction as usize])
+    }
+
+    /// The outcome of arriving at the cell at `offset` (after a move or a bump): where the
+    /// agent ends up, the reward, and whether that ends the episode.
+    fn arrive(&self, offset: usize) -> Step<Cell> {
         let rewards = &self.layout.rewards;
-        let (state, reward, terminated) = match self.kind(cell) {
-            Some(CellKind::Goal) => (cell, rewards.goal, true),
-            Some(CellKind::Hazard) => (cell, rewards.hazard, false),
-            Some(CellKind::Cliff) => match self.layout.cliff {
+        let cell = self.cells[offset];
+        let (state, reward, terminated) = match self.kinds[offset] {
+            CellKind::Goal => (cell, rewards.goal, true),
+            CellKind::Hazard => (cell, rewards.hazard, false),
+            CellKind::Cliff => match self.layout.cliff {
                 CliffRule::BackToStart => (self.start, rewards.cliff, false),
                 CliffRule::EndsEpisode => (cell, rewards.cliff, true),
             },
@@ -499,50 +559,17 @@ impl GridWorld {
         }
     }
 
-    /// The four ways a move can come out, with their probabilities, before merging.
-    fn slips(&self, action: Action) -> [(f64, Option<Action>); 4] {
-        let s = self.layout.slip;
-        [
-            (s.intended, Some(action)),
-            (s.veer_right, Some(action.veer_right())),
-            (s.veer_left, Some(action.veer_left())),
-            (s.stay, None),
-        ]
-    }
-
-    fn check(&self, cell: &Cell, action: usize) -> Result<Action, StepError> {
-        let action =
-            Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
-        match self.index_of(*cell) {
-            None => Err(StepError::InvalidState),
-            Some(_) if self.state_is_terminal(*cell) => Err(StepError::TerminalState),
-            Some(_) => Ok(action),
-        }
+    /// Which slip outcome a uniform draw `u` in [0, 1) picks: the first whose cumulative
+    /// probability exceeds `u`. Counting the sums at or below `u`, rather than looping until
+    /// one exceeds it, leaves no branch on `u` for a random walk to mispredict.
+    fn slip(&self, u: f64) -> usize {
+        let below = self.cumulative.iter().filter(|&&c| u >= c).count();
+        below.min(usize::from(self.last_slip))
     }
 
     fn state_is_terminal(&self, cell: Cell) -> bool {
         matches!(self.kind(cell), Some(CellKind::Goal | CellKind::Cliff))
     }
-}
-
-/// Which of `slips` a uniform draw `u` in [0, 1) picks: the first outcome whose cumulative
-/// probability exceeds `u`, or the last possible one when rounding leaves `u` at or above the
-/// total. An outcome of probability 0 adds nothing to the cumulative sum, so it is never the
-/// first to exceed `u`.
-///
-/// Counting the cumulative sums at or below `u`, rather than looping until one exceeds it,
-/// leaves no branch that depends on `u` for a random walk to mispredict. The sums are the
-/// loop's own, so the choice is the same bit for bit.
-fn slip_index(slips: &[(f64, Option<Action>); 4], u: f64) -> usize {
-    let (mut cumulative, mut below, mut last) = (0.0, 0, 0);
-    for (i, &(p, _)) in slips.iter().enumerate() {
-        cumulative += p;
-        below += usize::from(u >= cumulative);
-        if p > 0.0 {
-            last = i;
-        }
-    }
-    below.min(last)
 }
 
 impl Environment for GridWorld {
@@ -577,17 +604,15 @@ impl Environment for GridWorld {
         action: usize,
         rng: &mut R,
     ) -> Result<Step<Cell>, StepError> {
-        let action = self.check(state, action)?;
-        let slips = self.slips(action);
-        let mut direction = slips[0].1;
-        if slips[0].0 < 1.0 {
-            direction = slips[slip_index(&slips, rng::uniform_f64(rng))].1;
-        }
-        let target = match direction {
-            Some(d) => self.moved(*state, d),
-            None => *state,
+        let action =
+            Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
+        let offset = self.steppable(*state)?;
+        let slip = if self.layout.slip.intended < 1.0 {
+            self.slip(rng::uniform_f64(rng))
+        } else {
+            0
         };
-        Ok(self.arrive(target))
+        Ok(self.arrive(self.target(offset, action, slip)))
     }
 
     fn time_limit(&self) -> u32 {
@@ -617,18 +642,23 @@ impl TabularModel for GridWorld {
     /// order intended, veer right, veer left, stay. A terminal state has none.
     fn transitions(&self, state: usize, action: usize) -> Result<Outcomes, StepError> {
         let cell = self.cell_of(state).ok_or(StepError::InvalidState)?;
+        let action =
+            Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
         let mut outcomes = Outcomes::new();
-        let action = match self.check(&cell, action) {
-            Ok(action) => action,
+        let offset = match self.steppable(cell) {
+            Ok(offset) => offset,
             Err(StepError::TerminalState) => return Ok(outcomes),
             Err(e) => return Err(e),
         };
-        for (p, direction) in self.slips(action) {
+        let s = self.layout.slip;
+        for (slip, p) in [s.intended, s.veer_right, s.veer_left, s.stay]
+            .into_iter()
+            .enumerate()
+        {
             if p <= 0.0 {
                 continue;
             }
-            let target = direction.map_or(cell, |d| self.moved(cell, d));
-            let arrival = self.arrive(target);
+            let arrival = self.arrive(self.target(offset, action, slip));
             let next = self.index_of(arrival.state).unwrap_or(state);
             let same = |t: &&mut Transition| {
                 t.next == next && t.reward == arrival.reward && t.terminal == arrival.terminated
