@@ -1,6 +1,7 @@
 //! SVG figures: line charts with the min–max range over runs shaded, and policy arrow grids.
 
 use crate::grid_view::arrows;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -89,25 +90,33 @@ fn padded_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
 
 /// Renders `chart` as an SVG document.
 pub fn band_chart_svg(chart: &BandChart) -> anyhow::Result<String> {
-    let to_x = |x: f64| {
-        if chart.log_x {
-            x.max(f64::MIN_POSITIVE).log10()
-        } else {
-            x
-        }
-    };
-    let xs = padded_range(
-        chart
-            .series
-            .iter()
-            .flat_map(|s| s.x.iter().map(|&x| to_x(x))),
-    );
+    let all_x = || chart.series.iter().flat_map(|s| s.x.iter().copied());
     let ys = padded_range(
         chart
             .series
             .iter()
             .flat_map(|s| s.min.iter().chain(&s.max).copied()),
     );
+    if chart.log_x {
+        let positive = || all_x().filter(|&x| x > 0.0);
+        let lo = positive().fold(f64::INFINITY, f64::min);
+        let hi = positive().fold(f64::NEG_INFINITY, f64::max);
+        let (lo, hi) = if lo.is_finite() {
+            (lo / 1.2, hi * 1.2)
+        } else {
+            (1.0, 10.0)
+        };
+        draw(chart, (lo..hi).log_scale(), ys)
+    } else {
+        draw(chart, padded_range(all_x()), ys)
+    }
+}
+
+fn draw<X>(chart: &BandChart, x: X, y: std::ops::Range<f64>) -> anyhow::Result<String>
+where
+    X: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
+{
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (720, 440)).into_drawing_area();
@@ -117,39 +126,25 @@ pub fn band_chart_svg(chart: &BandChart) -> anyhow::Result<String> {
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
-            .build_cartesian_2d(xs, ys)?;
-        let format_x = |v: &f64| {
-            let x = if chart.log_x { 10f64.powf(*v) } else { *v };
-            format!("{}", (x * 100.0).round() / 100.0)
-        };
+            .build_cartesian_2d(x, y)?;
         plot.configure_mesh()
             .x_desc(&chart.x_label)
             .y_desc(&chart.y_label)
-            .x_label_formatter(&format_x)
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
         for (series, color) in chart.series.iter().zip(COLORS.iter().cycle()) {
-            let upper = series
-                .x
-                .iter()
-                .zip(&series.max)
-                .map(|(&x, &y)| (to_x(x), y));
-            let lower = series
-                .x
-                .iter()
-                .zip(&series.min)
-                .rev()
-                .map(|(&x, &y)| (to_x(x), y));
-            let outline: Vec<(f64, f64)> = upper.chain(lower).filter(|p| p.1.is_finite()).collect();
+            let upper = series.x.iter().zip(&series.max);
+            let lower = series.x.iter().zip(&series.min).rev();
+            let outline: Vec<(f64, f64)> = upper
+                .chain(lower)
+                .map(|(&x, &y)| (x, y))
+                .filter(|p| p.1.is_finite())
+                .collect();
             plot.draw_series(std::iter::once(Polygon::new(
                 outline,
                 color.mix(0.2).filled(),
             )))?;
-            let line = series
-                .x
-                .iter()
-                .zip(&series.mean)
-                .map(|(&x, &y)| (to_x(x), y));
+            let line = series.x.iter().zip(&series.mean).map(|(&x, &y)| (x, y));
             plot.draw_series(LineSeries::new(line, color.stroke_width(2)))?
                 .label(series.label.as_str())
                 .legend(move |(x, y)| {

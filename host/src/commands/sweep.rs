@@ -94,6 +94,26 @@ fn stats(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64, f64) {
     )
 }
 
+/// One run of a sweep, unit `index` (value index · runs + run): the estimated V(S0) and the
+/// true value of the policy followed, as the module documentation says.
+pub fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<(f64, f64)> {
+    let mut rng = tinyrl::rng::stream(plan.seed, index);
+    match env.grid() {
+        Some(world) => {
+            let start = world.start_cell();
+            let mut work = Workspace::new(world, plan, start);
+            let first = search_once(world, plan, &mut work, start, &mut rng)?;
+            // Each run's policy finding gets its own base seed.
+            let found = find_policy(world, plan, plan.seed ^ ((index + 1) << 32), false)?;
+            Ok((first.root_value, found.values[world.start_index()]))
+        }
+        None => {
+            let episode = play_episode(&Acrobot::default(), plan, &mut rng)?;
+            Ok((episode.v_root_first, episode.total))
+        }
+    }
+}
+
 pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let base = args.search.resolve(args.env)?;
     let plans: Vec<Plan> = args
@@ -111,26 +131,8 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         .collect::<anyhow::Result<_>>()?;
     let runs_per = args.runs as usize;
     let units = plans.len() * runs_per;
-    let acrobot = Acrobot::default();
     let unit = |i: usize| -> anyhow::Result<Row> {
-        let plan = &plans[i / runs_per];
-        let seed = tinyrl::rng::stream(plan.seed, i as u64);
-        let (v_root, v_policy) = match args.env.grid() {
-            Some(world) => {
-                let start = world.start_cell();
-                let mut work = Workspace::new(world, plan, start);
-                let mut rng = seed;
-                let first = search_once(world, plan, &mut work, start, &mut rng)?;
-                // Each run's policy finding gets its own base seed.
-                let found = find_policy(world, plan, plan.seed ^ ((i as u64 + 1) << 32), false)?;
-                (first.root_value, found.values[world.start_index()])
-            }
-            None => {
-                let mut rng = seed;
-                let episode = play_episode(&acrobot, plan, &mut rng)?;
-                (episode.v_root_first, episode.total)
-            }
-        };
+        let (v_root, v_policy) = sweep_unit(args.env, &plans[i / runs_per], i as u64)?;
         Ok(Row {
             value: args.values.0[i / runs_per],
             run: (i % runs_per) as u32,

@@ -46,8 +46,13 @@ impl Settings {
     }
 }
 
-/// Results of finished units by key.
+/// Results of finished units, by full key (`experiment/unit`).
 pub type Results = BTreeMap<String, Value>;
+
+/// The result of `experiment`'s unit `key`, if it finished.
+pub fn result<'r>(results: &'r Results, experiment: &str, key: &str) -> Option<&'r Value> {
+    results.get(&format!("{experiment}/{key}"))
+}
 
 /// `--shard K/N`: this machine runs units K, K+N, K+2N, … (counting from 1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -177,12 +182,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         &subtitle,
     );
     for experiment in &experiments {
-        let prefix = format!("{}/", experiment.name());
-        let own: Results = results
-            .iter()
-            .filter_map(|(k, v)| k.strip_prefix(&prefix).map(|k| (k.to_string(), v.clone())))
-            .collect();
-        experiment.render(&settings, &own, &mut report)?;
+        experiment.render(&settings, &results, &mut report)?;
     }
     let page = report.write()?;
     writeln!(out, "report: {}", page.display())?;

@@ -1,5 +1,6 @@
 //! The experiments of the report, each split into units of work.
 
+mod mcts_sweeps;
 mod value_iteration;
 
 use super::{Report, Results, Settings};
@@ -14,7 +15,8 @@ pub trait Experiment: Sync {
     fn units(&self, settings: &Settings) -> Vec<String>;
     /// Computes one unit. Must depend only on `settings` and `key`.
     fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value>;
-    /// Adds its sections, figures and tables to the report from every unit's result.
+    /// Adds its sections, figures and tables to the report from the results of every
+    /// experiment's units (an experiment may draw on another's, as the policy tables do).
     fn render(
         &self,
         settings: &Settings,
@@ -25,5 +27,8 @@ pub trait Experiment: Sync {
 
 /// Every experiment, in report order.
 pub fn all() -> Vec<Box<dyn Experiment>> {
-    vec![Box::new(value_iteration::ValueIteration)]
+    vec![
+        Box::new(value_iteration::ValueIteration),
+        Box::new(mcts_sweeps::MctsSweeps),
+    ]
 }

@@ -2,7 +2,7 @@
 
 use super::Experiment;
 use crate::commands::solve;
-use crate::reproduce::{Report, Results, Settings};
+use crate::reproduce::{Report, Results, Settings, result};
 use serde_json::{Value, json};
 use tinyrl::env::EnvId;
 use tinyrl::model::{TabularModel, Tolerance, UniformPolicy, evaluate_policy};
@@ -63,7 +63,7 @@ impl Experiment for ValueIteration {
             .units(settings)
             .iter()
             .filter_map(|env| {
-                let r = results.get(env)?;
+                let r = result(results, self.name(), env)?;
                 Some(vec![
                     env.clone(),
                     r["gamma"].to_string(),

@@ -1,0 +1,230 @@
+//! The study's Figures 2–9 — MCTS return vs budget and vs depth on all four environments —
+//! with the study's parameters and, beside them, the best documented settings.
+
+use super::Experiment;
+use crate::commands::sweep::sweep_unit;
+use crate::output;
+use crate::planning::{Preset, SearchArgs};
+use crate::plot::{Band, BandChart, band_chart_svg};
+use crate::reproduce::{Report, Results, Settings, result};
+use serde_json::{Value, json};
+use tinyrl::env::EnvId;
+
+pub struct MctsSweeps;
+
+/// The environments of the study's MCTS figures, in its order.
+const ENVS: [EnvId; 4] = [
+    EnvId::Gridworld,
+    EnvId::CliffWalking,
+    EnvId::Acrobot,
+    EnvId::CatMonsters,
+];
+const PRESETS: [Preset; 2] = [Preset::Study, Preset::Best];
+const VARY: [&str; 2] = ["budget", "depth"];
+
+fn preset_name(preset: Preset) -> &'static str {
+    match preset {
+        Preset::Study => "study",
+        Preset::Best => "best",
+    }
+}
+
+/// Runs per setting: the study averaged 5.
+pub fn runs(settings: &Settings) -> usize {
+    if settings.quick { 2 } else { 5 }
+}
+
+/// The swept values for `env`.
+fn values(settings: &Settings, env: EnvId, vary: &str) -> Vec<u32> {
+    let acrobot = env == EnvId::Acrobot;
+    match (vary, settings.quick, acrobot) {
+        ("budget", false, false) => vec![10, 30, 100, 300, 1000, 3000, 10_000],
+        ("budget", false, true) => vec![10, 50, 100, 250, 500],
+        ("budget", true, false) => vec![10, 100, 1000],
+        ("budget", true, true) => vec![10, 30],
+        (_, false, false) if env == EnvId::CliffWalking => vec![10, 25, 50, 75, 100],
+        (_, false, false) => vec![25, 50, 100, 150, 200],
+        (_, false, true) => vec![10, 25, 50, 100],
+        (_, true, false) => vec![10, 50],
+        (_, true, true) => vec![10, 25],
+    }
+}
+
+/// The search options of one sweep point: the preset, the swept value, and in quick mode a
+/// budget a tenth of the study's for the depth sweeps.
+fn search(settings: &Settings, env: EnvId, preset: Preset, vary: &str, value: u32) -> SearchArgs {
+    let mut search = SearchArgs {
+        preset,
+        budget: None,
+        depth: None,
+        c: None,
+        gamma: None,
+        pool: None,
+        leaf: None,
+        backup: None,
+        normalize: None,
+        reuse: None,
+        transpositions: None,
+        model: None,
+        seed: settings.seed,
+    };
+    if settings.quick {
+        search.budget = Some(if env == EnvId::Acrobot { 30 } else { 1000 });
+    }
+    match vary {
+        "budget" => search.budget = Some(value),
+        _ => search.depth = Some(value),
+    }
+    search
+}
+
+fn parse_key(key: &str) -> anyhow::Result<(EnvId, Preset, &str, usize, usize)> {
+    let parts: Vec<&str> = key.split('/').collect();
+    let [env, vary, preset, index, run] = parts[..] else {
+        anyhow::bail!("malformed key {key}")
+    };
+    let env =
+        EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment in {key}"))?;
+    let preset = if preset == "best" {
+        Preset::Best
+    } else {
+        Preset::Study
+    };
+    let index = index.trim_start_matches('v').parse()?;
+    let run = run.trim_start_matches("run-").parse()?;
+    Ok((env, preset, vary, index, run))
+}
+
+impl Experiment for MctsSweeps {
+    fn name(&self) -> &'static str {
+        "mcts-sweeps"
+    }
+
+    fn units(&self, settings: &Settings) -> Vec<String> {
+        let mut keys = Vec::new();
+        for env in ENVS {
+            for vary in VARY {
+                for preset in PRESETS {
+                    for index in 0..values(settings, env, vary).len() {
+                        for run in 0..runs(settings) {
+                            keys.push(format!(
+                                "{env}/{vary}/{}/v{index}/run-{run}",
+                                preset_name(preset)
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        keys
+    }
+
+    fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value> {
+        let (env, preset, vary, index, run) = parse_key(key)?;
+        let value = values(settings, env, vary)[index];
+        let plan = search(settings, env, preset, vary, value).resolve(env)?;
+        // The unit index of `tinyrl sweep`, so the same command line gives the same numbers.
+        let (v_root, v_policy) = sweep_unit(env, &plan, (index * runs(settings) + run) as u64)?;
+        Ok(json!({ "value": value, "v_root": v_root, "v_policy": v_policy }))
+    }
+
+    fn render(
+        &self,
+        settings: &Settings,
+        results: &Results,
+        report: &mut Report,
+    ) -> anyhow::Result<()> {
+        report.section("MCTS: return vs budget and vs depth (the study's Figures 2–9)");
+        report.text(
+            "Each point is the mean of the runs, the band their range. \"Estimated V(S0)\" is the study's figure: the mean \
+             return of the chosen root action in one search from the start. The true value is what the policy MCTS follows \
+             is worth: on the grids the exact value at the start of the policy found by MCTS from every state (policy \
+             evaluation on the model), on Acrobot the return of an episode acting by MCTS at every step. The study's \
+             parameters come from its captions; \"best\" are the settings documented in the README.",
+        );
+        let n = runs(settings);
+        for env in ENVS {
+            for vary in VARY {
+                let xs = values(settings, env, vary);
+                let x: Vec<f64> = xs.iter().map(|&v| f64::from(v)).collect();
+                let mut series = Vec::new();
+                let mut rows = Vec::new();
+                for preset in PRESETS {
+                    let get = |field: &str| -> Vec<Vec<f64>> {
+                        (0..n)
+                            .map(|run| {
+                                (0..xs.len())
+                                    .filter_map(|i| {
+                                        let key = format!(
+                                            "{env}/{vary}/{}/v{i}/run-{run}",
+                                            preset_name(preset)
+                                        );
+                                        result(results, self.name(), &key)?[field].as_f64()
+                                    })
+                                    .collect()
+                            })
+                            .collect()
+                    };
+                    let (root, policy) = (get("v_root"), get("v_policy"));
+                    let name = preset_name(preset);
+                    series.push(Band::from_runs(
+                        format!("{name}: estimated V(S0)"),
+                        x.clone(),
+                        &root,
+                    ));
+                    series.push(Band::from_runs(
+                        format!("{name}: true value of the policy"),
+                        x.clone(),
+                        &policy,
+                    ));
+                    for (run, (r, p)) in root.iter().zip(&policy).enumerate() {
+                        for (i, (vr, vp)) in r.iter().zip(p).enumerate() {
+                            rows.push(vec![
+                                name.to_string(),
+                                xs[i].to_string(),
+                                run.to_string(),
+                                vr.to_string(),
+                                vp.to_string(),
+                            ]);
+                        }
+                    }
+                }
+                let study = search(settings, env, Preset::Study, vary, xs[0]).resolve(env)?;
+                let (fixed, option) = if vary == "budget" {
+                    (format!("depth={}", study.depth), String::new())
+                } else {
+                    (
+                        format!("budget={}", study.budget),
+                        format!(" --budget {}", study.budget),
+                    )
+                };
+                let chart = BandChart {
+                    title: format!("{env}: return from S0 vs MCTS {vary}"),
+                    x_label: vary.to_string(),
+                    y_label: "return from S0".into(),
+                    log_x: vary == "budget",
+                    series,
+                };
+                let stem = format!("mcts-{env}-{vary}");
+                let csv = output::csv_bytes(&["preset", vary, "run", "v_root", "v_policy"], &rows)?;
+                let caption = format!(
+                    "{env}: return vs MCTS {vary}, mean of {n} runs with the min–max range shaded. Study parameters: UCT c={}, \
+                     γ={}, {fixed}; best: the README's settings. Seed {}; reproduce one curve with \
+                     `tinyrl sweep --env {env} --vary {vary} --values {} --runs {n} --preset study{option} --seed {}`.",
+                    study.c,
+                    study.gamma,
+                    settings.seed,
+                    xs.iter().map(u32::to_string).collect::<Vec<_>>().join(","),
+                    settings.seed
+                );
+                report.figure(
+                    &stem,
+                    &band_chart_svg(&chart)?,
+                    &caption,
+                    &[(format!("{stem}.csv"), csv)],
+                )?;
+            }
+        }
+        Ok(())
+    }
+}
