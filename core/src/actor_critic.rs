@@ -29,7 +29,7 @@
 //! tile-coded features.
 
 use crate::env::{EnvId, Environment, Episode, StepError};
-use crate::features::{Active, Features};
+use crate::features::{Active, Features, MAX_ACTIVE};
 use crate::policy::{
     ActionValues, EpisodeStats, LearnError, Learner, Linear, LinearValue, MAX_ACTIONS, Schedule,
     SoftmaxPolicy, check_common, finite_scale, learning_gamma, linear_pair, nudge, policy_loss,
@@ -184,7 +184,8 @@ impl ActorCriticLambdaConfig {
 trait Online<S> {
     type F: Features<S>;
     fn features(&self) -> &Self::F;
-    fn probabilities(&self, x: &[u32]) -> ActionValues;
+    /// π(· | x) for the state about to act, after any bookkeeping `x` needs.
+    fn prepare(&mut self, x: &Active) -> ActionValues;
     fn num_actions(&self) -> usize;
     fn begin_episode(&mut self);
     /// One learning step; returns (policy loss, value loss) and the evictions it caused.
@@ -198,6 +199,8 @@ trait Online<S> {
         ending: Ending,
     ) -> (f64, f64, u32);
     fn end_episode(&mut self);
+    /// Makes the weights exact (an episode stopped by an error).
+    fn flush(&mut self) {}
 }
 
 /// The episode loop of both online learners.
@@ -212,9 +215,15 @@ where
     let mut episode = Episode::start(env, rng);
     let mut x = learner.features().active(&episode.state());
     while !episode.is_over() {
-        let p = learner.probabilities(&x);
+        let p = learner.prepare(&x);
         let action = crate::rng::categorical(rng, &p[..learner.num_actions()]).unwrap_or(0);
-        let step = episode.step(action, rng)?;
+        let step = match episode.step(action, rng) {
+            Ok(step) => step,
+            Err(e) => {
+                learner.flush();
+                return Err(e);
+            }
+        };
         let x_next = learner.features().active(&step.state);
         let ending = if step.terminated {
             Ending::Terminated
@@ -336,7 +345,7 @@ impl<S, F: Features<S>> Online<S> for ActorCritic<'_, F> {
         &self.features
     }
 
-    fn probabilities(&self, x: &[u32]) -> ActionValues {
+    fn prepare(&mut self, x: &Active) -> ActionValues {
         self.policy.probabilities(x)
     }
 
@@ -409,17 +418,19 @@ impl<E: Environment, F: Features<E::State>> Learner<E> for ActorCritic<'_, F> {
     }
 }
 
-/// A trace capacity that the default settings never fill on the bundled environments.
-pub const TRACE_CAPACITY: usize = 256;
+/// A trace capacity that the default settings never fill on the bundled environments
+/// (Acrobot with [`crate::features::TileShape::ACROBOT`] keeps at most about 500 entries live).
+pub const TRACE_CAPACITY: usize = 1024;
 
-/// One feature's eligibility: its critic trace and one actor trace per action.
+/// One feature's eligibility: its critic trace and one actor trace per action, in units of
+/// [`Traces::scale`] (the trace itself is the stored value times the scale).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TraceEntry {
     /// The feature index.
     pub feature: u32,
-    /// z_w of this feature.
+    /// z_w of this feature, divided by the scale.
     pub critic: f32,
-    /// z_θ of this feature, one per action.
+    /// z_θ of this feature, one per action, divided by the scale.
     pub actor: [f32; MAX_ACTIONS],
 }
 
@@ -431,11 +442,48 @@ impl TraceEntry {
     }
 }
 
+/// The scale below which [`Traces`] folds its global decay back into the entries (2⁻²⁰: every
+/// ⌈20·ln 2 / −ln γλ⌉ steps, 62 at γλ = 0.8). Entries are at most 2²⁰·(1 + trace) in storage,
+/// far inside `f32`'s range, and keep `f32`'s relative precision.
+const MIN_SCALE: f64 = 1.0 / 1_048_576.0;
+
+/// No entry in a slot of [`Traces`]' index.
+const EMPTY: u32 = u32::MAX;
+
 /// Sparse eligibility traces: at most `N` [`TraceEntry`]s, the features whose trace is not
 /// negligible. Every other feature's trace is 0.
-#[derive(Clone, Debug, Default)]
+///
+/// A step must not cost a pass over the list, so the list stores three things lazily:
+///
+/// - **decay**: the traces are z = s·ẑ with one global scale s; z ← γλ·z is s ← γλ·s, and a
+///   gradient g is added as ẑ ← ẑ + g/s. When s falls below 2⁻²⁰ it is folded into the
+///   entries (s ← 1), and entries below the threshold are dropped then (so they may linger a
+///   few dozen steps past the threshold, which only makes the traces more exact);
+/// - **weight updates**: w ← w + α·δ·z for every entry is a running sum A ← A + δ·s/n;
+///   an entry's weights owe α·ẑ·(A − A₀) since its mark A₀, and are paid when its feature is
+///   active (before ẑ changes), at the fold, and at the end of the episode;
+/// - **lookup**: an open-addressing index of `N` slots (linear probing) finds a feature's entry in
+///   O(1); the list is kept at most ¾ full so probes stay short.
+///
+/// These change only the rounding: the pending update is added once in `f64` instead of step by
+/// step in `f32`.
+#[derive(Clone, Debug)]
 pub struct Traces<const N: usize> {
     entries: heapless::Vec<TraceEntry, N>,
+    /// A at each entry's last payment.
+    marks: [f64; N],
+    /// Slot → position in `entries`, or [`EMPTY`].
+    index: [u32; N],
+    /// The global decay s.
+    scale: f64,
+    /// The running sum A of δ·s/n (times the schedule's multiplier).
+    total: f64,
+}
+
+impl<const N: usize> Default for Traces<N> {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl<const N: usize> Traces<N> {
@@ -443,44 +491,213 @@ impl<const N: usize> Traces<N> {
     pub const fn new() -> Self {
         Self {
             entries: heapless::Vec::new(),
+            marks: [0.0; N],
+            index: [EMPTY; N],
+            scale: 1.0,
+            total: 0.0,
         }
     }
 
-    /// The live entries.
+    /// The live entries, in units of [`Self::scale`].
     pub fn entries(&self) -> &[TraceEntry] {
         &self.entries
     }
 
-    fn clear(&mut self) {
-        self.entries.clear();
+    /// The global scale s: an entry's trace is s times its stored value.
+    pub fn scale(&self) -> f64 {
+        self.scale
     }
 
-    /// The entry of `feature`, created if need be; when the list is full the smallest entry
-    /// makes room (the `bool` says an entry was evicted). `None` only when `N` is 0.
-    fn entry(&mut self, feature: u32) -> Option<(&mut TraceEntry, bool)> {
-        if let Some(i) = self.entries.iter().position(|e| e.feature == feature) {
-            return Some((&mut self.entries[i], false));
+    /// The most entries kept (¾ of `N`, rounded up), so the index always has free slots.
+    const LIMIT: usize = N - N / 4;
+
+    fn clear(&mut self) {
+        self.entries.clear();
+        self.index = [EMPTY; N];
+        self.scale = 1.0;
+        self.total = 0.0;
+    }
+
+    /// The first slot to probe for `feature`.
+    fn home(feature: u32) -> usize {
+        // Fibonacci hashing, then a multiply-shift onto 0..N.
+        let h = u64::from(feature.wrapping_mul(0x9E37_79B9));
+        ((h * N as u64) >> 32) as usize
+    }
+
+    /// The slot holding `feature`, or the empty slot where it would go (`None` if neither
+    /// exists, only when `N` is 0).
+    fn probe(&self, feature: u32) -> Option<(usize, bool)> {
+        let mut slot = Self::home(feature);
+        for _ in 0..N {
+            let at = self.index[slot];
+            if at == EMPTY {
+                return Some((slot, false));
+            }
+            if self.entries.get(at as usize).map(|e| e.feature) == Some(feature) {
+                return Some((slot, true));
+            }
+            slot = if slot + 1 == N { 0 } else { slot + 1 };
         }
-        let fresh = TraceEntry {
-            feature,
-            critic: 0.0,
-            actor: [0.0; MAX_ACTIONS],
+        None
+    }
+
+    /// The position of `feature`'s entry, if it has one.
+    fn find(&self, feature: u32) -> Option<usize> {
+        match self.probe(feature)? {
+            (slot, true) => Some(self.index[slot] as usize),
+            _ => None,
+        }
+    }
+
+    /// The position of `feature`'s entry, created (at zero, marked now) if need be; `None`
+    /// when the list is at its limit.
+    fn find_or_insert(&mut self, feature: u32) -> Option<usize> {
+        let (slot, found) = self.probe(feature)?;
+        if found {
+            return Some(self.index[slot] as usize);
+        }
+        if self.entries.len() >= Self::LIMIT {
+            return None;
+        }
+        let at = self.entries.len();
+        self.entries
+            .push(TraceEntry {
+                feature,
+                critic: 0.0,
+                actor: [0.0; MAX_ACTIONS],
+            })
+            .ok()?;
+        self.marks[at] = self.total;
+        self.index[slot] = at as u32;
+        Some(at)
+    }
+
+    fn rebuild_index(&mut self) {
+        self.index = [EMPTY; N];
+        for at in 0..self.entries.len() {
+            if let Some((slot, false)) = self.probe(self.entries[at].feature) {
+                self.index[slot] = at as u32;
+            }
+        }
+    }
+
+    /// Pays entry `at` what it owes: w_f += α_w·ẑ_w·(A − A₀), θ_bf += α_θ·ẑ_b·(A − A₀).
+    fn pay(&mut self, at: usize, weights: Weights<'_>) {
+        let (Some(e), Some(mark)) = (self.entries.get(at), self.marks.get_mut(at)) else {
+            return;
         };
-        if self.entries.push(fresh).is_ok() {
-            let last = self.entries.len() - 1;
-            return Some((&mut self.entries[last], false));
+        let owed = self.total - *mark;
+        *mark = self.total;
+        if owed == 0.0 {
+            return;
         }
-        let (smallest, _) = self
-            .entries
-            .iter()
-            .enumerate()
-            .min_by(|a, b| a.1.magnitude().total_cmp(&b.1.magnitude()))?;
-        self.entries[smallest] = fresh;
-        Some((&mut self.entries[smallest], true))
+        let f = e.feature as usize;
+        if let Some(w) = weights.w.get_mut(f) {
+            nudge(w, weights.alpha_w * owed * f64::from(e.critic));
+        }
+        for (b, &z) in e.actor.iter().enumerate().take(weights.actions) {
+            if let Some(theta) = weights.theta.get_mut(b * weights.features + f) {
+                nudge(theta, weights.alpha_theta * owed * f64::from(z));
+            }
+        }
+    }
+
+    /// Pays every entry (after this the weights are exact).
+    fn pay_all(&mut self, mut weights: Weights<'_>) {
+        for at in 0..self.entries.len() {
+            self.pay(at, weights.reborrow());
+        }
+    }
+
+    /// Folds the scale into the entries (s ← 1, A ← 0), keeping what each owes
+    /// (ẑ·(A − A₀) is unchanged with ẑ ← s·ẑ, A₀ ← (A₀ − A)/s), and pays and drops the entries
+    /// below `threshold`.
+    fn fold(&mut self, mut weights: Weights<'_>, threshold: f32) {
+        let scale = self.scale as f32;
+        let mut at = 0;
+        while at < self.entries.len() {
+            let m = self.entries[at].magnitude() * scale;
+            if m >= threshold && m > 0.0 {
+                // s > 0 here, or m would be 0.
+                let e = &mut self.entries[at];
+                e.critic *= scale;
+                for z in &mut e.actor {
+                    *z *= scale;
+                }
+                self.marks[at] = (self.marks[at] - self.total) / self.scale;
+                at += 1;
+            } else {
+                self.pay(at, weights.reborrow());
+                self.entries.swap_remove(at);
+                let last = self.entries.len();
+                self.marks[at] = self.marks.get(last).copied().unwrap_or(0.0);
+            }
+        }
+        self.scale = 1.0;
+        self.total = 0.0;
+        self.rebuild_index();
+    }
+
+    /// Makes room for `room` new entries: folds, then evicts the smallest entries (paid
+    /// first); returns how many were evicted.
+    fn make_room(&mut self, mut weights: Weights<'_>, threshold: f32, room: usize) -> u32 {
+        if self.entries.len() + room <= Self::LIMIT {
+            return 0;
+        }
+        self.fold(weights.reborrow(), threshold);
+        if self.entries.len() + room <= Self::LIMIT {
+            return 0;
+        }
+        // Still too full: the capacity is short for these settings. Evict an eighth more
+        // than needed, so the next steps do not fold and evict again at once.
+        let target = Self::LIMIT.saturating_sub(room + Self::LIMIT / 8);
+        let mut evicted = 0;
+        while self.entries.len() > target && !self.entries.is_empty() {
+            let smallest = (0..self.entries.len())
+                .min_by(|&a, &b| {
+                    let (x, y) = (self.entries[a].magnitude(), self.entries[b].magnitude());
+                    x.total_cmp(&y)
+                })
+                .unwrap_or(0);
+            self.pay(smallest, weights.reborrow());
+            self.entries.swap_remove(smallest);
+            let last = self.entries.len();
+            self.marks[smallest] = self.marks.get(last).copied().unwrap_or(0.0);
+            evicted += 1;
+        }
+        if evicted > 0 {
+            self.rebuild_index();
+        }
+        evicted
     }
 }
 
-/// Actor-Critic with sparse eligibility traces of capacity `N` entries.
+/// The weights a trace payment touches, with the step sizes that turn A into updates.
+struct Weights<'a> {
+    w: &'a mut [f32],
+    theta: &'a mut [f32],
+    features: usize,
+    actions: usize,
+    alpha_w: f64,
+    alpha_theta: f64,
+}
+
+impl Weights<'_> {
+    fn reborrow(&mut self) -> Weights<'_> {
+        Weights {
+            w: self.w,
+            theta: self.theta,
+            features: self.features,
+            actions: self.actions,
+            alpha_w: self.alpha_w,
+            alpha_theta: self.alpha_theta,
+        }
+    }
+}
+
+/// Actor-Critic with sparse eligibility traces of capacity `N` entries (of which ¾ are used,
+/// see [`Traces`]).
 ///
 /// ```
 /// use tinyrl::actor_critic::{ActorCriticLambda, ActorCriticLambdaConfig};
@@ -495,7 +712,7 @@ impl<const N: usize> Traces<N> {
 /// let mut learner = ActorCriticLambda::<_, 64>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
 /// let mut rng = tinyrl::rng::seeded(0);
 /// let stats = learner.train_episode(&GRIDWORLD, &mut rng)?;
-/// assert_eq!(stats.overflow, 0); // 23 states never fill 64 entries
+/// assert_eq!(stats.overflow, 0); // 23 states never fill 48 entries
 /// # Ok::<(), Box<dyn core::error::Error>>(())
 /// ```
 #[derive(Debug)]
@@ -505,6 +722,8 @@ pub struct ActorCriticLambda<'w, F, const N: usize> {
     policy: SoftmaxPolicy<&'w mut [f32]>,
     value: LinearValue<&'w mut [f32]>,
     traces: Traces<N>,
+    /// The entries of the current state's features (from [`Online::prepare`]).
+    slots: [Option<u32>; MAX_ACTIVE],
     episodes: u32,
     /// γ^t within the episode.
     discount: f64,
@@ -537,6 +756,7 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
             policy,
             value,
             traces: Traces::new(),
+            slots: [None; MAX_ACTIVE],
             episodes: 0,
             discount: 1.0,
             multiplier: config.schedule.multiplier(0),
@@ -546,6 +766,7 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
     /// Starts an episode: I ← 1, traces ← 0, and the step sizes of the schedule for this
     /// episode.
     pub fn begin_episode(&mut self) {
+        self.flush();
         self.discount = 1.0;
         self.traces.clear();
         self.multiplier = self.config.schedule.multiplier(self.episodes);
@@ -558,6 +779,8 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
 
     /// One update from the transition `state`, `action`, `reward`, `next`; returns its
     /// (policy loss, value loss). Call [`Self::begin_episode`] before an episode's first.
+    /// The weights are exact afterwards (every pending trace update is paid, a pass over the
+    /// traces that [`Learner::train_episode`] makes only once per episode).
     pub fn update<S>(
         &mut self,
         state: &S,
@@ -570,11 +793,44 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
         F: Features<S>,
     {
         let x = self.features.active(state);
-        let p = self.policy.probabilities(&x);
+        let p = Online::<S>::prepare(self, &x);
         let x_next = self.features.active(next);
         let (policy_loss, value_loss, _) =
             Online::<S>::learn(self, &x, &p, action, reward, &x_next, ending);
+        self.flush();
         (policy_loss, value_loss)
+    }
+
+    /// The weights and step sizes the traces pay into.
+    fn weights(&mut self) -> (&mut Traces<N>, Weights<'_>) {
+        let features = self.policy.num_features();
+        let actions = self.policy.num_actions();
+        let weights = Weights {
+            w: self.value.weights_mut(),
+            theta: self.policy.weights_mut(),
+            features,
+            actions,
+            alpha_w: self.config.alpha_value,
+            alpha_theta: self.config.alpha_policy,
+        };
+        (&mut self.traces, weights)
+    }
+
+    /// Pays every pending trace update into the weights.
+    fn flush(&mut self) {
+        let (traces, weights) = self.weights();
+        traces.pay_all(weights);
+    }
+
+    /// v(x) including the updates the traces still owe.
+    fn pending_value(&self, x: &[u32]) -> f64 {
+        let alpha = self.config.alpha_value;
+        let t = &self.traces;
+        self.value.value(x)
+            + x.iter()
+                .filter_map(|&i| t.find(i))
+                .map(|at| alpha * (t.total - t.marks[at]) * f64::from(t.entries[at].critic))
+                .sum::<f64>()
     }
 }
 
@@ -585,7 +841,18 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
         &self.features
     }
 
-    fn probabilities(&self, x: &[u32]) -> ActionValues {
+    /// Finds (or makes) the entries of `x`'s features and pays them, so `x`'s weights are
+    /// exact for this step's probabilities and value.
+    fn prepare(&mut self, x: &Active) -> ActionValues {
+        let mut slots = [None; MAX_ACTIVE];
+        let (traces, mut weights) = self.weights();
+        for (slot, &i) in slots.iter_mut().zip(x) {
+            *slot = traces.find_or_insert(i).map(|at| at as u32);
+            if let Some(at) = *slot {
+                traces.pay(at as usize, weights.reborrow());
+            }
+        }
+        self.slots = slots;
         self.policy.probabilities(x)
     }
 
@@ -610,58 +877,49 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
         let actions = self.policy.num_actions();
         let future = match ending {
             Ending::Terminated => 0.0,
-            Ending::Continues | Ending::Truncated => self.value.value(x_next),
+            Ending::Continues | Ending::Truncated => self.pending_value(x_next),
         };
+        // x's entries were paid in `prepare`: its weights are exact.
         let delta = reward + gamma * future - self.value.value(x);
-
-        // z ← z + gradients (the decay by γλ was applied at the end of the previous step).
-        let mut evicted = 0u32;
-        for &i in x {
-            if let Some((entry, was_full)) = self.traces.entry(i) {
-                evicted += u32::from(was_full);
-                entry.critic += 1.0;
-                for (b, z) in entry.actor.iter_mut().enumerate().take(actions) {
-                    let indicator = if b == action { 1.0 } else { 0.0 };
-                    *z += (self.discount * (indicator - p[b])) as f32;
-                }
-            }
-        }
-
-        // w ← w + α_w·δ·z_w, θ ← θ + α_θ·δ·z_θ; then z ← γλ·z, dropping negligible entries.
         let n = x.len().max(1) as f64;
-        let critic_scale = finite_scale(self.config.alpha_value * self.multiplier / n * delta);
-        let actor_scale = finite_scale(self.config.alpha_policy * self.multiplier / n * delta);
-        let decay = (gamma * self.config.lambda) as f32;
-        let threshold = self.config.trace_threshold as f32;
-        let features = self.policy.num_features();
         if self.config.entropy > 0.0 {
             let scale = self.config.alpha_policy * self.multiplier / n
                 * self.discount
                 * self.config.entropy;
             self.policy.entropy_step(x, p, scale);
         }
-        let (w, theta) = (self.value.weights_mut(), self.policy.weights_mut());
-        let entries = &mut self.traces.entries;
-        let mut k = 0;
-        while k < entries.len() {
-            let e = &mut entries[k];
-            let f = e.feature as usize;
-            if let Some(weight) = w.get_mut(f) {
-                nudge(weight, critic_scale * f64::from(e.critic));
-            }
-            for (b, z) in e.actor.iter_mut().enumerate().take(actions) {
-                if let Some(weight) = theta.get_mut(b * features + f) {
-                    nudge(weight, actor_scale * f64::from(*z));
+
+        // z ← z + gradients, in units of s; a feature without room loses its gradient.
+        let traces = &mut self.traces;
+        let inverse = 1.0 / traces.scale;
+        let mut evicted = 0u32;
+        let mut actor = [0.0f32; MAX_ACTIONS];
+        for (b, z) in actor.iter_mut().enumerate().take(actions) {
+            let indicator = if b == action { 1.0 } else { 0.0 };
+            *z = (self.discount * (indicator - p[b]) * inverse) as f32;
+        }
+        for slot in &self.slots[..x.len()] {
+            match slot.and_then(|at| traces.entries.get_mut(at as usize)) {
+                Some(e) => {
+                    e.critic += inverse as f32;
+                    for (z, g) in e.actor.iter_mut().zip(&actor).take(actions) {
+                        *z += g;
+                    }
                 }
-                *z *= decay;
-            }
-            e.critic *= decay;
-            if e.magnitude() < threshold || e.magnitude() == 0.0 {
-                entries.swap_remove(k);
-            } else {
-                k += 1;
+                None => evicted += 1,
             }
         }
+
+        // w ← w + α_w·δ·z_w, θ ← θ + α_θ·δ·z_θ (owed through A); then z ← γλ·z.
+        traces.total += finite_scale(self.multiplier / n * delta * traces.scale);
+        traces.scale *= gamma * self.config.lambda;
+        let threshold = self.config.trace_threshold as f32;
+        if self.traces.scale < MIN_SCALE {
+            let (traces, weights) = self.weights();
+            traces.fold(weights, threshold);
+        }
+        let (traces, weights) = self.weights();
+        evicted += traces.make_room(weights, threshold, x_next.len());
 
         let losses = (
             policy_loss(self.discount * delta, p[action.min(MAX_ACTIONS - 1)]),
@@ -673,7 +931,12 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
     }
 
     fn end_episode(&mut self) {
+        self.flush();
         self.episodes = self.episodes.saturating_add(1);
+    }
+
+    fn flush(&mut self) {
+        ActorCriticLambda::flush(self);
     }
 }
 
@@ -741,6 +1004,56 @@ mod tests {
         for (x, y) in t1.iter().zip(&t2).chain(w1.iter().zip(&w2)) {
             assert!((x - y).abs() < 1e-5, "{x} vs {y}");
         }
+    }
+
+    /// The lazy traces against dense traces over the whole table, straight from §13.6.
+    #[test]
+    fn sparse_lazy_traces_match_dense_traces() {
+        let config = lambda_config(0.9);
+        let (mut theta, mut w) = ([0.0f32; 92], [0.0f32; 23]);
+        let features = OneHot::new(&GRIDWORLD);
+        let mut lazy =
+            ActorCriticLambda::<_, 32>::new(config, features, 4, &mut theta, &mut w).unwrap();
+        let (mut dense_theta, mut dense_w) = ([0.0f64; 92], [0.0f64; 23]);
+        let (mut r1, mut r2) = (crate::rng::seeded(7), crate::rng::seeded(7));
+        for _ in 0..30 {
+            let stats = lazy.train_episode(&GRIDWORLD, &mut r1).unwrap();
+            assert_eq!(stats.overflow, 0);
+            let (mut zw, mut zt, mut discount) = ([0.0f64; 23], [0.0f64; 92], 1.0);
+            let mut episode = Episode::start(&GRIDWORLD, &mut r2);
+            while !episode.is_over() {
+                let s = GRIDWORLD.index_of(episode.state()).unwrap();
+                let mut h = [0.0; MAX_ACTIONS];
+                for (b, slot) in h.iter_mut().enumerate().take(4) {
+                    *slot = f64::from(dense_theta[b * 23 + s] as f32);
+                }
+                let p = crate::policy::softmax(&h, 4);
+                let a = crate::rng::categorical(&mut r2, &p[..4]).unwrap();
+                let step = episode.step(a, &mut r2).unwrap();
+                let next = GRIDWORLD.index_of(step.state).unwrap();
+                let future = if step.terminated { 0.0 } else { dense_w[next] };
+                let delta = step.reward + config.gamma * future - dense_w[s];
+                zw[s] += 1.0;
+                for b in 0..4 {
+                    zt[b * 23 + s] += discount * (f64::from(u8::from(b == a)) - p[b]);
+                }
+                for (x, z) in dense_w.iter_mut().zip(&mut zw) {
+                    *x += config.alpha_value * delta * *z;
+                    *z *= config.gamma * config.lambda;
+                }
+                for (x, z) in dense_theta.iter_mut().zip(&mut zt) {
+                    *x += config.alpha_policy * delta * *z;
+                    *z *= config.gamma * config.lambda;
+                }
+                discount *= config.gamma;
+            }
+        }
+        let (policy, value) = (lazy.policy(), lazy.value());
+        let (theta, w) = (policy.weights(), value.weights());
+        for (x, y) in theta.iter().zip(&dense_theta).chain(w.iter().zip(&dense_w)) {
+            assert!((f64::from(*x) - y).abs() < 1e-3, "{x} vs {y}");
+        }
+        assert!(w.iter().any(|&x| x != 0.0));
     }
 
     #[test]

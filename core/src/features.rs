@@ -217,20 +217,36 @@ impl TileCoder {
             } else {
                 u.clamp(0.0, 1.0)
             };
-            // u ∈ [0, 1] (a wrapped u can round up to 1.0; the modulo below folds it back).
+            // u ∈ [0, 1] (a wrapped u can round up to 1.0; the wrap below folds it back).
             let scaled = libm::floor(u * (tiles * tilings) as f64) as i64;
             q[d] = scaled.clamp(0, tiles * tilings);
+        }
+        // Tiling t's coordinate in dimension d is c = ⌊(q + t·(2d + 1)) / tilings⌋ (mod tiles
+        // when wrapped). It is kept as c and its remainder r and stepped from one tiling to the
+        // next by adding 2d + 1 to r, so coding takes no division.
+        let mut c = [0i64; D];
+        let mut r = [0i64; D];
+        for d in 0..D {
+            c[d] = q[d] / tilings;
+            r[d] = q[d] % tilings;
+            if wrap[d] && c[d] >= tiles {
+                c[d] -= tiles;
+            }
         }
         let mut active = Active::new();
         for t in 0..tilings {
             let mut h = splitmix64(t as u64);
             for d in 0..D {
-                let offset = t * (2 * d as i64 + 1);
-                let mut c = (q[d] + offset) / tilings;
-                if wrap[d] {
-                    c %= tiles;
+                h = splitmix64(h ^ c[d] as u64);
+                // Step to tiling t + 1.
+                r[d] += 2 * d as i64 + 1;
+                while r[d] >= tilings {
+                    r[d] -= tilings;
+                    c[d] += 1;
                 }
-                h = splitmix64(h ^ c as u64);
+                while wrap[d] && c[d] >= tiles {
+                    c[d] -= tiles;
+                }
             }
             // tilings ≤ MAX_ACTIVE, checked in `new`.
             let _ = active.push((h % u64::from(self.shape.table_size)) as u32);

@@ -222,9 +222,15 @@ pub(crate) fn policy_loss(scale: f64, p: f64) -> f64 {
 
 /// `w += delta`, saturating at ±`f32::MAX`.
 pub(crate) fn nudge(w: &mut f32, delta: f64) {
+    const MAX: f64 = f32::MAX as f64;
     let sum = f64::from(*w) + delta;
-    if !sum.is_nan() {
-        *w = sum.clamp(-f64::from(f32::MAX), f64::from(f32::MAX)) as f32;
+    // The common case first; NaN fails every comparison and leaves w alone.
+    if (-MAX..=MAX).contains(&sum) {
+        *w = sum as f32;
+    } else if sum > MAX {
+        *w = f32::MAX;
+    } else if sum < -MAX {
+        *w = -f32::MAX;
     }
 }
 
