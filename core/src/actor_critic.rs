@@ -419,7 +419,8 @@ impl<E: Environment, F: Features<E::State>> Learner<E> for ActorCritic<'_, F> {
 }
 
 /// A trace capacity that the default settings never fill on the bundled environments
-/// (Acrobot with [`crate::features::TileShape::ACROBOT`] keeps at most about 500 entries live).
+/// (Acrobot with [`crate::features::TileShape::ACROBOT`] and the default AC(λ) settings trains
+/// without an eviction). Storage: 52 bytes an entry (a [`TraceEntry`], its mark and its index slot).
 pub const TRACE_CAPACITY: usize = 1024;
 
 /// One feature's eligibility: its critic trace and one actor trace per action, in units of

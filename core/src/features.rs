@@ -90,11 +90,13 @@ pub struct TileShape {
 
 impl TileShape {
     /// The default for Acrobot: 8 tilings of 6 tiles per dimension (Sutton's 1996 Acrobot
-    /// used 6 intervals per dimension) hashed into 16384 entries.
+    /// used 6 intervals per dimension) hashed into 65536 entries. The tilings cover about
+    /// 8·7²·6² ≈ 14 000 tiles; a table of 16384 made many of them share weights, which cost
+    /// AC(λ) about 2 points of evaluation return.
     pub const ACROBOT: TileShape = TileShape {
         tilings: 8,
         tiles: 6,
-        table_size: 16384,
+        table_size: 65536,
     };
 }
 

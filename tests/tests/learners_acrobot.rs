@@ -1,8 +1,8 @@
 //! Acrobot learning thresholds (γ = 1, default hyperparameters and tile coding, median over 5
 //! seeds `rng::stream(0, run)`, 100 greedy evaluation episodes from `rng::stream(1000, run)`).
 //!
-//! These train for millions of steps: run them in release,
-//! `cargo test --release -p tinyrl-tests --test learners_acrobot`.
+//! These train for millions of steps; the workspace's `[profile.test]` optimises them
+//! (`cargo test -p tinyrl-tests --test learners_acrobot`, a few seconds).
 
 use tinyrl::actor_critic::{
     ActorCritic, ActorCriticConfig, ActorCriticLambda, ActorCriticLambdaConfig, TRACE_CAPACITY,
@@ -75,7 +75,9 @@ fn returns(algo: Algo, episodes: u32) -> Vec<f64> {
             })
         })
         .collect();
-    handles.into_iter().map(|h| h.join().unwrap()).collect()
+    let r: Vec<f64> = handles.into_iter().map(|h| h.join().unwrap()).collect();
+    println!("{algo:?}, {episodes} episodes: {r:?}");
+    r
 }
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -84,10 +86,15 @@ fn median(mut xs: Vec<f64>) -> f64 {
 }
 
 #[test]
-#[ignore = "not met yet: greedy medians -91.6 (seeds 0-4) < -85 with the current defaults"]
 fn actor_critic_lambda_500_episodes() {
     let r = returns(Algo::ActorCriticLambda, 500);
     assert!(median(r.clone()) >= -85.0, "{r:?}");
+}
+
+#[test]
+fn actor_critic_lambda_1000_episodes() {
+    let r = returns(Algo::ActorCriticLambda, 1000);
+    assert!(median(r.clone()) >= -82.0, "{r:?}");
 }
 
 #[test]
