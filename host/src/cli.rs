@@ -28,6 +28,11 @@ pub enum Command {
     Model(commands::model::Args),
     /// Step an environment through a list of actions and print every transition.
     Rollout(commands::rollout::Args),
+    /// Train REINFORCE, Actor-Critic or Actor-Critic(λ) over independent runs: learning
+    /// curves, and the learned policy against value iteration (grids) or by evaluation
+    /// episodes (acrobot).
+    #[command(after_help = commands::train::defaults_help())]
+    Train(commands::train::Args),
     /// Run the self-test workload and print one digest per part, exactly as the firmware does.
     Selftest(commands::selftest::Args),
     /// Rebuild every figure and table of the study, and more, into an offline HTML report.
@@ -41,6 +46,7 @@ impl Command {
             Command::Solve(args) => commands::solve::run(args, out),
             Command::Model(args) => commands::model::run(args, out),
             Command::Rollout(args) => commands::rollout::run(args, out),
+            Command::Train(args) => commands::train::run(args, out),
             Command::Selftest(args) => commands::selftest::run(args, out),
             Command::Reproduce(args) => crate::reproduce::run(args, out),
         }

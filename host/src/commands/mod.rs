@@ -5,3 +5,4 @@ pub mod model;
 pub mod rollout;
 pub mod selftest;
 pub mod solve;
+pub mod train;
