@@ -1,0 +1,453 @@
+//! `tinyrl train`, run in-process: the JSON summary against the core's oracles (value
+//! iteration, exact policy evaluation of the policy it prints), the files it writes, results
+//! independent of the thread count and of the number of runs, and one-line errors with exit
+//! code 2 for bad hyperparameters.
+
+use serde_json::Value;
+use tinyrl::env::{Action, CLIFF_WALKING, Cell, GRIDWORLD, GridWorld};
+use tinyrl::model::{
+    DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, greedy_actions, value_iteration,
+};
+
+/// Runs `tinyrl ARGS…`; returns (exit code, stdout, stderr).
+fn tinyrl(args: &[&str]) -> (u8, String, String) {
+    let (mut out, mut err) = (Vec::new(), Vec::new());
+    let code = tinyrl_host::run(
+        std::iter::once("tinyrl").chain(args.iter().copied()),
+        &mut out,
+        &mut err,
+    );
+    (
+        code,
+        String::from_utf8(out).unwrap(),
+        String::from_utf8(err).unwrap(),
+    )
+}
+
+fn json(args: &[&str]) -> Value {
+    let (code, out, err) = tinyrl(args);
+    assert_eq!(code, 0, "{args:?}: {err}");
+    serde_json::from_str(&out).unwrap()
+}
+
+/// The same command on a pool of `threads` threads.
+fn on_threads(threads: usize, args: &[&str]) -> Value {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| json(args))
+}
+
+fn v_star(grid: &GridWorld, gamma: f64) -> Vec<f64> {
+    let mut v = vec![0.0; grid.num_states()];
+    assert!(
+        value_iteration(grid, gamma, Tolerance::default(), &mut v)
+            .unwrap()
+            .converged
+    );
+    v
+}
+
+/// The policy of a JSON run as one action per state (terminal states 0).
+fn policy_table(grid: &GridWorld, run: &Value) -> Vec<u8> {
+    let rows = run["policy"].as_array().unwrap();
+    assert_eq!(rows.len(), usize::from(grid.rows()));
+    (0..grid.num_states())
+        .map(|s| {
+            let cell = grid.cell_of(s).unwrap();
+            let entry = &rows[usize::from(cell.row)][usize::from(cell.col)];
+            match entry.as_str() {
+                Some(name) => Action::ALL.iter().position(|a| a.name() == name).unwrap() as u8,
+                None => {
+                    assert!(grid.is_terminal_index(s), "state {s} has no action");
+                    0
+                }
+            }
+        })
+        .collect()
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        (xs[n / 2 - 1] + xs[n / 2]) / 2.0
+    }
+}
+
+#[test]
+fn gridworld_actor_critic_reaches_98_percent_and_its_json_is_consistent() {
+    let report = json(&[
+        "train",
+        "--algo",
+        "actor-critic",
+        "--env",
+        "gridworld",
+        "--json",
+    ]);
+    assert_eq!(report["env"], "gridworld");
+    assert_eq!(report["algo"], "actor-critic");
+    let settings = &report["settings"];
+    assert_eq!(settings["episodes"], 2000);
+    assert_eq!(settings["runs"], 5);
+    assert_eq!(settings["gamma"], 0.95);
+    assert_eq!(settings["training_starts"], "layout");
+    assert!(settings.get("lambda").is_none() && settings.get("tilings").is_none());
+
+    let v = v_star(&GRIDWORLD, 0.95);
+    let start = GRIDWORLD.start_index();
+    assert!((report["v_star_start"].as_f64().unwrap() - v[start]).abs() < 1e-9);
+    let runs = report["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 5);
+    let mut greedy = Vec::new();
+    for (i, run) in runs.iter().enumerate() {
+        assert_eq!(run["run"], i);
+        assert_eq!(run["seed"], 0);
+        // The printed policy, evaluated independently, is worth what the summary says.
+        let table = policy_table(&GRIDWORLD, run);
+        let mut values = vec![0.0; GRIDWORLD.num_states()];
+        let policy = DeterministicPolicy(&table);
+        evaluate_policy(&GRIDWORLD, 0.95, &policy, Tolerance::default(), &mut values).unwrap();
+        let stated = run["v_greedy_start"].as_f64().unwrap();
+        assert!((values[start] - stated).abs() < 1e-9, "run {i}");
+        // Its optimal-action count agrees with value iteration's action sets.
+        let optimal = (0..GRIDWORLD.num_states())
+            .filter(|&s| !GRIDWORLD.is_terminal_index(s))
+            .filter(|&s| {
+                greedy_actions(&GRIDWORLD, 0.95, &v, s, 1e-9)
+                    .unwrap()
+                    .contains(usize::from(table[s]))
+            })
+            .count();
+        assert_eq!(run["optimal_actions"], optimal, "run {i}");
+        assert_eq!(run["states"], 22);
+        // The softmax policy is worth at most V*.
+        assert!(run["v_stochastic_start"].as_f64().unwrap() <= v[start] + 1e-9);
+        assert!(run.get("eval_mean_return_greedy").is_none());
+        greedy.push(stated);
+    }
+    let medians = &report["medians"];
+    assert_eq!(
+        medians["v_greedy_start"].as_f64().unwrap(),
+        median(greedy.clone())
+    );
+    assert!(
+        median(greedy.clone()) >= 0.98 * v[start],
+        "{greedy:?} vs 0.98·{}",
+        v[start]
+    );
+    // Walls and the goal have no action.
+    let policy = runs[0]["policy"].as_array().unwrap();
+    assert!(policy[2][2].is_null() && policy[4][4].is_null());
+}
+
+#[test]
+fn cliff_walking_trains_from_uniform_starts_and_is_judged_from_the_start() {
+    let report = json(&[
+        "train",
+        "--algo",
+        "actor-critic-lambda",
+        "--env",
+        "cliff-walking",
+        "--episodes",
+        "300",
+        "--runs",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(report["settings"]["training_starts"], "uniform");
+    assert_eq!(report["settings"]["lambda"], 0.8);
+    let v = v_star(&CLIFF_WALKING, 0.9);
+    let start = CLIFF_WALKING.index_of(Cell::new(3, 0)).unwrap();
+    assert!((report["v_star_start"].as_f64().unwrap() - v[start]).abs() < 1e-9);
+    for run in report["runs"].as_array().unwrap() {
+        assert!(run["v_greedy_start"].as_f64().unwrap() <= v[start] + 1e-9);
+    }
+}
+
+#[test]
+fn acrobot_reports_evaluation_returns_in_range() {
+    let report = json(&[
+        "train",
+        "--algo",
+        "reinforce",
+        "--env",
+        "acrobot",
+        "--episodes",
+        "5",
+        "--runs",
+        "3",
+        "--eval",
+        "4",
+        "--tilings",
+        "4",
+        "--table-size",
+        "512",
+        "--json",
+    ]);
+    let settings = &report["settings"];
+    assert_eq!(
+        (
+            &settings["tilings"],
+            &settings["tiles"],
+            &settings["table_size"],
+            &settings["eval"]
+        ),
+        (
+            &Value::from(4),
+            &Value::from(6),
+            &Value::from(512),
+            &Value::from(4)
+        )
+    );
+    assert!(report.get("v_star_start").is_none());
+    let runs = report["runs"].as_array().unwrap();
+    let mut greedy = Vec::new();
+    for run in runs {
+        assert!(run.get("policy").is_none());
+        for key in ["eval_mean_return_stochastic", "eval_mean_return_greedy"] {
+            // Acrobot returns are −1 per step over at most 500 steps.
+            let r = run[key].as_f64().unwrap();
+            assert!((-500.0..=0.0).contains(&r), "{key} {r}");
+        }
+        greedy.push(run["eval_mean_return_greedy"].as_f64().unwrap());
+    }
+    assert_eq!(
+        report["medians"]["eval_mean_return_greedy"]
+            .as_f64()
+            .unwrap(),
+        median(greedy)
+    );
+}
+
+#[test]
+fn results_are_the_same_on_one_and_two_threads_and_for_any_number_of_runs() {
+    for args in [
+        &[
+            "train",
+            "--algo",
+            "actor-critic-lambda",
+            "--env",
+            "acrobot",
+            "--episodes",
+            "4",
+            "--runs",
+            "3",
+            "--eval",
+            "3",
+            "--json",
+        ][..],
+        &[
+            "train",
+            "--algo",
+            "reinforce",
+            "--env",
+            "cat-monsters",
+            "--episodes",
+            "100",
+            "--runs",
+            "4",
+            "--seed",
+            "9",
+            "--json",
+        ][..],
+    ] {
+        let one = on_threads(1, args);
+        let two = on_threads(2, args);
+        assert_eq!(one, two, "{args:?}");
+        // Run 0 does not depend on how many runs there are (a unit of work of `reproduce`).
+        let mut single: Vec<&str> = args.to_vec();
+        let runs = single.iter().position(|&a| a == "--runs").unwrap();
+        single[runs + 1] = "1";
+        let alone = json(&single);
+        assert_eq!(alone["runs"][0], one["runs"][0], "{args:?}");
+        // Another seed gives other runs.
+        let mut other: Vec<&str> = args
+            .iter()
+            .filter(|&&a| a != "--seed" && a != "9")
+            .copied()
+            .collect();
+        other.extend(["--seed", "12345"]);
+        assert_ne!(json(&other)["runs"], one["runs"], "{args:?}");
+    }
+}
+
+#[test]
+fn out_writes_the_csv_the_summary_and_the_plots() {
+    let dir = std::env::temp_dir().join(format!("tinyrl-cli-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let dir_text = dir.to_str().unwrap();
+    let args = [
+        "train",
+        "--algo",
+        "actor-critic",
+        "--env",
+        "cat-monsters",
+        "--episodes",
+        "600",
+        "--runs",
+        "2",
+        "--out",
+        dir_text,
+    ];
+    let (code, text, err) = tinyrl(&args);
+    assert_eq!(code, 0, "{err}");
+    for name in [
+        "episodes.csv",
+        "summary.json",
+        "return.svg",
+        "policy_loss.svg",
+        "value_loss.svg",
+        "policy.svg",
+    ] {
+        let path = dir.join(name);
+        assert!(
+            text.contains(&format!("wrote {}", path.display())),
+            "{text}"
+        );
+        let body = std::fs::read_to_string(&path).unwrap();
+        if name.ends_with(".svg") {
+            assert!(body.starts_with("<svg") && body.trim_end().ends_with("</svg>"));
+        }
+    }
+    // 600 episodes are drawn as windows of 3.
+    let curve = std::fs::read_to_string(dir.join("return.svg")).unwrap();
+    assert!(curve.contains("the mean of 3 episodes"), "caption");
+
+    let csv = std::fs::read_to_string(dir.join("episodes.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "run,episode,return,length,policy_loss,value_loss");
+    assert_eq!(lines.len(), 1 + 2 * 600);
+    assert!(lines[1].starts_with("0,1,") && lines[1200].starts_with("1,600,"));
+    for line in &lines[1..] {
+        let fields: Vec<f64> = line.split(',').map(|f| f.parse().unwrap()).collect();
+        assert_eq!(fields.len(), 6, "{line}");
+        assert!(fields.iter().all(|x| x.is_finite()), "{line}");
+        // Cat vs Monsters pays at most +10 per episode and runs at most 1000 steps.
+        assert!(
+            fields[2] <= 10.0 && (1.0..=1000.0).contains(&fields[3]),
+            "{line}"
+        );
+        assert!(fields[5] >= 0.0, "value loss δ²/2 {line}");
+    }
+    // The summary on disk is what --json prints.
+    let mut json_args = args[..args.len() - 2].to_vec();
+    json_args.push("--json");
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary, json(&json_args));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn text_shows_the_policy_beside_value_iteration() {
+    let (code, text, err) = tinyrl(&[
+        "train",
+        "--algo",
+        "reinforce",
+        "--env",
+        "gridworld",
+        "--episodes",
+        "50",
+        "--runs",
+        "3",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(text.contains("value iteration (ties shown)"), "{text}");
+    assert!(text.contains("greedy policy, run"), "{text}");
+    assert!(text.contains("V*(start) = 6.3930"), "{text}");
+    assert!(text.contains("optimal actions"), "{text}");
+}
+
+#[test]
+fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
+    let base = ["train", "--algo", "actor-critic-lambda", "--env", "acrobot"];
+    for (extra, expected) in [
+        (&["--alpha-policy", "-0.1"][..], "-0.1"),
+        (&["--alpha-value", "NaN"], "NaN"),
+        (&["--lambda", "1.5"], "1.5"),
+        (&["--lambda", "-0.5"], "-0.5"),
+        (&["--gamma", "0"], "gamma 0"),
+        (&["--entropy", "-1"], "-1"),
+        (&["--tilings", "0"], "tilings 0"),
+        (&["--tilings", "33"], "tilings 33"),
+        (&["--tiles", "0"], "tiles 0"),
+        (&["--table-size", "4"], "table size 4"),
+        (&["--table-size", "100000000"], "100000000"),
+        (&["--decay", "0.5"], "'0.5'"),
+        (&["--decay", "2/10"], "decay factor 2"),
+        (&["--decay", "0.5/0"], "every 0"),
+        (&["--decay", "x/y"], "'x/y'"),
+        (&["--eval", "0"], "0"),
+        (&["--episodes", "0"], "0"),
+    ] {
+        let args: Vec<&str> = base.iter().chain(extra).copied().collect();
+        let (code, out, err) = tinyrl(&args);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(out.is_empty(), "{extra:?}");
+        assert_eq!(err.lines().count(), 1, "{extra:?}: {err}");
+        assert!(err.contains(expected), "{extra:?}: {err}");
+    }
+    for (args, expected) in [
+        (
+            &[
+                "train",
+                "--algo",
+                "actor-critic",
+                "--env",
+                "acrobot",
+                "--lambda",
+                "0.5",
+            ][..],
+            "--lambda",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "gridworld",
+                "--tilings",
+                "4",
+            ],
+            "--tilings",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "gridworld",
+                "--eval",
+                "10",
+            ],
+            "--eval",
+        ),
+        (&["train", "--algo", "sarsa", "--env", "gridworld"], "sarsa"),
+        (&["train", "--algo", "reinforce", "--env", "pong"], "pong"),
+    ] {
+        let (code, _, err) = tinyrl(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{args:?}: {err}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn help_documents_the_defaults_of_every_environment() {
+    let (code, text, _) = tinyrl(&["train", "--help"]);
+    assert_eq!(code, 0);
+    assert!(text.contains("Defaults"), "{text}");
+    for line in [
+        "gridworld               actor-critic",
+        "acrobot                 actor-critic-lambda",
+        "cliff-walking           reinforce",
+    ] {
+        assert!(text.contains(line), "{line} missing:\n{text}");
+    }
+}
