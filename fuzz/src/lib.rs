@@ -10,13 +10,24 @@
 //! a valid step — the next state is valid (a grid state has an index; an Acrobot state is
 //! finite and inside its bounds), the reward is finite, `terminated` equals `is_terminal` of
 //! the next state, and the same generator state gives the same result. It never panics.
+//!
+//! The learner targets check the features and one learner update the same way: a tile coder
+//! of any shape is refused exactly when the shape is bad, and otherwise gives `tilings`
+//! indices inside its table for any point (NaN, ±∞, huge); a learner with any
+//! hyperparameters is refused exactly when one is bad, and otherwise an update from any
+//! states, action, reward and ending keeps finite weights finite.
 
 use arbitrary::{Result, Unstructured};
 use core::f64::consts::PI;
+use tinyrl::actor_critic::{
+    ActorCritic, ActorCriticConfig, ActorCriticLambda, ActorCriticLambdaConfig, Ending,
+};
 use tinyrl::env::{
     Acrobot, AcrobotState, Cell, CellKind, CliffRule, EnvId, Environment, Episode, GridWorld, Step,
     StepError,
 };
+use tinyrl::features::{Features, MAX_ACTIVE, OneHot, TileCoder, TileError, TileShape};
+use tinyrl::policy::{LearnError, Linear, MAX_ACTIONS, Schedule};
 use tinyrl::rng::{self, Xoshiro256PlusPlus};
 
 /// The most steps one input drives; enough to walk into goals, cliffs and time limits.
@@ -275,4 +286,322 @@ fn drive_episode<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// A tile shape: usually small and valid, often on an edge (0, 1, `MAX_ACTIVE`, one past it,
+/// a table one short), sometimes any `u32`s.
+fn arbitrary_shape(u: &mut Unstructured) -> Result<TileShape> {
+    let edge = |u: &mut Unstructured, small: u32| -> Result<u32> {
+        Ok(match u.int_in_range(0u8..=3)? {
+            0 | 1 => u.int_in_range(0..=small)?,
+            2 => *u.choose(&[0, 1, MAX_ACTIVE as u32, MAX_ACTIVE as u32 + 1, u32::MAX])?,
+            _ => u.arbitrary()?,
+        })
+    };
+    let tilings = edge(u, 34)?;
+    let tiles = edge(u, 24)?;
+    let table_size = match u.int_in_range(0u8..=3)? {
+        0 => tilings.saturating_sub(1),
+        1 => tilings,
+        2 => tilings.saturating_add(u.int_in_range(0..=4096)?),
+        _ => u.arbitrary()?,
+    };
+    Ok(TileShape {
+        tilings,
+        tiles,
+        table_size,
+    })
+}
+
+/// The fuzzer's own reading of the documented shape rules.
+fn shape_error(shape: TileShape) -> Option<TileError> {
+    if shape.tilings == 0 {
+        Some(TileError::ZeroTilings)
+    } else if shape.tilings as usize > MAX_ACTIVE {
+        Some(TileError::TooManyTilings(shape.tilings))
+    } else if shape.tiles == 0 {
+        Some(TileError::ZeroTiles)
+    } else if shape.table_size < shape.tilings {
+        Some(TileError::TableTooSmall {
+            table_size: shape.table_size,
+            tilings: shape.tilings,
+        })
+    } else {
+        None
+    }
+}
+
+/// Checks that `active` is a valid tile list of `coder`.
+fn check_tiles(coder: &TileCoder, active: &[u32], input: &dyn core::fmt::Debug) {
+    let shape = coder.shape();
+    assert_eq!(active.len(), shape.tilings as usize, "{input:?}");
+    assert!(
+        active.iter().all(|&i| i < shape.table_size),
+        "{input:?} gave {active:?} outside {shape:?}"
+    );
+}
+
+/// Decodes `data` into a tile shape and points of 1, 2 and 4 dimensions (unit coordinates,
+/// wrapping or not) and Acrobot states, and checks the coder's answers.
+pub fn fuzz_tile_coder(data: &[u8]) {
+    let _ = drive_tile_coder(&mut Unstructured::new(data));
+}
+
+fn drive_tile_coder(u: &mut Unstructured) -> Result<()> {
+    let shape = arbitrary_shape(u)?;
+    let coder = match TileCoder::new(shape) {
+        Err(e) => {
+            assert_eq!(Some(e), shape_error(shape), "{shape:?} refused");
+            return Ok(());
+        }
+        Ok(coder) => {
+            assert_eq!(shape_error(shape), None, "{shape:?} accepted");
+            coder
+        }
+    };
+    for _ in 0..MAX_STEPS {
+        if u.is_empty() {
+            break;
+        }
+        match u.int_in_range(0u8..=3)? {
+            0 => {
+                let point = [edgy_f64(u, 1.0)?];
+                let wrap = [u.arbitrary()?];
+                check_tiles(&coder, &coder.code(point, wrap), &(point, wrap));
+            }
+            1 => {
+                let point = [edgy_f64(u, 1.0)?, edgy_f64(u, 1.0)?];
+                let wrap = [u.arbitrary()?, u.arbitrary()?];
+                check_tiles(&coder, &coder.code(point, wrap), &(point, wrap));
+            }
+            2 => {
+                let point = [0; 4].map(|_| edgy_f64(u, 1.0).unwrap_or(0.0));
+                let wrap: [bool; 4] = u.arbitrary()?;
+                let active = coder.code(point, wrap);
+                check_tiles(&coder, &active, &(point, wrap));
+                assert_eq!(active, coder.code(point, wrap), "not deterministic");
+            }
+            _ => {
+                let state = Acrobot::default().arbitrary_state(u)?;
+                let active = coder.active(&state);
+                check_tiles(&coder, &active, &state);
+                assert_eq!(coder.num_features(), shape.table_size as usize);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One learner's hyperparameters, shared by both Actor-Critics; λ and the trace threshold
+/// only matter to AC(λ).
+#[derive(Clone, Copy, Debug)]
+struct Hyper {
+    gamma: f64,
+    alpha_policy: f64,
+    alpha_value: f64,
+    lambda: f64,
+    trace_threshold: f64,
+    entropy: f64,
+    schedule: Schedule,
+}
+
+fn arbitrary_hyper(u: &mut Unstructured) -> Result<Hyper> {
+    let half = |u: &mut Unstructured| -> Result<f64> {
+        let x = edgy_f64(u, 1.0)?;
+        // Mostly in [0, 1], the edge of most of these ranges.
+        Ok(if u.ratio(3, 4)? { x.abs() } else { x })
+    };
+    let schedule = if u.arbitrary()? {
+        Schedule::Constant
+    } else {
+        Schedule::StepDecay {
+            factor: half(u)?,
+            every: u.int_in_range(0..=3)?,
+        }
+    };
+    Ok(Hyper {
+        gamma: half(u)?,
+        alpha_policy: half(u)?,
+        alpha_value: half(u)?,
+        lambda: half(u)?,
+        trace_threshold: half(u)? * 0.1,
+        entropy: half(u)?,
+        schedule,
+    })
+}
+
+/// Whether the documented rules accept `h` (λ and the threshold only for AC(λ)).
+fn hyper_ok(h: &Hyper, traces: bool) -> bool {
+    let non_negative = |x: f64| x >= 0.0 && x.is_finite();
+    let schedule = match h.schedule {
+        Schedule::Constant => true,
+        Schedule::StepDecay { factor, every } => factor > 0.0 && factor <= 1.0 && every >= 1,
+    };
+    h.gamma > 0.0
+        && h.gamma <= 1.0
+        && non_negative(h.alpha_policy)
+        && non_negative(h.alpha_value)
+        && non_negative(h.entropy)
+        && schedule
+        && (!traces || ((0.0..=1.0).contains(&h.lambda) && non_negative(h.trace_threshold)))
+}
+
+/// Weights of length `len`: a seeded draw at an arbitrary magnitude (up to ±`f32::MAX`), with
+/// a few entries set to arbitrary bit patterns (NaN, ±∞) unless `finite`.
+fn arbitrary_weights(u: &mut Unstructured, len: usize, finite: bool) -> Result<Vec<f32>> {
+    let scale = f64::from(f32::MAX) * u.int_in_range(0u8..=8)? as f64 / 8.0;
+    let scale = if u.arbitrary()? { scale } else { scale * 1e-36 };
+    let mut rng = rng::seeded(u.arbitrary()?);
+    let mut w: Vec<f32> = (0..len)
+        .map(|_| ((2.0 * rng::uniform_f64(&mut rng) - 1.0) * scale) as f32)
+        .collect();
+    if !finite && len > 0 {
+        for _ in 0..u.int_in_range(0..=3)? {
+            let i = u.int_in_range(0..=len - 1)?;
+            w[i] = f32::from_bits(u.arbitrary()?);
+        }
+    }
+    Ok(w)
+}
+
+/// A reward: usually modest, sometimes a special value or any bit pattern.
+fn arbitrary_reward(u: &mut Unstructured) -> Result<f64> {
+    edgy_f64(u, 100.0)
+}
+
+/// Decodes `data` into an environment's features (one-hot grid or an arbitrary tile coding),
+/// a learner (one-step or AC(λ)) with arbitrary hyperparameters, actions and weights, and up
+/// to [`MAX_STEPS`] updates from arbitrary transitions; checks what the crate docs promise.
+pub fn fuzz_learner_update(data: &[u8]) {
+    let u = &mut Unstructured::new(data);
+    let _ = u.choose(&EnvId::ALL).and_then(|id| match id.grid() {
+        Some(grid) => drive_update(u, OneHot::new(grid), |u| grid.arbitrary_state(u)),
+        None => {
+            let shape = TileShape {
+                tilings: u.int_in_range(1..=MAX_ACTIVE as u32)?,
+                tiles: u.int_in_range(1..=12)?,
+                table_size: u.int_in_range(MAX_ACTIVE as u32..=2048)?,
+            };
+            let coder = TileCoder::new(shape).expect("a valid shape");
+            drive_update(u, coder, |u| Acrobot::default().arbitrary_state(u))
+        }
+    });
+}
+
+fn drive_update<S, F>(
+    u: &mut Unstructured,
+    features: F,
+    state: impl Fn(&mut Unstructured) -> Result<S>,
+) -> Result<()>
+where
+    S: core::fmt::Debug,
+    F: Features<S> + Copy,
+{
+    let traces: bool = u.arbitrary()?;
+    let h = arbitrary_hyper(u)?;
+    let actions = u.int_in_range(0..=MAX_ACTIONS + 1)?;
+    let n = features.num_features();
+    let lengths_ok = !u.ratio(1, 16)?;
+    let (theta_len, w_len) = if lengths_ok {
+        (actions * n, n)
+    } else {
+        (actions * n + u.int_in_range(1..=3)?, n.saturating_sub(1))
+    };
+    let finite: bool = u.ratio(3, 4)?;
+    let mut theta = arbitrary_weights(u, theta_len, finite)?;
+    let mut w = arbitrary_weights(u, w_len, finite)?;
+    let accepted = hyper_ok(&h, traces) && (1..=MAX_ACTIONS).contains(&actions) && lengths_ok;
+    let one_step = ActorCriticConfig {
+        gamma: h.gamma,
+        alpha_policy: h.alpha_policy,
+        alpha_value: h.alpha_value,
+        entropy: h.entropy,
+        schedule: h.schedule,
+    };
+    let lambda = ActorCriticLambdaConfig {
+        gamma: h.gamma,
+        alpha_policy: h.alpha_policy,
+        alpha_value: h.alpha_value,
+        lambda: h.lambda,
+        trace_threshold: h.trace_threshold,
+        entropy: h.entropy,
+        schedule: h.schedule,
+    };
+    // Capacity 8 so that tile-coded traces overflow and evict.
+    let mut learner: Box<dyn Update<S>> = match if traces {
+        ActorCriticLambda::<F, 8>::new(lambda, features, actions, &mut theta, &mut w)
+            .map(|l| Box::new(l) as Box<dyn Update<S>>)
+    } else {
+        ActorCritic::new(one_step, features, actions, &mut theta, &mut w)
+            .map(|l| Box::new(l) as Box<dyn Update<S>>)
+    } {
+        Err(e) => {
+            assert!(!accepted, "{h:?}, {actions} actions refused: {e}");
+            if hyper_ok(&h, traces) && (1..=MAX_ACTIONS).contains(&actions) {
+                assert!(matches!(e, LearnError::WeightLength { .. }), "{e}");
+            }
+            return Ok(());
+        }
+        Ok(learner) => {
+            assert!(accepted, "{h:?}, {actions} actions accepted");
+            learner
+        }
+    };
+    learner.begin();
+    for _ in 0..MAX_STEPS {
+        if u.is_empty() {
+            break;
+        }
+        if u.ratio(1, 8)? {
+            learner.begin();
+        }
+        let (from, to) = (state(u)?, state(u)?);
+        let action = arbitrary_action(u, actions)?;
+        let reward = arbitrary_reward(u)?;
+        let ending = *u.choose(&[Ending::Continues, Ending::Terminated, Ending::Truncated])?;
+        let (policy_loss, value_loss) = learner.update(&from, action, reward, &to, ending);
+        let input = || format!("{from:?} -{action}-> {to:?}, reward {reward}, {ending:?}, {h:?}");
+        if finite {
+            assert!(learner.all_finite(), "{} made a weight non-finite", input());
+            if reward.is_finite() {
+                assert!(!policy_loss.is_nan() && !value_loss.is_nan(), "{}", input());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The one-step update of either Actor-Critic, so one driver fuzzes both.
+trait Update<S> {
+    fn begin(&mut self);
+    fn update(&mut self, from: &S, action: usize, reward: f64, to: &S, end: Ending) -> (f64, f64);
+    fn all_finite(&self) -> bool;
+}
+
+impl<S, F: Features<S>> Update<S> for ActorCritic<'_, F> {
+    fn begin(&mut self) {
+        self.begin_episode();
+    }
+    fn update(&mut self, from: &S, action: usize, reward: f64, to: &S, end: Ending) -> (f64, f64) {
+        ActorCritic::update(self, from, action, reward, to, end)
+    }
+    fn all_finite(&self) -> bool {
+        let (policy, value) = (self.policy(), self.value());
+        let mut weights = policy.weights().iter().chain(value.weights());
+        weights.all(|x| x.is_finite())
+    }
+}
+
+impl<S, F: Features<S>, const N: usize> Update<S> for ActorCriticLambda<'_, F, N> {
+    fn begin(&mut self) {
+        self.begin_episode();
+    }
+    fn update(&mut self, from: &S, action: usize, reward: f64, to: &S, end: Ending) -> (f64, f64) {
+        ActorCriticLambda::update(self, from, action, reward, to, end)
+    }
+    fn all_finite(&self) -> bool {
+        let (policy, value) = (self.policy(), self.value());
+        let mut weights = policy.weights().iter().chain(value.weights());
+        weights.all(|x| x.is_finite())
+    }
 }
