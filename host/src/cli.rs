@@ -34,6 +34,11 @@ pub enum Command {
     Sweep(commands::sweep::Args),
     /// The study's Algorithm 4: MCTS from every state of a grid world against value iteration.
     Policy(commands::policy::Args),
+    /// Train REINFORCE, Actor-Critic or Actor-Critic(λ) over independent runs: learning
+    /// curves, and the learned policy against value iteration (grids) or by evaluation
+    /// episodes (acrobot).
+    #[command(after_help = commands::train::defaults_help())]
+    Train(commands::train::Args),
     /// Run the self-test workload and print one digest per part, exactly as the firmware does.
     Selftest(commands::selftest::Args),
     /// Rebuild every figure and table of the study, and more, into an offline HTML report.
@@ -50,6 +55,7 @@ impl Command {
             Command::Mcts(args) => commands::mcts::run(args, out),
             Command::Sweep(args) => commands::sweep::run(args, out),
             Command::Policy(args) => commands::policy::run(args, out),
+            Command::Train(args) => commands::train::run(args, out),
             Command::Selftest(args) => commands::selftest::run(args, out),
             Command::Reproduce(args) => crate::reproduce::run(args, out),
         }

@@ -8,3 +8,4 @@ pub mod rollout;
 pub mod selftest;
 pub mod solve;
 pub mod sweep;
+pub mod train;
