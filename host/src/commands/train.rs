@@ -395,7 +395,7 @@ impl Settings {
         text
     }
 
-    fn json(&self, runs: usize) -> Value {
+    pub fn json(&self, runs: usize) -> Value {
         let mut s = Map::new();
         s.insert("episodes".into(), json!(self.episodes));
         s.insert("runs".into(), json!(runs));
@@ -954,7 +954,7 @@ impl TrainOutcome {
 
     /// A learning curve over episodes: mean over runs with the min–max range shaded, each
     /// point the mean of a window of episodes when there are more than [`CURVE_POINTS`].
-    fn curve(&self, what: &str, value: impl Fn(&EpisodeStats) -> f64) -> BandChart {
+    pub fn curve(&self, what: &str, value: impl Fn(&EpisodeStats) -> f64) -> BandChart {
         let s = &self.settings;
         let episodes = s.episodes as usize;
         let window = episodes.div_ceil(CURVE_POINTS).max(1);

@@ -1,5 +1,6 @@
 //! The experiments of the report, each split into units of work.
 
+mod learning;
 mod mcts_sweeps;
 mod value_iteration;
 
@@ -30,5 +31,6 @@ pub fn all() -> Vec<Box<dyn Experiment>> {
     vec![
         Box::new(value_iteration::ValueIteration),
         Box::new(mcts_sweeps::MctsSweeps),
+        Box::new(learning::Learning),
     ]
 }
