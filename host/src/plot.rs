@@ -188,18 +188,32 @@ fn escape(text: &str) -> String {
 pub fn policy_svg(caption: &str, panels: &[PolicyPanel<'_>]) -> String {
     const SIDE: usize = 36;
     const GAP: usize = 30;
+    /// Panels wrap onto a new row past this width, so wide worlds stay readable.
+    const MAX_WIDTH: usize = 1400;
     let width_of = |p: &PolicyPanel<'_>| usize::from(p.world.cols()) * SIDE;
-    let height = panels
+    let band = panels
         .iter()
         .map(|p| usize::from(p.world.rows()) * SIDE)
         .max()
-        .unwrap_or(0);
-    let width: usize = panels.iter().map(|p| width_of(p) + GAP).sum::<usize>() + GAP;
+        .unwrap_or(0)
+        + 40;
+    // Place the panels left to right, wrapping: (left, top) of each.
+    let mut places = Vec::with_capacity(panels.len());
+    let (mut left, mut top, mut width) = (GAP, 60, 0);
+    for panel in panels {
+        if left > GAP && left + width_of(panel) > MAX_WIDTH {
+            left = GAP;
+            top += band;
+        }
+        places.push((left, top));
+        left += width_of(panel) + GAP;
+        width = width.max(left);
+    }
+    let height = top + band;
     let mut svg = String::new();
     let _ = writeln!(
         svg,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{}" font-family="sans-serif">"#,
-        height + 80
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="sans-serif">"#
     );
     let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
     let _ = writeln!(
@@ -207,9 +221,7 @@ pub fn policy_svg(caption: &str, panels: &[PolicyPanel<'_>]) -> String {
         r#"<text x="{GAP}" y="22" font-size="15">{}</text>"#,
         escape(caption)
     );
-    let mut left = GAP;
-    for panel in panels {
-        let top = 60;
+    for (panel, &(left, top)) in panels.iter().zip(&places) {
         let _ = writeln!(
             svg,
             r#"<text x="{left}" y="{}" font-size="13">{}</text>"#,
@@ -253,7 +265,6 @@ pub fn policy_svg(caption: &str, panels: &[PolicyPanel<'_>]) -> String {
                 }
             }
         }
-        left += width_of(panel) + GAP;
     }
     svg.push_str("</svg>\n");
     svg

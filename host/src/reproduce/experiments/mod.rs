@@ -2,6 +2,7 @@
 
 mod learning;
 mod mcts_sweeps;
+mod policies;
 mod value_iteration;
 
 use super::{Report, Results, Settings};
@@ -32,5 +33,6 @@ pub fn all() -> Vec<Box<dyn Experiment>> {
         Box::new(value_iteration::ValueIteration),
         Box::new(mcts_sweeps::MctsSweeps),
         Box::new(learning::Learning),
+        Box::new(policies::Policies),
     ]
 }

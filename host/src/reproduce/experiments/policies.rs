@@ -1,0 +1,233 @@
+//! Policies against value iteration (the study's Figures 10–21): MCTS policy finding with the
+//! study's and the best settings, and the greedy policies the learners end with, drawn side by
+//! side as arrow grids, with how many states each gets right and what each is worth exactly.
+
+use super::Experiment;
+use super::learning::{self, ALGOS};
+use crate::commands::solve::{Solution, solve};
+use crate::commands::train::{GridJudgement, Judgement};
+use crate::planning::{Preset, SearchArgs, find_policy};
+use crate::plot::{PolicyPanel, policy_svg};
+use crate::reproduce::{Report, Results, Settings, result};
+use serde_json::{Value, json};
+use tinyrl::env::{EnvId, GridWorld};
+use tinyrl::model::{ActionSet, DeterministicPolicy, TabularModel, Tolerance, evaluate_policy};
+
+pub struct Policies;
+
+const ENVS: [EnvId; 3] = [EnvId::Gridworld, EnvId::CatMonsters, EnvId::CliffWalking];
+const PRESETS: [(Preset, &str); 2] = [(Preset::Study, "study"), (Preset::Best, "best")];
+
+fn search(settings: &Settings, preset: Preset) -> SearchArgs {
+    SearchArgs {
+        preset,
+        budget: settings.quick.then_some(1000),
+        depth: None,
+        c: None,
+        gamma: None,
+        pool: None,
+        leaf: None,
+        backup: None,
+        normalize: None,
+        reuse: None,
+        transpositions: None,
+        model: None,
+        seed: settings.seed,
+    }
+}
+
+/// One drawn policy and how it does.
+struct Judged {
+    title: String,
+    gamma: f64,
+    actions: Vec<u8>,
+    v_start: Option<f64>,
+}
+
+fn exact_start(world: &GridWorld, gamma: f64, actions: &[u8]) -> anyhow::Result<Option<f64>> {
+    let mut values = vec![0.0; world.num_states()];
+    let tolerance = Tolerance {
+        tol: 1e-10,
+        max_iterations: 1_000_000,
+    };
+    let run = evaluate_policy(
+        world,
+        gamma,
+        &DeterministicPolicy(actions),
+        tolerance,
+        &mut values,
+    )?;
+    Ok(run.converged.then(|| values[world.start_index()]))
+}
+
+impl Experiment for Policies {
+    fn name(&self) -> &'static str {
+        "policies"
+    }
+
+    fn units(&self, _: &Settings) -> Vec<String> {
+        ENVS.iter()
+            .flat_map(|env| PRESETS.map(|(_, p)| format!("{env}/mcts-{p}")))
+            .collect()
+    }
+
+    fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value> {
+        let (env, preset) = key
+            .split_once("/mcts-")
+            .ok_or_else(|| anyhow::anyhow!("malformed key {key}"))?;
+        let env =
+            EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment {env}"))?;
+        let world = env
+            .grid()
+            .ok_or_else(|| anyhow::anyhow!("{env} is not a grid world"))?;
+        let preset = PRESETS
+            .iter()
+            .find(|(_, p)| *p == preset)
+            .map(|(p, _)| *p)
+            .unwrap_or(Preset::Study);
+        let plan = search(settings, preset).resolve(env)?;
+        let found = find_policy(world, &plan, plan.seed, false)?;
+        Ok(json!({
+            "gamma": plan.gamma,
+            "budget": plan.budget,
+            "actions": found.actions,
+            "v_start": found.converged.then(|| found.values[world.start_index()]),
+        }))
+    }
+
+    fn render(
+        &self,
+        settings: &Settings,
+        results: &Results,
+        report: &mut Report,
+    ) -> anyhow::Result<()> {
+        report.section("Policies against value iteration (Figures 10–21)");
+        report.text(
+            "Value iteration's optimal actions (ties shown) beside the policy MCTS finds from every state (the study's \
+             Algorithm 4) with the study's and the best settings, and the greedy policy of the median run of each \
+             learner. Shaded cells: the action is not optimal. Every policy's value is exact, from policy evaluation on \
+             the model; MCTS plans with the study's γ for planning, the learners with its γ for learning.",
+        );
+        let mut rows = Vec::new();
+        for env in ENVS {
+            let Some(world) = env.grid() else { continue };
+            let mut judged = Vec::new();
+            for (_, p) in PRESETS {
+                let Some(r) = result(results, self.name(), &format!("{env}/mcts-{p}")) else {
+                    continue;
+                };
+                let actions = r["actions"].as_array().map(|a| {
+                    a.iter()
+                        .filter_map(|x| x.as_u64())
+                        .map(|x| x as u8)
+                        .collect()
+                });
+                judged.push(Judged {
+                    title: format!("MCTS ({p}, budget {})", r["budget"]),
+                    gamma: r["gamma"].as_f64().unwrap_or(env.default_gamma()),
+                    actions: actions.unwrap_or_default(),
+                    v_start: r["v_start"].as_f64(),
+                });
+            }
+            for algo in ALGOS {
+                let o = learning::outcome(settings, results, env, algo)?;
+                let mut median: Vec<&GridJudgement> = o
+                    .runs
+                    .iter()
+                    .filter_map(|r| match &r.judgement {
+                        Judgement::Grid(g) => Some(g),
+                        Judgement::Acrobot(_) => None,
+                    })
+                    .collect();
+                median.sort_by(|a, b| {
+                    let key = |g: &&GridJudgement| g.v_greedy_start.unwrap_or(f64::NEG_INFINITY);
+                    key(a).total_cmp(&key(b))
+                });
+                let Some(g) = median.get(median.len() / 2) else {
+                    continue;
+                };
+                judged.push(Judged {
+                    title: format!("{} (median run)", algo.name()),
+                    gamma: o.settings.gamma,
+                    actions: g.greedy.iter().map(|a| a.unwrap_or(0) as u8).collect(),
+                    v_start: g.v_greedy_start,
+                });
+            }
+            let solutions: Vec<(f64, Solution)> = {
+                let mut gammas: Vec<f64> = judged.iter().map(|j| j.gamma).collect();
+                gammas.sort_by(f64::total_cmp);
+                gammas.dedup();
+                gammas
+                    .into_iter()
+                    .map(|g| Ok((g, solve(env, g, Tolerance::default())?)))
+                    .collect::<anyhow::Result<_>>()?
+            };
+            let solution_at = |g: f64| solutions.iter().find(|(s, _)| *s == g).map(|(_, s)| s);
+            let n = world.num_states();
+            let live = || (0..n).filter(|&s| !world.is_terminal_index(s));
+            let mut panels = Vec::new();
+            if let Some((g, vi)) = solutions.first() {
+                panels.push(PolicyPanel {
+                    title: format!("value iteration (γ {g})"),
+                    world,
+                    actions: vi.optimal.clone(),
+                    flagged: vec![false; n],
+                });
+            }
+            for j in &judged {
+                let Some(vi) = solution_at(j.gamma) else {
+                    continue;
+                };
+                let good = |s: usize| {
+                    j.actions
+                        .get(s)
+                        .is_some_and(|&a| vi.optimal[s].contains(usize::from(a)))
+                };
+                panels.push(PolicyPanel {
+                    title: j.title.clone(),
+                    world,
+                    actions: (0..n)
+                        .map(|s| {
+                            if world.is_terminal_index(s) {
+                                ActionSet(0)
+                            } else {
+                                ActionSet(1 << j.actions.get(s).copied().unwrap_or(0))
+                            }
+                        })
+                        .collect(),
+                    flagged: (0..n)
+                        .map(|s| !world.is_terminal_index(s) && !good(s))
+                        .collect(),
+                });
+                let v_star = vi.values[world.start_index()];
+                let v = j.v_start.or(exact_start(world, j.gamma, &j.actions)?);
+                rows.push(vec![
+                    env.to_string(),
+                    j.title.clone(),
+                    j.gamma.to_string(),
+                    format!("{}/{}", live().filter(|&s| good(s)).count(), live().count()),
+                    v.map_or("does not reach the goal (γ = 1)".into(), |v| {
+                        format!("{v:.4}")
+                    }),
+                    format!("{v_star:.4}"),
+                ]);
+            }
+            let caption = format!(
+                "{env}: value iteration beside MCTS policy finding and the learners' greedy policies; shaded cells pick a \
+                 non-optimal action. MCTS seed {}; `tinyrl policy --env {env} --preset study|best --seed {}` draws the MCTS \
+                 panels.",
+                settings.seed, settings.seed
+            );
+            let svg = policy_svg(&format!("{env}: policies"), &panels);
+            report.figure(&format!("policies-{env}"), &svg, &caption, &[])?;
+        }
+        report.table(
+            "policies",
+            "Each policy's agreement with value iteration (states where it picks an optimal action) and its exact value at \
+             the start against V*(start) at the same γ.",
+            &["environment", "policy", "γ", "optimal actions", "V(start)", "V*(start)"],
+            rows,
+        )?;
+        Ok(())
+    }
+}
