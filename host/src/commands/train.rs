@@ -357,7 +357,7 @@ impl Settings {
         Ok(config)
     }
 
-    fn coder(&self, shape: TileShape) -> Result<TileCoder, UsageError> {
+    pub fn coder(&self, shape: TileShape) -> Result<TileCoder, UsageError> {
         let coder = TileCoder::new(shape).map_err(tile_usage)?;
         if shape.table_size > MAX_TABLE {
             return Err(UsageError(format!(
@@ -504,6 +504,8 @@ pub struct RunOutcome {
     pub episodes: Vec<EpisodeStats>,
     /// The policy weights, action-major.
     pub theta: Vec<f32>,
+    /// The value weights (the critic, or REINFORCE's baseline).
+    pub w: Vec<f32>,
     pub judgement: Judgement,
 }
 
@@ -523,7 +525,7 @@ pub fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcome> {
     let config = settings.config()?;
     let mut rng = tinyrl::rng::stream(settings.seed, u64::from(run));
     let eval_rng = |tag: u64| tinyrl::rng::stream(settings.seed, tag | u64::from(run));
-    let (episodes, theta, judgement) = match (settings.env.grid(), settings.tiles) {
+    let (episodes, (theta, w), judgement) = match (settings.env.grid(), settings.tiles) {
         (Some(world), _) => {
             let training = if uniform_starts(settings.env) {
                 world.with_start(StartRule::Uniform)
@@ -531,16 +533,16 @@ pub fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcome> {
                 *world
             };
             let features = OneHot::new(world);
-            let (episodes, theta) =
+            let (episodes, weights) =
                 learn(config, &training, features, settings.episodes, &mut rng)?;
-            let judgement = judge_grid(settings, world, &theta)?;
-            (episodes, theta, Judgement::Grid(judgement))
+            let judgement = judge_grid(settings, world, &weights.0)?;
+            (episodes, weights, Judgement::Grid(judgement))
         }
         (None, shape) => {
             let coder = settings.coder(shape.unwrap_or(TileShape::ACROBOT))?;
             let env = Acrobot::default();
-            let (episodes, theta) = learn(config, &env, coder, settings.episodes, &mut rng)?;
-            let policy = SoftmaxPolicy::new(&theta[..], env.num_actions())?;
+            let (episodes, weights) = learn(config, &env, coder, settings.episodes, &mut rng)?;
+            let policy = SoftmaxPolicy::new(&weights.0[..], env.num_actions())?;
             let mean = |mode, tag| -> Result<f64, StepError> {
                 let mut rng = eval_rng(tag);
                 let mut total = 0.0;
@@ -553,26 +555,27 @@ pub fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcome> {
                 stochastic: mean(Mode::Stochastic, EVAL_STOCHASTIC)?,
                 greedy: mean(Mode::Greedy, EVAL_GREEDY)?,
             };
-            (episodes, theta, Judgement::Acrobot(judgement))
+            (episodes, weights, Judgement::Acrobot(judgement))
         }
     };
     Ok(RunOutcome {
         run,
         episodes,
         theta,
+        w,
         judgement,
     })
 }
 
 /// Trains a fresh learner of `config` on `env` for `episodes` episodes; returns the per-episode
-/// statistics and the policy weights.
+/// statistics and the policy and value weights.
 fn learn<E, F>(
     config: Config,
     env: &E,
     features: F,
     episodes: u32,
     rng: &mut Xoshiro256PlusPlus,
-) -> anyhow::Result<(Vec<EpisodeStats>, Vec<f32>)>
+) -> anyhow::Result<(Vec<EpisodeStats>, (Vec<f32>, Vec<f32>))>
 where
     E: Environment,
     F: Features<E::State>,
@@ -596,7 +599,7 @@ where
             drive(&mut *Box::new(learner), env, episodes, rng)?
         }
     };
-    Ok((curve, theta))
+    Ok((curve, (theta, w)))
 }
 
 fn drive<E: Environment, L: Learner<E>>(

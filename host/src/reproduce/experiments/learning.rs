@@ -132,6 +132,7 @@ fn from_json(run: u32, value: &Value) -> Option<RunOutcome> {
         run,
         episodes,
         theta: Vec::new(),
+        w: Vec::new(),
         judgement,
     })
 }

@@ -1,5 +1,6 @@
 //! The experiments of the report, each split into units of work.
 
+mod guided;
 mod learning;
 mod mcts_sweeps;
 mod policies;
@@ -34,5 +35,6 @@ pub fn all() -> Vec<Box<dyn Experiment>> {
         Box::new(mcts_sweeps::MctsSweeps),
         Box::new(learning::Learning),
         Box::new(policies::Policies),
+        Box::new(guided::Guided),
     ]
 }
