@@ -254,6 +254,28 @@ impl<S: Copy> Node<S> {
         }
     }
 
+    /// Like [`Node::vacant`], but with every field zero (links included) when `state` is
+    /// all-zero bits, so a `static` pool of them lands in `.bss` and costs no flash (a pool
+    /// of [`Node::vacant`] is `.data`: its image is stored in flash). Either fills a pool:
+    /// a tree never reads a slot before writing a whole node into it.
+    ///
+    /// ```
+    /// use tinyrl::env::{Cell, GRIDWORLD};
+    /// use tinyrl::mcts::{Mcts, Node, Settings, Tree};
+    /// let mut pool = [Node::zeroed(Cell::new(0, 0)); 64];
+    /// let mut tree = Tree::new(&mut pool, GRIDWORLD.start_cell())?;
+    /// let mcts = Mcts::new(&GRIDWORLD, Settings { budget: 100, ..Settings::default() })?;
+    /// assert!(mcts.search(&mut tree, &mut tinyrl::rng::seeded(0))?.pool_limited);
+    /// # Ok::<(), tinyrl::mcts::MctsError>(())
+    /// ```
+    pub const fn zeroed(state: S) -> Self {
+        Self {
+            first_child: 0,
+            next_sibling: 0,
+            ..Self::vacant(state)
+        }
+    }
+
     /// The state this node stands for.
     pub fn state(&self) -> &S {
         &self.state

@@ -3,15 +3,21 @@
 //! the same bits.
 //!
 //! The same [`run`] executes in the Cortex-M firmware (`embedded/`) and in the host's
-//! `tinyrl selftest` command. Both print one line per [`Part`] and a [`Summary`] line through
+//! `tinyrl selftest` command. The parts: value iteration, policy evaluation, random-policy
+//! episodes and MCTS on each grid world (`mcts/<grid>`: the study's UCT, Bellman backups with
+//! a transposition table, tree reuse), an Acrobot episode, the generators, MCTS on Acrobot
+//! (random rollouts; the energy heuristic with tree reuse) and short training runs of the
+//! learners (`learn/gridworld`: one-step Actor-Critic and REINFORCE; `learn/acrobot`: AC(λ)
+//! over a small tile coding). Both print one line per [`Part`] and a [`Summary`] line through
 //! their `Display` impls; when a board disagrees with the host, the first differing line names
 //! the part that drifted.
 //!
 //! What goes into a digest: actions, state indices, flags, counters, and the IEEE-754 bits of
 //! every `f64`/`f32` a part computes ([`Digest::f64`] folds a NaN as one canonical word, because
 //! NaN payloads differ between architectures). The workload's size is a parameter ([`Size`]),
-//! so the smallest board can run less; buffers live in caller-owned [`Storage`], so firmware
-//! can place them in a `static`.
+//! so the smallest board can run less; buffers (MCTS pools, weights) live in caller-owned
+//! [`Storage`], so firmware can place them in a `static`, sized for its size
+//! ([`SmallStorage`] on a 16 KB board).
 //!
 //! Every part draws from its own generator, derived from the base seed and the part's name
 //! ([`Config::stream`]), so adding, removing or reordering parts never changes another part's
@@ -19,19 +25,28 @@
 //!
 //! # Adding a part
 //!
-//! 1. Write `fn my_part(config: &Config, storage: &mut Storage) -> Result<Digest, Cause>` that
-//!    runs the workload, drawing randomness from `config.stream("my-part", env)` and folding
-//!    every result into a [`Digest`].
-//! 2. If it needs a buffer (an MCTS pool, weights), add a field to [`Storage`] and, if its
-//!    size should shrink on small boards, a field to [`Config`] (set in [`Size::config`]).
-//! 3. Add one line to [`run`]: `emit("my-part", Some(id), my_part(&config, storage))?;`
+//! 1. Write `fn my_part(config: &Config, …) -> Result<Digest, Cause>` that runs the workload,
+//!    drawing randomness only from `config.stream("my-part", env, index)` and folding every
+//!    result (actions, counters, the bits of every `f64`/`f32`) into a [`Digest`]. Its sizes
+//!    (budgets, episodes, pool capacity) go in [`Config`], set per size in [`Size::config`];
+//!    its hyperparameters are explicit constants, so tuning a default never moves a digest.
+//! 2. If it needs a buffer, take it as a slice argument (`pool: &mut [Node<Cell>]`) and use
+//!    `prefix(pool, config.…)?` of it, so a too-small [`Storage`] is an error, never a
+//!    different digest. Reuse a buffer of [`Storage`] if one fits; otherwise add a field
+//!    there, zero in [`Storage::new`] (so it stays in `.bss`), with a capacity parameter
+//!    whose default fits [`Size::Full`] and whose [`SmallStorage`] value fits
+//!    [`Size::Small`].
+//! 3. Add one line to [`run`]:
+//!    `emit("my-part", Some(id), my_part(&config, &mut storage.buffer))?;`
 //!    A new error type of the part gets a [`Cause`] variant and a `From` impl.
+//! 4. Update the part count in the tests, and run `embedded/run.sh`: every board must still
+//!    fit (the micro:bit's RAM is the tight one) and match the host.
 //!
 //! # Example
 //!
 //! ```
-//! use tinyrl::selftest::{self, Size, Storage};
-//! let mut storage = Storage::new();
+//! use tinyrl::selftest::{self, Size, SmallStorage};
+//! let mut storage = SmallStorage::new(); // enough for `Size::Small` (what a micro:bit runs)
 //! let mut lines = 0;
 //! let summary = selftest::run(Size::Small, &mut storage, |part| {
 //!     assert!(part.to_string().starts_with("part "));
@@ -42,12 +57,24 @@
 //! # Ok::<(), tinyrl::selftest::Error>(())
 //! ```
 
-use crate::env::StepError;
-use crate::env::{Acrobot, EnvId, Environment, Episode, EpisodeStep, GridWorld, MAX_CELLS};
+use crate::actor_critic::{
+    ActorCritic, ActorCriticConfig, ActorCriticLambda, ActorCriticLambdaConfig,
+};
+use crate::env::{
+    Acrobot, AcrobotState, Cell, EnvId, Environment, Episode, EpisodeStep, GRIDWORLD, GridWorld,
+    MAX_CELLS, StepError,
+};
+use crate::features::{Features, OneHot, TileCoder, TileError, TileShape};
+use crate::mcts::{
+    Backup, Entry, Evaluator, Heuristic, Mcts, MctsError, Node, OutcomeModel, Prior, SearchResult,
+    Settings, Transpositions, Tree,
+};
 use crate::model::{
     SolveError, TabularModel, Tolerance, UniformPolicy, evaluate_policy, greedy_actions,
     value_iteration,
 };
+use crate::policy::{EpisodeStats, LearnError, Learner, Schedule};
+use crate::reinforce::{Reinforce, ReinforceConfig};
 use crate::rng::{self, Xoshiro256PlusPlus};
 use core::fmt;
 use rand_core::RngCore;
@@ -155,6 +182,28 @@ impl Size {
                 episodes: 3,
                 acrobot_steps: 100,
                 rng_draws: 256,
+                grid_search: SearchSize {
+                    nodes: 192,
+                    budget: 256,
+                    depth: 30,
+                    decisions: 2,
+                    reuse_steps: 4,
+                },
+                acrobot_search: SearchSize {
+                    nodes: 40,
+                    budget: 48,
+                    depth: 8,
+                    decisions: 2,
+                    reuse_steps: 3,
+                },
+                learn_episodes: 3,
+                acrobot_learn_episodes: 2,
+                acrobot_learn_steps: 60,
+                tiles: TileShape {
+                    tilings: 4,
+                    tiles: 4,
+                    table_size: 64,
+                },
             },
             Size::Full => Config {
                 seed: Config::SEED,
@@ -162,6 +211,28 @@ impl Size {
                 episodes: 12,
                 acrobot_steps: 500,
                 rng_draws: 4096,
+                grid_search: SearchSize {
+                    nodes: 1024,
+                    budget: 1500,
+                    depth: 50,
+                    decisions: 3,
+                    reuse_steps: 8,
+                },
+                acrobot_search: SearchSize {
+                    nodes: 256,
+                    budget: 300,
+                    depth: 20,
+                    decisions: 3,
+                    reuse_steps: 8,
+                },
+                learn_episodes: 12,
+                acrobot_learn_episodes: 4,
+                acrobot_learn_steps: 200,
+                tiles: TileShape {
+                    tilings: 8,
+                    tiles: 6,
+                    table_size: 512,
+                },
             },
         }
     }
@@ -186,6 +257,33 @@ pub struct Config {
     pub acrobot_steps: u32,
     /// Rounds of draws in the `rng` part.
     pub rng_draws: u32,
+    /// MCTS on each grid world (`mcts/<grid>`).
+    pub grid_search: SearchSize,
+    /// MCTS on Acrobot (`mcts/acrobot`).
+    pub acrobot_search: SearchSize,
+    /// Training episodes of each learner on the 687-Gridworld (`learn/gridworld`).
+    pub learn_episodes: u32,
+    /// AC(λ) training episodes on Acrobot (`learn/acrobot`).
+    pub acrobot_learn_episodes: u32,
+    /// The time limit of each of those episodes.
+    pub acrobot_learn_steps: u32,
+    /// The tile coding of `learn/acrobot`: small, so its weights fit a micro:bit.
+    pub tiles: TileShape,
+}
+
+/// The size of one MCTS part: the pool it may use and how much it searches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SearchSize {
+    /// Nodes of the pool (taken from the front of [`Storage`]'s pool, which must be as large).
+    pub nodes: usize,
+    /// Iterations per decision.
+    pub budget: u32,
+    /// Depth limit of an iteration.
+    pub depth: u32,
+    /// Decisions from the start state, each on a fresh tree.
+    pub decisions: u32,
+    /// Decisions of the episode played with tree reuse ([`Tree::advance`]).
+    pub reuse_steps: u32,
 }
 
 impl Config {
@@ -194,6 +292,15 @@ impl Config {
         tol: 1e-12,
         max_iterations: 100_000,
     };
+
+    /// Entries of [`Storage`]'s weight buffer the learner parts need: θ and w of the
+    /// 687-Gridworld's one-hot learners (4 actions + 1 value per state) or of Acrobot's
+    /// AC(λ) (3 actions + 1 value per tile), whichever is larger.
+    pub const fn weights(&self) -> usize {
+        let grid = 5 * MAX_CELLS;
+        let acrobot = 4 * self.tiles.table_size as usize;
+        if grid > acrobot { grid } else { acrobot }
+    }
 
     /// Generator number `index` of part `name` on `env`: independent of every other part's.
     pub fn stream(&self, name: &str, env: Option<EnvId>, index: u64) -> Xoshiro256PlusPlus {
@@ -204,25 +311,64 @@ impl Config {
     }
 }
 
-/// Caller-owned buffers of the self-test: put it on the stack, in a `static` or in a `Box`.
+const SMALL: Config = Size::Small.config();
+const FULL: Config = Size::Full.config();
+
+/// Caller-owned buffers of the self-test: put it in a `static`, on the stack or in a `Box`.
 ///
-/// All-zero at creation, so a `static` of it lands in `.bss` and costs no flash.
+/// The capacities are parameters so each board holds only what its [`Size`] uses: the
+/// defaults fit [`Size::Full`] (and so every size); [`SmallStorage`] fits only
+/// [`Size::Small`]. A part whose buffer is too small for the size fails with
+/// [`Cause::Storage`]. The contents never matter: every part overwrites what it reads.
+///
+/// All-zero at creation (pools of [`Node::zeroed`]), so a `static` of it lands in `.bss` and
+/// costs no flash.
 #[derive(Clone, Debug)]
-pub struct Storage {
+pub struct Storage<
+    const GRID_NODES: usize = { FULL.grid_search.nodes },
+    const ACROBOT_NODES: usize = { FULL.acrobot_search.nodes },
+    const WEIGHTS: usize = { FULL.weights() },
+> {
     /// One value per state of a grid world.
     values: [f64; MAX_CELLS],
+    /// The transposition table of the grid-world MCTS with Bellman backups.
+    table: [Entry; MAX_CELLS],
+    /// The grid-world MCTS pool (24 bytes a node).
+    grid_pool: [Node<Cell>; GRID_NODES],
+    /// The Acrobot MCTS pool (56 bytes a node).
+    acrobot_pool: [Node<AcrobotState>; ACROBOT_NODES],
+    /// The learners' θ followed by w.
+    weights: [f32; WEIGHTS],
 }
 
-impl Storage {
+/// Storage for [`Size::Small`] only: what a micro:bit (16 KB RAM) holds.
+pub type SmallStorage =
+    Storage<{ SMALL.grid_search.nodes }, { SMALL.acrobot_search.nodes }, { SMALL.weights() }>;
+
+impl<const GRID_NODES: usize, const ACROBOT_NODES: usize, const WEIGHTS: usize>
+    Storage<GRID_NODES, ACROBOT_NODES, WEIGHTS>
+{
     /// Zeroed storage; `const` so it can initialise a `static`.
     pub const fn new() -> Self {
+        const ORIGIN: AcrobotState = AcrobotState {
+            theta1: 0.0,
+            theta2: 0.0,
+            omega1: 0.0,
+            omega2: 0.0,
+        };
         Self {
             values: [0.0; MAX_CELLS],
+            table: [Entry::VACANT; MAX_CELLS],
+            grid_pool: [Node::zeroed(Cell::new(0, 0)); GRID_NODES],
+            acrobot_pool: [Node::zeroed(ORIGIN); ACROBOT_NODES],
+            weights: [0.0; WEIGHTS],
         }
     }
 }
 
-impl Default for Storage {
+impl<const GRID_NODES: usize, const ACROBOT_NODES: usize, const WEIGHTS: usize> Default
+    for Storage<GRID_NODES, ACROBOT_NODES, WEIGHTS>
+{
     fn default() -> Self {
         Self::new()
     }
@@ -285,6 +431,19 @@ pub enum Cause {
     Solve(SolveError),
     /// An environment refused a step.
     Step(StepError),
+    /// A search refused its settings or a step.
+    Mcts(MctsError),
+    /// A learner refused its settings.
+    Learn(LearnError),
+    /// A tile coder refused its shape.
+    Tiles(TileError),
+    /// A [`Storage`] buffer is smaller than the size's workload needs.
+    Storage {
+        /// Entries the part needs.
+        needed: usize,
+        /// Entries the buffer has.
+        available: usize,
+    },
 }
 
 impl From<SolveError> for Cause {
@@ -296,6 +455,24 @@ impl From<SolveError> for Cause {
 impl From<StepError> for Cause {
     fn from(e: StepError) -> Self {
         Self::Step(e)
+    }
+}
+
+impl From<MctsError> for Cause {
+    fn from(e: MctsError) -> Self {
+        Self::Mcts(e)
+    }
+}
+
+impl From<LearnError> for Cause {
+    fn from(e: LearnError) -> Self {
+        Self::Learn(e)
+    }
+}
+
+impl From<TileError> for Cause {
+    fn from(e: TileError) -> Self {
+        Self::Tiles(e)
     }
 }
 
@@ -319,6 +496,13 @@ impl fmt::Display for Error {
         match self.cause {
             Cause::Solve(e) => write!(f, " failed: {e}"),
             Cause::Step(e) => write!(f, " failed: {e}"),
+            Cause::Mcts(e) => write!(f, " failed: {e}"),
+            Cause::Learn(e) => write!(f, " failed: {e}"),
+            Cause::Tiles(e) => write!(f, " failed: {e}"),
+            Cause::Storage { needed, available } => write!(
+                f,
+                " needs a buffer of {needed} entries: the storage has {available}"
+            ),
         }
     }
 }
@@ -331,9 +515,9 @@ impl core::error::Error for Error {}
 /// # Errors
 ///
 /// The first part that failed (which only a broken build can cause).
-pub fn run(
+pub fn run<const GRID_NODES: usize, const ACROBOT_NODES: usize, const WEIGHTS: usize>(
     size: Size,
-    storage: &mut Storage,
+    storage: &mut Storage<GRID_NODES, ACROBOT_NODES, WEIGHTS>,
     mut report: impl FnMut(&Part),
 ) -> Result<Summary, Error> {
     let config = size.config();
@@ -358,18 +542,19 @@ pub fn run(
             .into_iter()
             .filter_map(|id| Some((id, id.grid()?)))
     };
+    let values = &mut storage.values;
     for (id, grid) in grids() {
         emit(
             "value-iteration",
             Some(id),
-            solve(grid, id, &config, storage),
+            solve(grid, id, &config, values),
         )?;
     }
     for (id, grid) in grids() {
         emit(
             "policy-evaluation",
             Some(id),
-            evaluate(grid, id, &config, storage),
+            evaluate(grid, id, &config, values),
         )?;
     }
     for (id, grid) in grids() {
@@ -377,6 +562,27 @@ pub fn run(
     }
     emit("episode", Some(EnvId::Acrobot), acrobot(&config))?;
     emit("rng", None, draws(&config))?;
+    for (id, grid) in grids() {
+        let (pool, table) = (&mut storage.grid_pool[..], &mut storage.table[..]);
+        emit(
+            "mcts",
+            Some(id),
+            grid_search(grid, id, &config, pool, table),
+        )?;
+    }
+    let pool = &mut storage.acrobot_pool[..];
+    emit("mcts", Some(EnvId::Acrobot), acrobot_search(&config, pool))?;
+    let weights = &mut storage.weights[..];
+    emit(
+        "learn",
+        Some(EnvId::Gridworld),
+        learn_grid(&config, weights),
+    )?;
+    emit(
+        "learn",
+        Some(EnvId::Acrobot),
+        learn_acrobot(&config, weights),
+    )?;
     Ok(Summary {
         size,
         parts,
@@ -398,10 +604,10 @@ fn solve(
     grid: &GridWorld,
     id: EnvId,
     config: &Config,
-    storage: &mut Storage,
+    values: &mut [f64],
 ) -> Result<Digest, Cause> {
     let gamma = id.default_gamma();
-    let values = &mut storage.values[..grid.num_states()];
+    let values = prefix(values, grid.num_states())?;
     values.fill(0.0);
     let run = value_iteration(grid, gamma, config.tolerance, values)?;
     let mut digest = fold_values(Digest::new(), run, values);
@@ -417,9 +623,9 @@ fn evaluate(
     grid: &GridWorld,
     id: EnvId,
     config: &Config,
-    storage: &mut Storage,
+    values: &mut [f64],
 ) -> Result<Digest, Cause> {
-    let values = &mut storage.values[..grid.num_states()];
+    let values = prefix(values, grid.num_states())?;
     values.fill(0.0);
     let policy = UniformPolicy(Environment::num_actions(grid));
     let run = evaluate_policy(grid, id.default_gamma(), &policy, config.tolerance, values)?;
@@ -459,15 +665,12 @@ fn acrobot(config: &Config) -> Result<Digest, Cause> {
     let mut rng = config.stream("episode", Some(EnvId::Acrobot), 0);
     let start = env.initial_state(&mut rng);
     let mut episode = Episode::new(&env, start, config.acrobot_steps);
-    let fold_state = |d: Digest, s: &crate::env::AcrobotState| {
-        d.f64(s.theta1).f64(s.theta2).f64(s.omega1).f64(s.omega2)
-    };
-    let mut digest = fold_state(Digest::new(), &start);
+    let mut digest = fold_acrobot(Digest::new(), &start);
     while !episode.is_over() {
         let action = rng::below(&mut rng, env.num_actions() as u32);
         let step = episode.step(action as usize, &mut rng)?;
         digest = fold_step(
-            fold_state(digest.word(u64::from(action)), &step.state),
+            fold_acrobot(digest.word(u64::from(action)), &step.state),
             &step,
         );
     }
@@ -477,6 +680,15 @@ fn acrobot(config: &Config) -> Result<Digest, Cause> {
         .f64(end.energy())
         .f64(end.tip_height())
         .word(u64::from(episode.steps())))
+}
+
+/// Folds the bits of an Acrobot state.
+fn fold_acrobot(digest: Digest, s: &AcrobotState) -> Digest {
+    digest
+        .f64(s.theta1)
+        .f64(s.theta2)
+        .f64(s.omega1)
+        .f64(s.omega2)
 }
 
 /// Every kind of draw `rng` offers, from a seeded and a derived generator.
@@ -495,6 +707,277 @@ fn draws(config: &Config) -> Result<Digest, Cause> {
             .word(rng::categorical(&mut derived, &WEIGHTS).map_or(u64::MAX, |i| i as u64));
     }
     Ok(digest)
+}
+
+/// The first `len` entries of a [`Storage`] buffer, or why there are not enough.
+fn prefix<T>(buffer: &mut [T], len: usize) -> Result<&mut [T], Cause> {
+    let available = buffer.len();
+    buffer.get_mut(..len).ok_or(Cause::Storage {
+        needed: len,
+        available,
+    })
+}
+
+/// Folds what a search reports at the root: the action, each action's visits and value, the
+/// root estimate, iterations, nodes used and whether the pool limited the search.
+fn fold_search(digest: Digest, result: &SearchResult) -> Digest {
+    let n = result.num_actions;
+    let digest = result
+        .visits
+        .iter()
+        .take(n)
+        .fold(digest.word(result.action as u64), |d, &v| {
+            d.word(u64::from(v))
+        });
+    result
+        .values
+        .iter()
+        .take(n)
+        .fold(digest, |d, &v| d.f64(v))
+        .f64(result.root_value)
+        .word(u64::from(result.iterations))
+        .word(result.nodes_used as u64)
+        .word(u64::from(result.pool_limited))
+}
+
+/// Plays up to `steps` decisions from the tree's root, re-rooting the tree on each outcome
+/// with [`Tree::advance`]: folds each search, the outcome, and whether a subtree was kept.
+fn play<E, V, P, M, R>(
+    mcts: &Mcts<'_, E, V, P, M>,
+    env: &E,
+    tree: &mut Tree<'_, E::State>,
+    steps: u32,
+    rng: &mut R,
+    fold_state: impl Fn(Digest, &E::State) -> Digest,
+    mut digest: Digest,
+) -> Result<Digest, Cause>
+where
+    E: Environment,
+    V: Evaluator<E>,
+    P: Prior<E::State>,
+    M: OutcomeModel<E::State>,
+    R: RngCore,
+{
+    for _ in 0..steps {
+        let result = mcts.search(tree, rng)?;
+        let state = *tree.root();
+        let step = env.step(&state, result.action, rng)?;
+        let kept = tree.advance(result.action, &step.state);
+        digest = fold_state(fold_search(digest, &result), &step.state)
+            .f64(step.reward)
+            .word(u64::from(step.terminated) | u64::from(kept) << 1)
+            .word(tree.len() as u64);
+        if step.terminated {
+            break;
+        }
+    }
+    Ok(digest)
+}
+
+/// MCTS from the grid's start state: decisions of the study's UCT with random rollouts (a
+/// fresh tree each), the same with Bellman backups over the exact model, normalised UCT and
+/// a transposition table, then an episode of the study's search with tree reuse.
+fn grid_search(
+    grid: &GridWorld,
+    id: EnvId,
+    config: &Config,
+    pool: &mut [Node<Cell>],
+    table: &mut [Entry],
+) -> Result<Digest, Cause> {
+    let size = config.grid_search;
+    let pool = prefix(pool, size.nodes)?;
+    let table = prefix(table, grid.num_states())?;
+    let mut rng = config.stream("mcts", Some(id), 0);
+    let study = Settings {
+        budget: size.budget,
+        depth: size.depth,
+        gamma: id.default_gamma(),
+        ..Settings::default()
+    };
+    let start = grid.start_cell();
+    let index = |d: Digest, c: &Cell| d.word(grid.index_of(*c).map_or(u64::MAX, |i| i as u64));
+    let mut digest = Digest::new();
+
+    let uct = Mcts::new(grid, study)?;
+    let mut tree = Tree::new(&mut *pool, start)?;
+    for _ in 0..size.decisions {
+        tree.reset(start);
+        digest = fold_search(digest, &uct.search(&mut tree, &mut rng)?);
+    }
+
+    let bellman = Settings {
+        backup: Backup::Bellman,
+        normalize: true,
+        ..study
+    };
+    let bellman = Mcts::new(grid, bellman)?.with_model(*grid);
+    let key = |c: &Cell| grid.index_of(*c);
+    let shared = Transpositions { table, key: &key };
+    let mut shared_tree = Tree::with_transpositions(&mut *pool, shared, start)?;
+    for _ in 0..size.decisions {
+        shared_tree.reset(start);
+        digest = fold_search(digest, &bellman.search(&mut shared_tree, &mut rng)?);
+    }
+
+    let mut tree = Tree::new(pool, start)?;
+    play(
+        &uct,
+        grid,
+        &mut tree,
+        size.reuse_steps,
+        &mut rng,
+        index,
+        digest,
+    )
+}
+
+/// MCTS on Acrobot from a seeded start: decisions with random rollouts (a fresh tree each),
+/// then an episode guided by the energy [`Heuristic`] with tree reuse.
+fn acrobot_search(config: &Config, pool: &mut [Node<AcrobotState>]) -> Result<Digest, Cause> {
+    let size = config.acrobot_search;
+    let pool = prefix(pool, size.nodes)?;
+    let env = Acrobot::default();
+    let mut rng = config.stream("mcts", Some(EnvId::Acrobot), 0);
+    let start = env.initial_state(&mut rng);
+    let settings = Settings {
+        budget: size.budget,
+        depth: size.depth,
+        gamma: 1.0,
+        ..Settings::default()
+    };
+    let mut digest = fold_acrobot(Digest::new(), &start);
+
+    let rollouts = Mcts::new(&env, settings)?;
+    let mut tree = Tree::new(pool, start)?;
+    for _ in 0..size.decisions {
+        tree.reset(start);
+        digest = fold_search(digest, &rollouts.search(&mut tree, &mut rng)?);
+    }
+
+    let normalized = Settings {
+        normalize: true,
+        ..settings
+    };
+    let energy = Heuristic(|s: &AcrobotState| s.energy());
+    let energy = Mcts::new(&env, normalized)?.with_evaluator(energy);
+    tree.reset(start);
+    play(
+        &energy,
+        &env,
+        &mut tree,
+        size.reuse_steps,
+        &mut rng,
+        fold_acrobot,
+        digest,
+    )
+}
+
+/// One-step Actor-Critic on the 687-Gridworld (explicit settings, so tuning the defaults
+/// never changes a digest).
+const GRID_ACTOR_CRITIC: ActorCriticConfig = ActorCriticConfig {
+    gamma: 0.95,
+    alpha_policy: 0.3,
+    alpha_value: 0.2,
+    entropy: 0.01,
+    schedule: Schedule::Constant,
+};
+
+/// REINFORCE with baseline on the 687-Gridworld.
+const GRID_REINFORCE: ReinforceConfig = ReinforceConfig {
+    gamma: 0.95,
+    alpha_policy: 0.1,
+    alpha_value: 0.3,
+    entropy: 0.01,
+    schedule: Schedule::StepDecay {
+        factor: 0.5,
+        every: 2,
+    },
+};
+
+/// REINFORCE's episode buffer: 128 steps of 16 bytes on the stack (longer episodes are cut).
+const REINFORCE_STEPS: usize = 128;
+
+/// AC(λ) on Acrobot; the high trace threshold keeps the trace list short.
+const ACROBOT_ACTOR_CRITIC: ActorCriticLambdaConfig = ActorCriticLambdaConfig {
+    gamma: 1.0,
+    alpha_policy: 0.06,
+    alpha_value: 0.2,
+    lambda: 0.8,
+    trace_threshold: 0.05,
+    entropy: 0.0,
+    schedule: Schedule::Constant,
+};
+
+/// AC(λ)'s trace entries: 32 of 40 bytes on the stack (a full list evicts, which is counted).
+const TRACES: usize = 32;
+
+/// Folds one training episode's statistics.
+fn fold_stats(digest: Digest, stats: &EpisodeStats) -> Digest {
+    digest
+        .f64(stats.total_reward)
+        .word(u64::from(stats.length))
+        .f64(stats.policy_loss)
+        .f64(stats.value_loss)
+        .word(u64::from(stats.truncated))
+        .word(u64::from(stats.overflow))
+}
+
+/// Trains `learner` for `episodes` episodes, folding each episode's statistics, then every
+/// weight of its policy and value function.
+fn train<E: Environment, L: Learner<E>, R: RngCore>(
+    learner: &mut L,
+    env: &E,
+    episodes: u32,
+    rng: &mut R,
+    mut digest: Digest,
+) -> Result<Digest, Cause> {
+    for _ in 0..episodes {
+        digest = fold_stats(digest, &learner.train_episode(env, rng)?);
+    }
+    let (policy, value) = (learner.policy(), learner.value());
+    let weights = policy.weights().iter().chain(value.weights());
+    Ok(weights.fold(digest, |d, &w| d.f32(w)))
+}
+
+/// One-step Actor-Critic, then REINFORCE, on the 687-Gridworld with one-hot features, each
+/// from zero weights.
+fn learn_grid(config: &Config, weights: &mut [f32]) -> Result<Digest, Cause> {
+    let features = OneHot::new(&GRIDWORLD);
+    let n = features.num_features();
+    let actions = Environment::num_actions(&GRIDWORLD);
+    let weights = prefix(weights, (actions + 1) * n)?;
+    let episodes = config.learn_episodes;
+
+    weights.fill(0.0);
+    let (theta, w) = weights.split_at_mut(actions * n);
+    let mut rng = config.stream("learn", Some(EnvId::Gridworld), 0);
+    let mut ac = ActorCritic::new(GRID_ACTOR_CRITIC, features, actions, theta, w)?;
+    let digest = train(&mut ac, &GRIDWORLD, episodes, &mut rng, Digest::new())?;
+
+    weights.fill(0.0);
+    let (theta, w) = weights.split_at_mut(actions * n);
+    let mut rng = config.stream("learn", Some(EnvId::Gridworld), 1);
+    let mut reinforce =
+        Reinforce::<_, _, REINFORCE_STEPS>::new(GRID_REINFORCE, features, actions, theta, w)?;
+    train(&mut reinforce, &GRIDWORLD, episodes, &mut rng, digest)
+}
+
+/// AC(λ) on Acrobot over the size's small tile coding, from zero weights.
+fn learn_acrobot(config: &Config, weights: &mut [f32]) -> Result<Digest, Cause> {
+    let env = Acrobot {
+        time_limit: config.acrobot_learn_steps,
+    };
+    let coder = TileCoder::new(config.tiles)?;
+    let n = coder.num_features();
+    let actions = env.num_actions();
+    let weights = prefix(weights, (actions + 1) * n)?;
+    weights.fill(0.0);
+    let (theta, w) = weights.split_at_mut(actions * n);
+    let mut rng = config.stream("learn", Some(EnvId::Acrobot), 0);
+    let mut learner =
+        ActorCriticLambda::<_, TRACES>::new(ACROBOT_ACTOR_CRITIC, coder, actions, theta, w)?;
+    let episodes = config.acrobot_learn_episodes;
+    train(&mut learner, &env, episodes, &mut rng, Digest::new())
 }
 
 #[cfg(test)]
@@ -542,7 +1025,8 @@ mod tests {
 
     fn lines(size: Size) -> (heapless::Vec<Part, 32>, Summary) {
         let mut parts = heapless::Vec::new();
-        let summary = run(size, &mut Storage::new(), |p| parts.push(*p).unwrap()).unwrap();
+        let mut storage: Storage = Storage::new();
+        let summary = run(size, &mut storage, |p| parts.push(*p).unwrap()).unwrap();
         (parts, summary)
     }
 
@@ -550,7 +1034,9 @@ mod tests {
     fn one_part_per_workload_and_grid_and_a_summary_of_them() {
         let (parts, summary) = lines(Size::Small);
         let grids = EnvId::ALL.iter().filter(|id| id.grid().is_some()).count();
-        assert_eq!(parts.len(), 3 * grids + 2);
+        // Per grid: value iteration, policy evaluation, random episodes, MCTS; then the
+        // Acrobot episode, rng, MCTS on Acrobot and the two learner runs.
+        assert_eq!(parts.len(), 4 * grids + 5);
         assert_eq!(summary.parts as usize, parts.len());
         let folded = parts.iter().fold(Digest::new(), |d, p| d.word(p.digest));
         assert_eq!(summary.digest, folded.value());
@@ -564,11 +1050,49 @@ mod tests {
     #[test]
     fn runs_are_repeatable_and_storage_contents_do_not_matter() {
         let (first, summary) = lines(Size::Small);
-        let mut dirty = Storage::new();
+        let mut dirty = SmallStorage::new();
         dirty.values.fill(f64::NAN);
-        let again = run(Size::Small, &mut dirty, |_| {}).unwrap();
-        assert_eq!(again, summary);
+        dirty.weights.fill(f32::NAN);
+        dirty.grid_pool.fill(Node::vacant(Cell::new(3, 3)));
+        let tumbling = AcrobotState {
+            theta1: 1.0,
+            theta2: -2.0,
+            omega1: 3.0,
+            omega2: -4.0,
+        };
+        dirty.acrobot_pool.fill(Node::vacant(tumbling));
+        assert_eq!(run(Size::Small, &mut dirty, |_| {}).unwrap(), summary);
+        // Again on what the first run left behind (the transposition table included).
+        assert_eq!(run(Size::Small, &mut dirty, |_| {}).unwrap(), summary);
         assert_eq!(lines(Size::Small).0, first);
+    }
+
+    #[test]
+    fn small_storage_runs_the_small_size_and_refuses_the_full_one() {
+        let mut small = SmallStorage::new();
+        let (parts, summary) = lines(Size::Small);
+        assert_eq!(run(Size::Small, &mut small, |_| {}).unwrap(), summary);
+        assert_eq!(summary.parts as usize, parts.len());
+        let error = run(Size::Full, &mut small, |_| {}).unwrap_err();
+        assert_eq!((error.part, error.env), ("mcts", Some(EnvId::Gridworld)));
+        let needed = FULL.grid_search.nodes;
+        let available = SMALL.grid_search.nodes;
+        assert_eq!(error.cause, Cause::Storage { needed, available });
+        let mut text = heapless::String::<128>::new();
+        core::fmt::Write::write_fmt(&mut text, format_args!("{error}")).unwrap();
+        assert_eq!(
+            text,
+            "self-test part mcts/gridworld needs a buffer of 1024 entries: the storage has 192"
+        );
+    }
+
+    #[test]
+    fn small_storage_leaves_room_for_the_stack_on_a_16_kb_board() {
+        // The micro:bit has 16 KB of RAM for the storage, the firmware's other statics
+        // (under 100 bytes) and the stack (the MCTS path buffer alone is 4 KB).
+        assert!(core::mem::size_of::<SmallStorage>() <= 10 * 1024);
+        assert_eq!(core::mem::size_of::<Node<Cell>>(), 24);
+        assert_eq!(core::mem::size_of::<Node<AcrobotState>>(), 56);
     }
 
     #[test]
@@ -595,17 +1119,37 @@ mod tests {
         }
         assert_ne!(acrobot(&base), acrobot(&other));
         assert_ne!(draws(&base), draws(&other));
+        let mut s = SmallStorage::new();
+        for id in EnvId::ALL.into_iter().filter(|id| id.grid().is_some()) {
+            let grid = id.grid().unwrap();
+            assert_ne!(
+                grid_search(grid, id, &base, &mut s.grid_pool, &mut s.table),
+                grid_search(grid, id, &other, &mut s.grid_pool, &mut s.table)
+            );
+        }
+        assert_ne!(
+            acrobot_search(&base, &mut s.acrobot_pool),
+            acrobot_search(&other, &mut s.acrobot_pool)
+        );
+        assert_ne!(
+            learn_grid(&base, &mut s.weights),
+            learn_grid(&other, &mut s.weights)
+        );
+        assert_ne!(
+            learn_acrobot(&base, &mut s.weights),
+            learn_acrobot(&other, &mut s.weights)
+        );
     }
 
     #[test]
     fn value_iteration_part_leaves_v_star_in_storage() {
         // The part leaves V* in the storage: exactly what a separate solve computes.
-        let mut storage = Storage::new();
+        let mut storage = SmallStorage::new();
         let digest = solve(
             &crate::env::GRIDWORLD,
             EnvId::Gridworld,
             &Size::Small.config(),
-            &mut storage,
+            &mut storage.values,
         );
         assert!(digest.is_ok());
         let mut values = [0.0; 23];

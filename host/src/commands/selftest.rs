@@ -33,8 +33,8 @@ impl From<SizeArg> for Size {
 
 /// Runs the workload and writes one `part …` line per part, then the `summary …` line.
 pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
-    // Boxed: the storage will grow with search pools; the firmware keeps it in a `static`.
-    let mut storage = Box::new(Storage::new());
+    // Boxed (about 48 KB of pools and weights); the firmware keeps it in a `static`.
+    let mut storage: Box<Storage> = Box::new(Storage::new());
     let mut written = Ok(());
     let summary = selftest::run(args.size.into(), &mut storage, |part| {
         if written.is_ok() {
