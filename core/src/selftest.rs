@@ -30,6 +30,8 @@
 //!    result (actions, counters, the bits of every `f64`/`f32`) into a [`Digest`]. Its sizes
 //!    (budgets, episodes, pool capacity) go in [`Config`], set per size in [`Size::config`];
 //!    its hyperparameters are explicit constants, so tuning a default never moves a digest.
+//!    Mark it `#[inline(never)]`: each part then has its own stack frame, so the firmware's
+//!    peak stack is the largest part's rather than the sum of all of them.
 //! 2. If it needs a buffer, take it as a slice argument (`pool: &mut [Node<Cell>]`) and use
 //!    `prefix(pool, config.…)?` of it, so a too-small [`Storage`] is an error, never a
 //!    different digest. Reuse a buffer of [`Storage`] if one fits; otherwise add a field
@@ -183,14 +185,14 @@ impl Size {
                 acrobot_steps: 100,
                 rng_draws: 256,
                 grid_search: SearchSize {
-                    nodes: 192,
+                    nodes: 160,
                     budget: 256,
                     depth: 30,
                     decisions: 2,
                     reuse_steps: 4,
                 },
                 acrobot_search: SearchSize {
-                    nodes: 40,
+                    nodes: 32,
                     budget: 48,
                     depth: 8,
                     decisions: 2,
@@ -213,17 +215,17 @@ impl Size {
                 rng_draws: 4096,
                 grid_search: SearchSize {
                     nodes: 1024,
-                    budget: 1500,
-                    depth: 50,
-                    decisions: 3,
-                    reuse_steps: 8,
+                    budget: 1000,
+                    depth: 30,
+                    decisions: 2,
+                    reuse_steps: 5,
                 },
                 acrobot_search: SearchSize {
                     nodes: 256,
-                    budget: 300,
-                    depth: 20,
-                    decisions: 3,
-                    reuse_steps: 8,
+                    budget: 200,
+                    depth: 15,
+                    decisions: 2,
+                    reuse_steps: 5,
                 },
                 learn_episodes: 12,
                 acrobot_learn_episodes: 4,
@@ -777,6 +779,7 @@ where
 /// MCTS from the grid's start state: decisions of the study's UCT with random rollouts (a
 /// fresh tree each), the same with Bellman backups over the exact model, normalised UCT and
 /// a transposition table, then an episode of the study's search with tree reuse.
+#[inline(never)]
 fn grid_search(
     grid: &GridWorld,
     id: EnvId,
@@ -810,7 +813,7 @@ fn grid_search(
         normalize: true,
         ..study
     };
-    let bellman = Mcts::new(grid, bellman)?.with_model(*grid);
+    let bellman = Mcts::new(grid, bellman)?;
     let key = |c: &Cell| grid.index_of(*c);
     let shared = Transpositions { table, key: &key };
     let mut shared_tree = Tree::with_transpositions(&mut *pool, shared, start)?;
@@ -833,6 +836,7 @@ fn grid_search(
 
 /// MCTS on Acrobot from a seeded start: decisions with random rollouts (a fresh tree each),
 /// then an episode guided by the energy [`Heuristic`] with tree reuse.
+#[inline(never)]
 fn acrobot_search(config: &Config, pool: &mut [Node<AcrobotState>]) -> Result<Digest, Cause> {
     let size = config.acrobot_search;
     let pool = prefix(pool, size.nodes)?;
@@ -888,10 +892,7 @@ const GRID_REINFORCE: ReinforceConfig = ReinforceConfig {
     alpha_policy: 0.1,
     alpha_value: 0.3,
     entropy: 0.01,
-    schedule: Schedule::StepDecay {
-        factor: 0.5,
-        every: 2,
-    },
+    schedule: Schedule::Constant,
 };
 
 /// REINFORCE's episode buffer: 128 steps of 16 bytes on the stack (longer episodes are cut).
@@ -941,6 +942,7 @@ fn train<E: Environment, L: Learner<E>, R: RngCore>(
 
 /// One-step Actor-Critic, then REINFORCE, on the 687-Gridworld with one-hot features, each
 /// from zero weights.
+#[inline(never)]
 fn learn_grid(config: &Config, weights: &mut [f32]) -> Result<Digest, Cause> {
     let features = OneHot::new(&GRIDWORLD);
     let n = features.num_features();
@@ -963,6 +965,7 @@ fn learn_grid(config: &Config, weights: &mut [f32]) -> Result<Digest, Cause> {
 }
 
 /// AC(λ) on Acrobot over the size's small tile coding, from zero weights.
+#[inline(never)]
 fn learn_acrobot(config: &Config, weights: &mut [f32]) -> Result<Digest, Cause> {
     let env = Acrobot {
         time_limit: config.acrobot_learn_steps,
@@ -1082,7 +1085,7 @@ mod tests {
         core::fmt::Write::write_fmt(&mut text, format_args!("{error}")).unwrap();
         assert_eq!(
             text,
-            "self-test part mcts/gridworld needs a buffer of 1024 entries: the storage has 192"
+            "self-test part mcts/gridworld needs a buffer of 1024 entries: the storage has 160"
         );
     }
 

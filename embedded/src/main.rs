@@ -14,16 +14,22 @@ use core::cell::RefCell;
 use cortex_m::interrupt::{self, Mutex};
 use cortex_m_rt::entry;
 use semihosting::{println, process};
-use tinyrl::selftest::{self, Size, Storage};
+use tinyrl::selftest::{self, Size};
 
-/// The workload size per board: the micro:bit has 16 KB of RAM and the slowest core.
+/// The workload size per board, and storage for exactly that: the micro:bit has 16 KB of RAM
+/// and the slowest core.
 #[cfg(feature = "microbit")]
 const SIZE: Size = Size::Small;
+#[cfg(feature = "microbit")]
+type Storage = selftest::SmallStorage;
 #[cfg(not(feature = "microbit"))]
 const SIZE: Size = Size::Full;
+#[cfg(not(feature = "microbit"))]
+type Storage = selftest::Storage;
 
-/// The self-test's buffers, in `.bss` (all-zero, so they cost no flash). A `Mutex` keeps the
-/// access safe; the firmware has no interrupts, so the critical section costs nothing.
+/// The self-test's buffers (MCTS pools, weights), in `.bss` (all-zero, so they cost no
+/// flash). A `Mutex` keeps the access safe; the firmware has no interrupts, so the critical
+/// section costs nothing.
 static STORAGE: Mutex<RefCell<Storage>> = Mutex::new(RefCell::new(Storage::new()));
 
 #[entry]
