@@ -567,6 +567,9 @@ pub fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcome> {
     })
 }
 
+/// A learner's policy weights θ and value weights w.
+type Weights = (Vec<f32>, Vec<f32>);
+
 /// Trains a fresh learner of `config` on `env` for `episodes` episodes; returns the per-episode
 /// statistics and the policy and value weights.
 fn learn<E, F>(
@@ -575,7 +578,7 @@ fn learn<E, F>(
     features: F,
     episodes: u32,
     rng: &mut Xoshiro256PlusPlus,
-) -> anyhow::Result<(Vec<EpisodeStats>, (Vec<f32>, Vec<f32>))>
+) -> anyhow::Result<(Vec<EpisodeStats>, Weights)>
 where
     E: Environment,
     F: Features<E::State>,
