@@ -91,8 +91,9 @@ pub struct Args {
     /// journals into one DIR and run again without --shard to render.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
     pub shard: Option<Shard>,
-    /// Base seed.
-    #[arg(long, value_name = "S", default_value_t = 1)]
+    /// Base seed; 0, as for every other command, so each figure matches the command line its
+    /// caption gives.
+    #[arg(long, value_name = "S", default_value_t = 0)]
     pub seed: u64,
 }
 
