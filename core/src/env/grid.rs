@@ -562,6 +562,7 @@ impl GridWorld {
     /// Which slip outcome a uniform draw `u` in [0, 1) picks: the first whose cumulative
     /// probability exceeds `u`. Counting the sums at or below `u`, rather than looping until
     /// one exceeds it, leaves no branch on `u` for a random walk to mispredict.
+    #[inline]
     fn slip(&self, u: f64) -> usize {
         let below = self.cumulative.iter().filter(|&&c| u >= c).count();
         below.min(usize::from(self.last_slip))

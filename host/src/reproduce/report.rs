@@ -44,6 +44,21 @@ fn escape(text: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// Escaped prose in which `backticked` spans (command lines) are set as code.
+fn prose(text: &str) -> String {
+    escape(text)
+        .split('`')
+        .enumerate()
+        .map(|(i, part)| {
+            if i % 2 == 1 {
+                format!("<code>{part}</code>")
+            } else {
+                part.to_string()
+            }
+        })
+        .collect()
+}
+
 impl Report {
     /// An empty report written under `out`.
     pub fn new(out: &Path, title: &str, subtitle: &str) -> Report {
@@ -181,7 +196,7 @@ fn data_links(data: &[String]) -> String {
 fn render_item(html: &mut String, item: &Item) {
     match item {
         Item::Text(text) => {
-            let _ = writeln!(html, "<p>{}</p>", escape(text));
+            let _ = writeln!(html, "<p>{}</p>", prose(text));
         }
         Item::Figure {
             number,
@@ -193,7 +208,7 @@ fn render_item(html: &mut String, item: &Item) {
                 html,
                 "<figure id=\"fig{number}\">\n<img src=\"{}\" alt=\"Figure {number}\">\n<figcaption><b>Figure {number}.</b> {} <span class=\"data\">Data: {}</span></figcaption>\n</figure>",
                 escape(file),
-                escape(caption),
+                prose(caption),
                 data_links(data)
             );
         }
@@ -207,7 +222,7 @@ fn render_item(html: &mut String, item: &Item) {
             let _ = writeln!(
                 html,
                 "<table id=\"tab{number}\">\n<caption><b>Table {number}.</b> {} <span class=\"data\">Data: {}</span></caption>",
-                escape(caption),
+                prose(caption),
                 data_links(std::slice::from_ref(data))
             );
             let cells = |row: &[String], tag: &str| {
@@ -232,7 +247,8 @@ figure img{max-width:100%;height:auto}figcaption{font-size:.92em;color:#333}\
 table{border-collapse:collapse;margin:1.5em 0;font-size:.9em;width:100%}\
 caption{text-align:left;margin-bottom:.4em;font-size:.95em}\
 th,td{border:1px solid #ccc;padding:.25em .5em;text-align:right}th{background:#f3f3f3}\
-td:first-child,th:first-child{text-align:left}nav ol{columns:2}";
+td:first-child,th:first-child{text-align:left}nav ol{columns:2}\
+code{background:#f3f3f3;padding:0 .2em;border-radius:3px;font-size:.92em}";
 
 #[cfg(test)]
 mod tests {
