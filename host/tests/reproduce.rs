@@ -162,3 +162,48 @@ fn walk_count(dir: &Path) -> usize {
         })
         .sum()
 }
+
+fn copy_tree(from: &Path, to: &Path) {
+    for entry in std::fs::read_dir(from).unwrap() {
+        let path = entry.unwrap().path();
+        let target = to.join(path.file_name().unwrap());
+        if path.is_dir() {
+            std::fs::create_dir_all(&target).unwrap();
+            copy_tree(&path, &target);
+        } else {
+            std::fs::copy(&path, &target).unwrap();
+        }
+    }
+}
+
+#[test]
+fn shards_gathered_into_one_journal_render_the_same_report_without_recomputing() {
+    let (whole, first, second) = (scratch("unsharded"), scratch("shard1"), scratch("shard2"));
+    reproduce(&whole, &[]);
+    reproduce(&first, &["--shard", "1/2"]);
+    reproduce(&second, &["--shard", "2/2"]);
+    assert!(!first.join("index.html").exists(), "a shard only computes");
+    copy_tree(&second.join("journal"), &first.join("journal"));
+    let output = tinyrl()
+        .args(["reproduce", "--quick", "--out"])
+        .arg(&first)
+        .output()
+        .unwrap();
+    assert!(output.status.success());
+    assert!(
+        String::from_utf8_lossy(&output.stdout).contains("computed 0 units"),
+        "nothing is recomputed"
+    );
+    let (a, b) = (files(&whole), files(&first));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for (path, bytes) in &a {
+        assert!(
+            bytes == &b[path],
+            "{} differs when gathered from shards",
+            path.display()
+        );
+    }
+    for dir in [whole, first, second] {
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}

@@ -368,7 +368,8 @@ impl Settings {
         Ok(coder)
     }
 
-    fn describe(&self) -> String {
+    /// The hyperparameters in one line, for captions and text output.
+    pub fn describe(&self) -> String {
         let mut text = format!(
             "γ {}, α_θ {}, α_w {}",
             self.gamma, self.alpha_policy, self.alpha_value

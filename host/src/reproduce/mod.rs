@@ -190,24 +190,69 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Computes `todo` in parallel, recording each unit as it finishes.
+/// Counts finished units for one progress bar, and logs every tenth when there is no terminal.
+struct Progress {
+    label: String,
+    bar: indicatif::ProgressBar,
+    total: usize,
+    done: AtomicUsize,
+}
+
+impl Progress {
+    fn new(bars: &indicatif::MultiProgress, label: &str, total: usize) -> Progress {
+        let bar = bars.add(runs::progress_bar(total as u64, label));
+        Progress {
+            label: label.to_string(),
+            bar,
+            total,
+            done: AtomicUsize::new(0),
+        }
+    }
+
+    fn tick(&self, log: bool) {
+        self.bar.inc(1);
+        let n = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        if log && n * 10 / self.total.max(1) != (n - 1) * 10 / self.total.max(1) {
+            eprintln!("reproduce: {}: {n}/{} units done", self.label, self.total);
+        }
+    }
+}
+
+/// Computes `todo` in parallel, recording each unit as it finishes, with a progress bar per
+/// experiment and one overall on a terminal (plain log lines otherwise).
 fn compute(settings: &Settings, journal: &Journal, todo: &[&Unit<'_>]) -> anyhow::Result<()> {
-    let overall = runs::progress_bar(todo.len() as u64, "reproduce");
     let log = !std::io::stderr().is_terminal();
-    let finished = AtomicUsize::new(0);
+    let bars = indicatif::MultiProgress::new();
+    let mut names: Vec<&str> = todo.iter().map(|u| u.experiment.name()).collect();
+    names.dedup();
+    let per_experiment: Vec<Progress> = names
+        .iter()
+        .map(|&name| {
+            Progress::new(
+                &bars,
+                name,
+                todo.iter().filter(|u| u.experiment.name() == name).count(),
+            )
+        })
+        .collect();
+    let overall = Progress::new(&bars, "all", todo.len());
     let result = todo.par_iter().try_for_each(|unit| -> anyhow::Result<()> {
         let value = unit
             .experiment
             .compute(settings, unit.key.split_once('/').map_or("", |(_, k)| k))
             .map_err(|e| anyhow::anyhow!("{}: {e:#}", unit.key))?;
         journal.record(&unit.key, &value)?;
-        overall.inc(1);
-        let n = finished.fetch_add(1, Ordering::Relaxed) + 1;
-        if log && (n * 10 / todo.len().max(1)) != ((n - 1) * 10 / todo.len().max(1)) {
-            eprintln!("reproduce: {n}/{} units done ({})", todo.len(), unit.key);
+        if let Some(progress) = per_experiment
+            .iter()
+            .find(|p| p.label == unit.experiment.name())
+        {
+            progress.tick(log);
         }
+        overall.tick(false);
         Ok(())
     });
-    overall.finish_and_clear();
+    for progress in per_experiment.iter().chain([&overall]) {
+        progress.bar.finish_and_clear();
+    }
     result
 }

@@ -113,10 +113,11 @@ impl Report {
             names.push(path);
         }
         let number = self.figures;
+        let caption = format!("{caption} (tinyrl {})", env!("CARGO_PKG_VERSION"));
         self.push(Item::Figure {
             number,
             file,
-            caption: caption.into(),
+            caption,
             data: names,
         });
         Ok(number)

@@ -239,18 +239,24 @@ impl Experiment for Learning {
                     .iter()
                     .map(|(algo, o)| Ok((format!("learning-{env}-{}.csv", algo.name()), o.csv()?)))
                     .collect::<anyhow::Result<_>>()?;
-                let s = &outcomes[0].1.settings;
+                let parameters: Vec<String> = outcomes
+                    .iter()
+                    .map(|(algo, o)| {
+                        format!(
+                            "{}: {} episodes, {}",
+                            algo.name(),
+                            o.settings.episodes,
+                            o.settings.describe()
+                        )
+                    })
+                    .collect();
                 let caption = format!(
-                    "{env}: {what} per episode, {} runs per algorithm, γ = {}, {} episodes ({} for REINFORCE on Acrobot), \
-                     seed {}. Each run is `tinyrl train --algo ALGO --env {env} --seed {}`{}; the CSV beside holds every episode.",
+                    "{env}: {what} per episode, mean of {} runs per algorithm with the min–max range shaded; seed {}. {}. \
+                     Each run is `tinyrl train --algo ALGO --env {env} --seed {}`{}; the CSVs beside the return figure hold \
+                     every episode.",
                     runs(settings),
-                    s.gamma,
-                    s.episodes,
-                    outcomes
-                        .iter()
-                        .find(|(a, _)| *a == Algo::Reinforce)
-                        .map_or(s.episodes, |(_, o)| o.settings.episodes),
                     settings.seed,
+                    parameters.join("; "),
                     settings.seed,
                     if settings.quick {
                         " with a tenth of the episodes (quick run)"

@@ -9,6 +9,7 @@ use crate::commands::train::{GridJudgement, Judgement};
 use crate::planning::{Preset, SearchArgs, find_policy};
 use crate::plot::{PolicyPanel, policy_svg};
 use crate::reproduce::{Report, Results, Settings, result};
+use crate::{grid_view, output};
 use serde_json::{Value, json};
 use tinyrl::env::{EnvId, GridWorld};
 use tinyrl::model::{ActionSet, DeterministicPolicy, TabularModel, Tolerance, evaluate_policy};
@@ -219,7 +220,29 @@ impl Experiment for Policies {
                 settings.seed, settings.seed
             );
             let svg = policy_svg(&format!("{env}: policies"), &panels);
-            report.figure(&format!("policies-{env}"), &svg, &caption, &[])?;
+            let mut header = vec!["state".to_string(), "row".into(), "col".into()];
+            header.extend(panels.iter().map(|p| p.title.clone()));
+            let table: Vec<Vec<String>> = (0..n)
+                .filter(|&s| !world.is_terminal_index(s))
+                .filter_map(|s| {
+                    let cell = world.cell_of(s)?;
+                    let mut row = vec![s.to_string(), cell.row.to_string(), cell.col.to_string()];
+                    row.extend(
+                        panels
+                            .iter()
+                            .map(|p| grid_view::action_names(p.actions[s]).join("|")),
+                    );
+                    Some(row)
+                })
+                .collect();
+            let header: Vec<&str> = header.iter().map(String::as_str).collect();
+            let csv = output::csv_bytes(&header, &table)?;
+            report.figure(
+                &format!("policies-{env}"),
+                &svg,
+                &caption,
+                &[(format!("policies-{env}.csv"), csv)],
+            )?;
         }
         report.table(
             "policies",
