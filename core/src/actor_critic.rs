@@ -136,14 +136,14 @@ impl ActorCriticLambdaConfig {
     /// | environment | α_θ | α_w | λ | β (entropy) |
     /// |---|---|---|---|---|
     /// | gridworld | 0.5 | 0.2 | 0.8 | 0 |
-    /// | cat-monsters | 0.1 | 0.1 | 0.8 | 0.3 |
-    /// | cliff-walking | 0.05 | 0.3 | 0.8 | 1 |
+    /// | cat-monsters | 0.1 | 0.1 | 0.4 | 0.3 |
+    /// | cliff-walking | 0.05 | 0.3 | 0.5 | 1 |
     /// | acrobot | 0.06 | 0.2 | 0.8 | 0 |
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, lambda, entropy) = match id {
             EnvId::Gridworld => (0.5, 0.2, 0.8, 0.0),
-            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.8, 0.3),
-            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.05, 0.3, 0.8, 1.0),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.4, 0.3),
+            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.05, 0.3, 0.5, 1.0),
             EnvId::Acrobot => (0.06, 0.2, 0.8, 0.0),
         };
         Self {

@@ -47,7 +47,7 @@ impl ReinforceConfig {
     ///
     /// | environment | α_θ | α_w | β (entropy) | schedule |
     /// |---|---|---|---|---|
-    /// | gridworld | 0.1 | 0.3 | 0 | constant |
+    /// | gridworld | 0.02 | 0.3 | 0.1 | constant |
     /// | cat-monsters | 0.05 | 0.1 | 0.3 | constant |
     /// | cliff-walking | 0.02 | 0.05 | 0.3 | constant |
     /// | acrobot | 0.0003 | 0.05 | 0 | constant |
@@ -55,7 +55,7 @@ impl ReinforceConfig {
     /// [`TileShape::ACROBOT`]: crate::features::TileShape::ACROBOT
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, entropy) = match id {
-            EnvId::Gridworld => (0.1, 0.3, 0.0),
+            EnvId::Gridworld => (0.02, 0.3, 0.1),
             EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.05, 0.1, 0.3),
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.02, 0.05, 0.3),
             EnvId::Acrobot => (0.0003, 0.05, 0.0),

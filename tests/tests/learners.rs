@@ -1,6 +1,7 @@
 //! The linear learners: properties of features, policy and updates, and learning thresholds on
-//! the grid worlds judged by exact policy evaluation against value iteration (median over 5
-//! seeds `rng::stream(0, run)`, default hyperparameters).
+//! the grid worlds judged by exact policy evaluation against value iteration (default
+//! hyperparameters; each threshold holds for every base seed in [`BASES`], each base being 5
+//! runs `rng::stream(base, run)` as `tinyrl train --seed BASE` trains them).
 //!
 //! Acrobot thresholds are in `learners_acrobot.rs`.
 
@@ -21,6 +22,9 @@ use tinyrl::policy::{
 use tinyrl::reinforce::{Reinforce, ReinforceConfig};
 
 const SEEDS: u64 = 5;
+/// Base seeds: the thresholds must hold for more than the one seed the defaults were first
+/// tuned on.
+const BASES: [u64; 2] = [0, 1];
 const EPISODES: u32 = 2000;
 
 #[derive(Clone, Copy, Debug)]
@@ -30,17 +34,17 @@ enum Algo {
     ActorCriticLambda,
 }
 
-fn train<L: Learner<GridWorld>>(learner: &mut L, env: &GridWorld, run: u64) -> Vec<f32> {
-    let mut rng = tinyrl::rng::stream(0, run);
+fn train<L: Learner<GridWorld>>(learner: &mut L, env: &GridWorld, base: u64, run: u64) -> Vec<f32> {
+    let mut rng = tinyrl::rng::stream(base, run);
     for _ in 0..EPISODES {
         learner.train_episode(env, &mut rng).unwrap();
     }
     learner.policy().weights().to_vec()
 }
 
-/// Trains `algo` with the defaults for `id` on `env` (the training starts) and returns the
-/// policy weights.
-fn train_grid(id: EnvId, env: &GridWorld, algo: Algo, run: u64) -> Vec<f32> {
+/// Trains run `run` of base seed `base` of `algo` with the defaults for `id` on `env` (the
+/// training starts) and returns the policy weights.
+fn train_grid(id: EnvId, env: &GridWorld, algo: Algo, base: u64, run: u64) -> Vec<f32> {
     let features = OneHot::new(id.grid().unwrap());
     let n = features.num_features();
     let (mut theta, mut w) = (vec![0.0f32; 4 * n], vec![0.0f32; n]);
@@ -50,12 +54,12 @@ fn train_grid(id: EnvId, env: &GridWorld, algo: Algo, run: u64) -> Vec<f32> {
             let mut l = Box::new(
                 Reinforce::<_, _, 1000>::new(config, features, 4, &mut theta, &mut w).unwrap(),
             );
-            train(&mut *l, env, run)
+            train(&mut *l, env, base, run)
         }
         Algo::ActorCritic => {
             let config = ActorCriticConfig::for_env(id);
             let mut l = ActorCritic::new(config, features, 4, &mut theta, &mut w).unwrap();
-            train(&mut l, env, run)
+            train(&mut l, env, base, run)
         }
         Algo::ActorCriticLambda => {
             let config = ActorCriticLambdaConfig::for_env(id);
@@ -65,7 +69,7 @@ fn train_grid(id: EnvId, env: &GridWorld, algo: Algo, run: u64) -> Vec<f32> {
                 )
                 .unwrap(),
             );
-            train(&mut *l, env, run)
+            train(&mut *l, env, base, run)
         }
     }
 }
@@ -96,12 +100,15 @@ fn median(mut xs: Vec<f64>) -> f64 {
     xs[xs.len() / 2]
 }
 
-/// Greedy exact values at the start, one per seed.
-fn start_values(id: EnvId, env: &GridWorld, algo: Algo) -> Vec<f64> {
+/// Greedy exact values at the start, one per run of base seed `base`.
+fn start_values(id: EnvId, env: &GridWorld, algo: Algo, base: u64) -> Vec<f64> {
     let grid = id.grid().unwrap();
     let gamma = learning_gamma(id);
     (0..SEEDS)
-        .map(|run| greedy_values(grid, gamma, &train_grid(id, env, algo, run))[grid.start_index()])
+        .map(|run| {
+            let theta = train_grid(id, env, algo, base, run);
+            greedy_values(grid, gamma, &theta)[grid.start_index()]
+        })
         .collect()
 }
 
@@ -113,11 +120,13 @@ fn gridworld_value_iteration_gives_the_published_v_star() {
 
 fn gridworld_reaches_98_percent(algo: Algo) {
     let target = 0.98 * v_star(&GRIDWORLD, 0.95)[GRIDWORLD.start_index()];
-    let values = start_values(EnvId::Gridworld, &GRIDWORLD, algo);
-    assert!(
-        median(values.clone()) >= target,
-        "{algo:?}: {values:?} vs {target}"
-    );
+    for base in BASES {
+        let values = start_values(EnvId::Gridworld, &GRIDWORLD, algo, base);
+        assert!(
+            median(values.clone()) >= target,
+            "{algo:?}, base seed {base}: {values:?} vs {target}"
+        );
+    }
 }
 
 #[test]
@@ -138,11 +147,13 @@ fn gridworld_actor_critic_lambda() {
 /// Cat vs Monsters: every seed ≥ 0.95·V*(start); the wall-bumping trap is worth −0.667.
 fn cat_monsters_escapes_the_trap(algo: Algo) {
     let target = 0.95 * v_star(&CAT_MONSTERS, 0.925)[CAT_MONSTERS.start_index()];
-    let values = start_values(EnvId::CatMonsters, &CAT_MONSTERS, algo);
-    assert!(
-        values.iter().all(|&v| v >= target),
-        "{algo:?}: {values:?} vs {target}"
-    );
+    for base in BASES {
+        let values = start_values(EnvId::CatMonsters, &CAT_MONSTERS, algo, base);
+        assert!(
+            values.iter().all(|&v| v >= target),
+            "{algo:?}, base seed {base}: {values:?} vs {target}"
+        );
+    }
 }
 
 #[test]
@@ -176,19 +187,24 @@ fn cliff_walking_reaches_the_goal(algo: Algo) {
     let v = v_star(&CLIFF_WALKING, 0.9);
     assert!((v[CLIFF_WALKING.start_index()] - -7.4581).abs() < 1e-4);
     let train = CLIFF_WALKING.with_start(StartRule::Uniform);
-    let mut outcomes: Vec<(f64, bool)> = (0..SEEDS)
-        .map(|run| {
-            let theta = train_grid(EnvId::CliffWalking, &train, algo, run);
-            let start = greedy_values(&CLIFF_WALKING, 0.9, &theta)[CLIFF_WALKING.start_index()];
-            let everywhere = (0..CLIFF_WALKING.num_states())
-                .filter_map(|s| CLIFF_WALKING.cell_of(s))
-                .all(|cell| reaches_goal(&theta, cell));
-            (start, everywhere)
-        })
-        .collect();
-    outcomes.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (value, everywhere) = outcomes[outcomes.len() / 2];
-    assert!(everywhere && value >= -8.4, "{algo:?}: {outcomes:?}");
+    for base in BASES {
+        let mut outcomes: Vec<(f64, bool)> = (0..SEEDS)
+            .map(|run| {
+                let theta = train_grid(EnvId::CliffWalking, &train, algo, base, run);
+                let start = greedy_values(&CLIFF_WALKING, 0.9, &theta)[CLIFF_WALKING.start_index()];
+                let everywhere = (0..CLIFF_WALKING.num_states())
+                    .filter_map(|s| CLIFF_WALKING.cell_of(s))
+                    .all(|cell| reaches_goal(&theta, cell));
+                (start, everywhere)
+            })
+            .collect();
+        outcomes.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (value, everywhere) = outcomes[outcomes.len() / 2];
+        assert!(
+            everywhere && value >= -8.4,
+            "{algo:?}, base seed {base}: {outcomes:?}"
+        );
+    }
 }
 
 #[test]
@@ -203,7 +219,7 @@ fn cliff_walking_actor_critic_lambda() {
 
 #[test]
 fn a_learned_greedy_policy_names_real_actions() {
-    let theta = train_grid(EnvId::Gridworld, &GRIDWORLD, Algo::ActorCritic, 0);
+    let theta = train_grid(EnvId::Gridworld, &GRIDWORLD, Algo::ActorCritic, 0, 0);
     let policy = SoftmaxPolicy::new(&theta[..], 4).unwrap();
     let greedy = GridPolicy::new(OneHot::new(&GRIDWORLD), &policy, Mode::Greedy);
     // Next to the goal, the greedy policy steps into it.
