@@ -276,6 +276,15 @@ pub const ENERGY_PER_STEP: f64 = 0.5;
 /// The energy at which the swing can reach the goal height (tip one link above the pivot).
 pub const GOAL_ENERGY: f64 = 9.8;
 
+/// Steps of return per unit of tip height still missing to the goal line, charged only once
+/// the energy has reached [`GOAL_ENERGY`]. Past that point the energy term is flat, so without
+/// this tie-breaker the search has no reason to lift the tip and can swing with enough energy
+/// for hundreds of steps without crossing the line (an occasional episode truncated at −500).
+/// Kept small so that it only orders states the energy term cannot tell apart: 0.25 had no
+/// truncated episode in 180 (seeds 0–5 × 30 at budget 500) and a mean of −73.6 against −78.6
+/// (two truncated) without it; weights 1 and 2 gave means of −75.2 and −83.5.
+pub const HEIGHT_STEPS: f64 = 0.25;
+
 impl PlanEnv for Acrobot {
     fn key(&self, _state: &AcrobotState) -> Option<usize> {
         None
@@ -285,7 +294,14 @@ impl PlanEnv for Acrobot {
     }
     fn leaf_value(&self, leaf: Leaf, state: &AcrobotState, _gamma: f64) -> f64 {
         match leaf {
-            Leaf::Energy => -((GOAL_ENERGY - state.energy()).max(0.0) / ENERGY_PER_STEP),
+            Leaf::Energy => {
+                let missing = GOAL_ENERGY - state.energy();
+                if missing > 0.0 {
+                    -missing / ENERGY_PER_STEP
+                } else {
+                    -HEIGHT_STEPS * (1.0 - state.tip_height()).max(0.0)
+                }
+            }
             _ => 0.0,
         }
     }
