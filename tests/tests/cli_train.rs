@@ -4,7 +4,8 @@
 //! code 2 for bad hyperparameters.
 
 use serde_json::Value;
-use tinyrl::env::{Action, CLIFF_WALKING, Cell, GRIDWORLD, GridWorld};
+use tinyrl::actor_critic::ActorCriticLambdaConfig;
+use tinyrl::env::{Action, CLIFF_WALKING, Cell, EnvId, GRIDWORLD, GridWorld};
 use tinyrl::model::{
     DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, greedy_actions, value_iteration,
 };
@@ -159,7 +160,9 @@ fn cliff_walking_trains_from_uniform_starts_and_is_judged_from_the_start() {
         "--json",
     ]);
     assert_eq!(report["settings"]["training_starts"], "uniform");
-    assert_eq!(report["settings"]["lambda"], 0.8);
+    // The core's default λ for Cliff Walking.
+    let lambda = ActorCriticLambdaConfig::for_env(EnvId::CliffWalking).lambda;
+    assert_eq!(report["settings"]["lambda"], lambda);
     let v = v_star(&CLIFF_WALKING, 0.9);
     let start = CLIFF_WALKING.index_of(Cell::new(3, 0)).unwrap();
     assert!((report["v_star_start"].as_f64().unwrap() - v[start]).abs() < 1e-9);
