@@ -48,7 +48,7 @@ impl ReinforceConfig {
     /// | environment | α_θ | α_w | β (entropy) | schedule |
     /// |---|---|---|---|---|
     /// | gridworld | 0.02 | 0.3 | 0.1 | constant |
-    /// | cat-monsters | 0.05 | 0.1 | 0.3 | constant |
+    /// | cat-monsters | 0.07 | 0.02 | 0.5 | constant |
     /// | cliff-walking | 0.02 | 0.05 | 0.3 | constant |
     /// | acrobot | 0.0003 | 0.05 | 0 | constant |
     ///
@@ -56,7 +56,7 @@ impl ReinforceConfig {
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, entropy) = match id {
             EnvId::Gridworld => (0.02, 0.3, 0.1),
-            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.05, 0.1, 0.3),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.07, 0.02, 0.5),
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.02, 0.05, 0.3),
             EnvId::Acrobot => (0.0003, 0.05, 0.0),
         };
