@@ -121,6 +121,25 @@ fn study(env: EnvId) -> (f64, f64, u32, u32) {
 }
 
 impl SearchArgs {
+    /// Options that leave everything to `preset`, with base seed `seed`.
+    pub fn preset(preset: Preset, seed: u64) -> SearchArgs {
+        SearchArgs {
+            preset,
+            budget: None,
+            depth: None,
+            c: None,
+            gamma: None,
+            pool: None,
+            leaf: None,
+            backup: None,
+            normalize: None,
+            reuse: None,
+            transpositions: None,
+            model: None,
+            seed,
+        }
+    }
+
     /// The preset for `env` with every given option applied.
     ///
     /// # Errors

@@ -1,29 +1,8 @@
 //! The command line, run in-process: output shapes, values against the core's oracles, and
 //! one-line errors with exit code 2 for bad input.
 
-use serde_json::Value;
 use tinyrl::env::{Acrobot, AcrobotState, Environment};
-
-/// Runs `tinyrl ARGS…`; returns (exit code, stdout, stderr).
-fn tinyrl(args: &[&str]) -> (u8, String, String) {
-    let (mut out, mut err) = (Vec::new(), Vec::new());
-    let code = tinyrl_host::run(
-        std::iter::once("tinyrl").chain(args.iter().copied()),
-        &mut out,
-        &mut err,
-    );
-    (
-        code,
-        String::from_utf8(out).unwrap(),
-        String::from_utf8(err).unwrap(),
-    )
-}
-
-fn json(args: &[&str]) -> Value {
-    let (code, out, err) = tinyrl(args);
-    assert_eq!(code, 0, "{args:?}: {err}");
-    serde_json::from_str(&out).unwrap()
-}
+use tinyrl_tests::{json, tinyrl};
 
 #[test]
 fn envs_lists_every_environment_with_layouts() {

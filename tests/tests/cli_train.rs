@@ -9,27 +9,7 @@ use tinyrl::env::{Action, CLIFF_WALKING, Cell, EnvId, GRIDWORLD, GridWorld};
 use tinyrl::model::{
     DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, greedy_actions, value_iteration,
 };
-
-/// Runs `tinyrl ARGS…`; returns (exit code, stdout, stderr).
-fn tinyrl(args: &[&str]) -> (u8, String, String) {
-    let (mut out, mut err) = (Vec::new(), Vec::new());
-    let code = tinyrl_host::run(
-        std::iter::once("tinyrl").chain(args.iter().copied()),
-        &mut out,
-        &mut err,
-    );
-    (
-        code,
-        String::from_utf8(out).unwrap(),
-        String::from_utf8(err).unwrap(),
-    )
-}
-
-fn json(args: &[&str]) -> Value {
-    let (code, out, err) = tinyrl(args);
-    assert_eq!(code, 0, "{args:?}: {err}");
-    serde_json::from_str(&out).unwrap()
-}
+use tinyrl_tests::{json, tinyrl};
 
 /// The same command on a pool of `threads` threads.
 fn on_threads(threads: usize, args: &[&str]) -> Value {

@@ -11,6 +11,7 @@ use tinyrl::mcts::{
 use tinyrl::model::{
     Outcomes, TabularModel, Tolerance, Transition, greedy_actions, q_value, value_iteration,
 };
+use tinyrl_tests::tinyrl;
 
 /// A node's record for comparing trees: everything but the links, in depth-first order.
 type Record<S> = (usize, S, u32, u32, u32, bool, usize);
@@ -465,20 +466,6 @@ fn best_preset_policy_finding_meets_the_thresholds() {
             );
         }
     }
-}
-
-fn tinyrl(args: &[&str]) -> (u8, String, String) {
-    let (mut out, mut err) = (Vec::new(), Vec::new());
-    let code = tinyrl_host::run(
-        std::iter::once("tinyrl").chain(args.iter().copied()),
-        &mut out,
-        &mut err,
-    );
-    (
-        code,
-        String::from_utf8(out).unwrap(),
-        String::from_utf8(err).unwrap(),
-    )
 }
 
 #[test]

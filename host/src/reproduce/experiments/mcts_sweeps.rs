@@ -59,21 +59,7 @@ pub fn largest_budget(settings: &Settings, env: EnvId) -> (usize, u32) {
 /// The search options of one sweep point: the preset, the swept value, and in quick mode a
 /// budget a tenth of the study's for the depth sweeps.
 fn search(settings: &Settings, env: EnvId, preset: Preset, vary: &str, value: u32) -> SearchArgs {
-    let mut search = SearchArgs {
-        preset,
-        budget: None,
-        depth: None,
-        c: None,
-        gamma: None,
-        pool: None,
-        leaf: None,
-        backup: None,
-        normalize: None,
-        reuse: None,
-        transpositions: None,
-        model: None,
-        seed: settings.seed,
-    };
+    let mut search = SearchArgs::preset(preset, settings.seed);
     if settings.quick {
         search.budget = Some(if env == EnvId::Acrobot { 30 } else { 1000 });
     }

@@ -21,19 +21,8 @@ const PRESETS: [(Preset, &str); 2] = [(Preset::Study, "study"), (Preset::Best, "
 
 fn search(settings: &Settings, preset: Preset) -> SearchArgs {
     SearchArgs {
-        preset,
         budget: settings.quick.then_some(1000),
-        depth: None,
-        c: None,
-        gamma: None,
-        pool: None,
-        leaf: None,
-        backup: None,
-        normalize: None,
-        reuse: None,
-        transpositions: None,
-        model: None,
-        seed: settings.seed,
+        ..SearchArgs::preset(preset, settings.seed)
     }
 }
 
