@@ -6,7 +6,7 @@
 //!
 //! The crate is `no_std`, allocates nothing and contains no `unsafe`. It is layered:
 //!
-//! - [`env`] — environments as *generative models*: a pure
+//! - [`env`](mod@env) — environments as *generative models*: a pure
 //!   [`step(state, action, rng)`](env::Environment::step) over `Copy` states, so a planner can
 //!   branch from any state and a fuzzer can feed it anything. Time limits and the difference
 //!   between termination and truncation sit on top, in [`env::Episode`]. The grid worlds are

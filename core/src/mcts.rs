@@ -1,6 +1,7 @@
 //! Monte Carlo Tree Search over a caller-owned, bounded node pool.
 //!
-//! This is the study's MCTS (its Algorithm 1), readable top to bottom in [`Mcts::iterate`]:
+//! This is the study's MCTS (its Algorithm 1), readable top to bottom in one private
+//! function, `Mcts::iterate`:
 //!
 //! 1. **Selection** from the root by UCT, `Q/n + c·sqrt(ln N / n)`, trying every action once
 //!    (lowest index first) before any is chosen by score;
