@@ -125,9 +125,7 @@ impl Schedule {
     pub fn multiplier(self, episode: u32) -> f64 {
         match self {
             Self::Constant => 1.0,
-            Self::StepDecay { factor, every } => {
-                libm::pow(factor, f64::from(episode / every.max(1)))
-            }
+            Self::StepDecay { factor, every } => power(factor, episode / every.max(1)),
         }
     }
 
@@ -182,6 +180,20 @@ pub(crate) fn check_common(
         }
     }
     schedule.check()
+}
+
+/// `base^exponent` by repeated squaring: a whole power needs no `libm::pow`, which would cost a
+/// microcontroller about 3 KB of flash.
+fn power(mut base: f64, mut exponent: u32) -> f64 {
+    let mut result = 1.0;
+    while exponent > 0 {
+        if exponent & 1 == 1 {
+            result *= base;
+        }
+        base *= base;
+        exponent >>= 1;
+    }
+    result
 }
 
 /// What one training episode did.
@@ -694,6 +706,15 @@ impl<W: AsRef<[f32]>> TabularPolicy for GridPolicy<'_, '_, W> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn whole_powers_match_repeated_multiplication() {
+        for (base, k) in [(0.99, 100), (0.5, 3), (1.0, 1000), (0.9, 0), (0.3, 1000)] {
+            let slow = (0..k).fold(1.0f64, |p, _| p * base);
+            let tolerance = 1e-13 * slow.max(f64::MIN_POSITIVE);
+            assert!((power(base, k) - slow).abs() <= tolerance, "{base}^{k}");
+        }
+    }
 
     #[test]
     fn softmax_survives_extreme_preferences() {
