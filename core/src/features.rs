@@ -8,6 +8,7 @@
 
 use crate::env::{AcrobotState, Cell, GridWorld};
 use crate::env::{MAX_VELOCITY_1, MAX_VELOCITY_2};
+use crate::rng;
 use core::f64::consts::PI;
 use core::fmt;
 
@@ -237,9 +238,9 @@ impl TileCoder {
         }
         let mut active = Active::new();
         for t in 0..tilings {
-            let mut h = splitmix64(t as u64);
+            let mut h = rng::splitmix64(t as u64);
             for d in 0..D {
-                h = splitmix64(h ^ c[d] as u64);
+                h = rng::splitmix64(h ^ c[d] as u64);
                 // Step to tiling t + 1.
                 r[d] += 2 * d as i64 + 1;
                 while r[d] >= tilings {
@@ -275,14 +276,6 @@ impl Features<AcrobotState> for TileCoder {
             [true, true, false, false],
         )
     }
-}
-
-/// One round of SplitMix64: a fixed, well-mixing hash of 64-bit words.
-const fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 #[cfg(test)]

@@ -108,8 +108,9 @@ pub fn stream(seed: u64, index: u64) -> Xoshiro256PlusPlus {
     Xoshiro256PlusPlus::seed_from_u64(splitmix64(splitmix64(seed) ^ index))
 }
 
-/// One round of SplitMix64, a bijective mixer of 64-bit words.
-fn splitmix64(x: u64) -> u64 {
+/// One round of SplitMix64, a bijective mixer of 64-bit words (also the tile coder's fixed
+/// hash).
+pub(crate) const fn splitmix64(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);

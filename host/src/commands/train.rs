@@ -180,39 +180,31 @@ pub fn uniform_starts(env: EnvId) -> bool {
 impl Settings {
     /// The tuned defaults for `algo` on `env`, seed 0.
     pub fn defaults(env: EnvId, algo: Algo) -> Settings {
+        // The fields every algorithm's configuration has, with λ where there is one.
+        macro_rules! shared {
+            ($c:expr, $lambda:expr) => {
+                (
+                    $c.gamma,
+                    $c.alpha_policy,
+                    $c.alpha_value,
+                    $lambda,
+                    $c.entropy,
+                    $c.schedule,
+                )
+            };
+        }
         let (gamma, alpha_policy, alpha_value, lambda, entropy, schedule) = match algo {
             Algo::Reinforce => {
                 let c = ReinforceConfig::for_env(env);
-                let (g, p, v, e, s) = (
-                    c.gamma,
-                    c.alpha_policy,
-                    c.alpha_value,
-                    c.entropy,
-                    c.schedule,
-                );
-                (g, p, v, None, e, s)
+                shared!(c, None)
             }
             Algo::ActorCritic => {
                 let c = ActorCriticConfig::for_env(env);
-                let (g, p, v, e, s) = (
-                    c.gamma,
-                    c.alpha_policy,
-                    c.alpha_value,
-                    c.entropy,
-                    c.schedule,
-                );
-                (g, p, v, None, e, s)
+                shared!(c, None)
             }
             Algo::ActorCriticLambda => {
                 let c = ActorCriticLambdaConfig::for_env(env);
-                let (g, p, v, e, s) = (
-                    c.gamma,
-                    c.alpha_policy,
-                    c.alpha_value,
-                    c.entropy,
-                    c.schedule,
-                );
-                (g, p, v, Some(c.lambda), e, s)
+                shared!(c, Some(c.lambda))
             }
         };
         let episodes = match (env.grid(), algo) {
