@@ -330,12 +330,9 @@ impl PlanEnv for Acrobot {
 }
 
 /// The plan's leaf evaluator over a [`PlanEnv`].
-struct HostLeaf<'a, E: PlanEnv> {
-    env: &'a E,
-    leaf: Leaf,
-}
+struct HostLeaf(Leaf);
 
-impl<E: PlanEnv> Evaluator<E> for HostLeaf<'_, E> {
+impl<E: PlanEnv> Evaluator<E> for HostLeaf {
     fn evaluate<R: rand_core::RngCore + ?Sized>(
         &self,
         env: &E,
@@ -344,9 +341,9 @@ impl<E: PlanEnv> Evaluator<E> for HostLeaf<'_, E> {
         gamma: f64,
         rng: &mut R,
     ) -> Result<f64, tinyrl::env::StepError> {
-        match self.leaf {
+        match self.0 {
             Leaf::Rollout => RandomRollout.evaluate(env, state, remaining, gamma, rng),
-            leaf => Ok(self.env.leaf_value(leaf, state, gamma)),
+            leaf => Ok(env.leaf_value(leaf, state, gamma)),
         }
     }
 }
@@ -394,10 +391,7 @@ fn with_tree<E: PlanEnv, T>(
     ) -> anyhow::Result<T>,
 ) -> anyhow::Result<T> {
     let mcts = Mcts::new(env, plan.settings())?
-        .with_evaluator(HostLeaf {
-            env,
-            leaf: plan.leaf,
-        })
+        .with_evaluator(HostLeaf(plan.leaf))
         .with_model(HostModel {
             env,
             on: plan.model,
