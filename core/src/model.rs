@@ -359,6 +359,76 @@ pub fn evaluate_policy<M: TabularModel + ?Sized, P: TabularPolicy + ?Sized>(
     })
 }
 
+/// Marks in `reach` the states from which `policy` enters a terminal state with positive
+/// probability (terminal states themselves included) and returns how many there are.
+///
+/// In a finite MDP a policy ends with probability 1 from every state exactly when every state is
+/// marked, so this tells a policy that finishes from a policy that loops somewhere — which a
+/// discounted value alone does not (looping forever at −1 a step is worth only −1/(1−γ)).
+///
+/// # Errors
+///
+/// [`SolveError::Length`] if `reach` has not one entry per state, [`SolveError::Policy`] for a
+/// negative or NaN probability, [`SolveError::Model`] if the model refuses an index.
+///
+/// ```
+/// use tinyrl::env::{Action, CLIFF_WALKING};
+/// use tinyrl::model::{reaches_terminal, DeterministicPolicy, TabularModel};
+/// let n = CLIFF_WALKING.num_states();
+/// let mut reach = vec![false; n];
+/// // Always "up": the top row bumps its wall forever, and only the goal itself ends.
+/// let up = vec![Action::Up as u8; n];
+/// assert_eq!(reaches_terminal(&CLIFF_WALKING, &DeterministicPolicy(&up), &mut reach)?, 1);
+/// // Uniformly random moves end from everywhere.
+/// let uniform = tinyrl::model::UniformPolicy(4);
+/// assert_eq!(reaches_terminal(&CLIFF_WALKING, &uniform, &mut reach)?, n);
+/// # Ok::<(), tinyrl::model::SolveError>(())
+/// ```
+pub fn reaches_terminal<M: TabularModel + ?Sized, P: TabularPolicy + ?Sized>(
+    model: &M,
+    policy: &P,
+    reach: &mut [bool],
+) -> Result<usize, SolveError> {
+    let n = model.num_states();
+    if reach.len() != n {
+        return Err(SolveError::Length {
+            expected: n,
+            actual: reach.len(),
+        });
+    }
+    for (s, r) in reach.iter_mut().enumerate() {
+        *r = model.is_terminal_index(s);
+    }
+    // Grow the set until no state joins: at most one sweep per state.
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for s in 0..n {
+            if reach[s] {
+                continue;
+            }
+            for a in 0..model.num_actions() {
+                let p = policy.probability(s, a);
+                if p.is_nan() || p < 0.0 {
+                    return Err(SolveError::Policy(s));
+                }
+                if p == 0.0 {
+                    continue;
+                }
+                let outcomes = model.transitions(s, a).map_err(SolveError::Model)?;
+                if outcomes.iter().any(|t| {
+                    t.probability > 0.0 && (t.terminal || reach.get(t.next) == Some(&true))
+                }) {
+                    reach[s] = true;
+                    changed = true;
+                    break;
+                }
+            }
+        }
+    }
+    Ok(reach.iter().filter(|&&r| r).count())
+}
+
 /// A set of actions (at most 8), as a bit mask; used for optimal actions with ties.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct ActionSet(pub u8);

@@ -51,6 +51,8 @@ pub enum LearnError {
     Entropy(f64),
     /// The trace threshold must be finite and non-negative.
     TraceThreshold(f64),
+    /// The rate of REINFORCE's running scale of δ must be in [0, 1].
+    NormaliseRate(f64),
     /// The number of actions must be 1 to [`MAX_ACTIONS`].
     Actions(usize),
     /// A weight slice does not fit the features and actions.
@@ -82,6 +84,10 @@ impl fmt::Display for LearnError {
             Self::TraceThreshold(x) => write!(
                 f,
                 "trace threshold {x} is not allowed: it must be finite and non-negative"
+            ),
+            Self::NormaliseRate(r) => write!(
+                f,
+                "normalise rate {r} is not allowed: it must be in [0, 1] (0 turns it off)"
             ),
             Self::Actions(n) => write!(
                 f,

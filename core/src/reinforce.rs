@@ -10,7 +10,14 @@
 //! θ ← θ + (α_θ / n) · γ^t · (δ · ∇ln π(A_t | S_t) + β · ∇H(π(· | S_t)))
 //! ```
 //!
-//! where n is the number of active features of S_t. On truncation the return is completed
+//! where n is the number of active features of S_t. With a normalise rate r > 0 the policy
+//! step uses δ/σ instead of δ, where σ² ← σ² + r·(δ² − σ²) is a running mean square of δ over
+//! all steps so far (it starts at the first δ²). That makes α_θ independent of the scale of
+//! the rewards: on Cliff Walking a fall returns −100 while the choices that matter later
+//! differ by tenths, and without it the first few episodes' huge steps lock the start cell
+//! into bumping a wall. Since σ² ≥ r·δ², one step never exceeds α_θ/√r.
+//!
+//! On truncation the return is completed
 //! with γ^{T−t}·v(S_T) (the clock ran out; the state still has a future); on termination it
 //! is not. A buffer of `N` steps that fills up cuts the episode there, treated as a
 //! truncation, and the episode's statistics say so.
@@ -38,6 +45,9 @@ pub struct ReinforceConfig {
     pub entropy: f64,
     /// How both step sizes change over episodes.
     pub schedule: Schedule,
+    /// Rate r in [0, 1] of the running mean square of δ by whose root the policy step divides
+    /// δ (module docs); 0 is the plain algorithm.
+    pub normalise: f64,
 }
 
 impl ReinforceConfig {
@@ -45,20 +55,20 @@ impl ReinforceConfig {
     /// the 687-Gridworld, 0.925 on Cat vs Monsters, 0.9 on Cliff Walking, 1 on Acrobot). The
     /// grid worlds use [`crate::features::OneHot`], Acrobot [`TileShape::ACROBOT`].
     ///
-    /// | environment | α_θ | α_w | β (entropy) | schedule |
-    /// |---|---|---|---|---|
-    /// | gridworld | 0.02 | 0.3 | 0.1 | constant |
-    /// | cat-monsters | 0.07 | 0.02 | 0.5 | constant |
-    /// | cliff-walking | 0.02 | 0.05 | 0.3 | constant |
-    /// | acrobot | 0.0003 | 0.05 | 0 | constant |
+    /// | environment | α_θ | α_w | β (entropy) | normalise rate | schedule |
+    /// |---|---|---|---|---|---|
+    /// | gridworld | 0.02 | 0.3 | 0.1 | 0 | constant |
+    /// | cat-monsters | 0.07 | 0.02 | 0.5 | 0 | constant |
+    /// | cliff-walking | 0.3 | 0.2 | 0.1 | 0.03 | constant |
+    /// | acrobot | 0.0003 | 0.05 | 0 | 0 | constant |
     ///
     /// [`TileShape::ACROBOT`]: crate::features::TileShape::ACROBOT
     pub const fn for_env(id: EnvId) -> Self {
-        let (alpha_policy, alpha_value, entropy) = match id {
-            EnvId::Gridworld => (0.02, 0.3, 0.1),
-            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.07, 0.02, 0.5),
-            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.02, 0.05, 0.3),
-            EnvId::Acrobot => (0.0003, 0.05, 0.0),
+        let (alpha_policy, alpha_value, entropy, normalise) = match id {
+            EnvId::Gridworld => (0.02, 0.3, 0.1, 0.0),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.07, 0.02, 0.5, 0.0),
+            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.3, 0.2, 0.1, 0.03),
+            EnvId::Acrobot => (0.0003, 0.05, 0.0, 0.0),
         };
         Self {
             gamma: learning_gamma(id),
@@ -66,6 +76,7 @@ impl ReinforceConfig {
             alpha_value,
             entropy,
             schedule: Schedule::Constant,
+            normalise,
         }
     }
 
@@ -81,7 +92,11 @@ impl ReinforceConfig {
             self.alpha_value,
             self.entropy,
             self.schedule,
-        )
+        )?;
+        if !(0.0..=1.0).contains(&self.normalise) {
+            return Err(LearnError::NormaliseRate(self.normalise));
+        }
+        Ok(())
     }
 }
 
@@ -101,7 +116,7 @@ struct Stored<S> {
 /// use tinyrl::features::OneHot;
 /// use tinyrl::policy::{Learner, Schedule};
 /// use tinyrl::reinforce::{Reinforce, ReinforceConfig};
-/// let config = ReinforceConfig { gamma: 0.95, alpha_policy: 0.1, alpha_value: 0.1, entropy: 0.0, schedule: Schedule::Constant };
+/// let config = ReinforceConfig { gamma: 0.95, alpha_policy: 0.1, alpha_value: 0.1, entropy: 0.0, schedule: Schedule::Constant, normalise: 0.0 };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = Reinforce::<_, _, 1000>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
 /// let mut rng = tinyrl::rng::seeded(0);
@@ -117,6 +132,7 @@ pub struct Reinforce<'w, S, F, const N: usize> {
     value: LinearValue<&'w mut [f32]>,
     buffer: heapless::Vec<Stored<S>, N>,
     episodes: u32,
+    scale: DeltaScale,
 }
 
 impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
@@ -142,12 +158,46 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
             value,
             buffer: heapless::Vec::new(),
             episodes: 0,
+            scale: DeltaScale {
+                rate: config.normalise,
+                square: 0.0,
+            },
         })
     }
 
     /// Episodes trained so far (the schedule's clock).
     pub fn episodes(&self) -> u32 {
         self.episodes
+    }
+}
+
+/// The running scale σ of δ (module docs).
+#[derive(Clone, Copy, Debug)]
+struct DeltaScale {
+    /// r; 0 turns normalisation off.
+    rate: f64,
+    /// σ², 0 until the first nonzero δ.
+    square: f64,
+}
+
+impl DeltaScale {
+    /// δ as the policy step uses it: δ/σ after updating σ² when normalising, else δ.
+    fn apply(&mut self, delta: f64) -> f64 {
+        if self.rate == 0.0 {
+            return delta;
+        }
+        // Clamped so a huge δ saturates σ² instead of making ∞ − ∞ = NaN later.
+        let square = (delta * delta).min(f64::MAX);
+        self.square = if self.square == 0.0 {
+            square
+        } else {
+            (self.square + self.rate * (square - self.square)).min(f64::MAX)
+        };
+        if self.square > 0.0 {
+            delta / libm::sqrt(self.square)
+        } else {
+            0.0
+        }
     }
 }
 
@@ -224,14 +274,15 @@ where
                 self.value.step(&x, alpha_w / n * delta);
                 let p = self.policy.probabilities(&x);
                 let action = usize::from(stored.action);
+                let policy_delta = self.scale.apply(delta);
                 self.policy
-                    .step(&x, action, &p, alpha_theta / n * discount * delta);
+                    .step(&x, action, &p, alpha_theta / n * discount * policy_delta);
                 if self.config.entropy > 0.0 {
                     let scale = alpha_theta / n * discount * self.config.entropy;
                     self.policy.entropy_step(&x, &p, scale);
                 }
                 stats.value_loss += 0.5 * delta * delta;
-                stats.policy_loss += policy_loss(discount * delta, p[action]);
+                stats.policy_loss += policy_loss(discount * policy_delta, p[action]);
             }
             discount *= gamma;
         }
@@ -257,6 +308,7 @@ mod tests {
             alpha_value: 0.1,
             entropy: 0.0,
             schedule: Schedule::Constant,
+            normalise: 0.0,
         }
     }
 

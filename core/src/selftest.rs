@@ -893,6 +893,7 @@ const GRID_REINFORCE: ReinforceConfig = ReinforceConfig {
     alpha_value: 0.3,
     entropy: 0.01,
     schedule: Schedule::Constant,
+    normalise: 0.0,
 };
 
 /// REINFORCE's episode buffer: 128 steps of 16 bytes on the stack (longer episodes are cut).

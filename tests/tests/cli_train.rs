@@ -5,10 +5,11 @@
 
 use serde_json::Value;
 use tinyrl::actor_critic::ActorCriticLambdaConfig;
-use tinyrl::env::{Action, CLIFF_WALKING, Cell, EnvId, GRIDWORLD, GridWorld};
+use tinyrl::env::{Action, CLIFF_WALKING, Cell, EnvId, Environment, GRIDWORLD, GridWorld};
 use tinyrl::model::{
     DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, greedy_actions, value_iteration,
 };
+use tinyrl::reinforce::ReinforceConfig;
 use tinyrl_tests::{json, tinyrl};
 
 /// The same command on a pool of `threads` threads.
@@ -149,6 +150,56 @@ fn cliff_walking_trains_from_uniform_starts_and_is_judged_from_the_start() {
     for run in report["runs"].as_array().unwrap() {
         assert!(run["v_greedy_start"].as_f64().unwrap() <= v[start] + 1e-9);
     }
+}
+
+/// Walks the deterministic Cliff Walking with `actions` from every cell: whether the goal is
+/// reached from all of them (a walk that ends does so within as many moves as there are
+/// states).
+fn ends_from_every_cell(actions: &[u8]) -> bool {
+    let mut rng = tinyrl::rng::seeded(0);
+    (0..CLIFF_WALKING.num_states()).all(|s| {
+        let mut cell = CLIFF_WALKING.cell_of(s).unwrap();
+        for _ in 0..CLIFF_WALKING.num_states() {
+            if CLIFF_WALKING.is_terminal(&cell) {
+                return true;
+            }
+            let action = usize::from(actions[CLIFF_WALKING.index_of(cell).unwrap()]);
+            cell = CLIFF_WALKING.step(&cell, action, &mut rng).unwrap().state;
+        }
+        CLIFF_WALKING.is_terminal(&cell)
+    })
+}
+
+#[test]
+fn whether_the_greedy_policy_ends_everywhere_agrees_with_walking_it() {
+    // Short training: at seed 0 some runs end everywhere and some still loop.
+    let report = json(&[
+        "train",
+        "--algo",
+        "reinforce",
+        "--env",
+        "cliff-walking",
+        "--episodes",
+        "600",
+        "--runs",
+        "6",
+        "--json",
+    ]);
+    let normalise = ReinforceConfig::for_env(EnvId::CliffWalking).normalise;
+    assert_eq!(report["settings"]["normalise"], normalise);
+    let runs = report["runs"].as_array().unwrap();
+    let walked: Vec<bool> = runs
+        .iter()
+        .map(|run| ends_from_every_cell(&policy_table(&CLIFF_WALKING, run)))
+        .collect();
+    let stated: Vec<bool> = runs
+        .iter()
+        .map(|run| run["greedy_ends_everywhere"].as_bool().unwrap())
+        .collect();
+    assert_eq!(stated, walked);
+    assert!(walked.contains(&true) && walked.contains(&false), "{walked:?}");
+    let ending = walked.iter().filter(|&&e| e).count();
+    assert_eq!(report["runs_greedy_ends_everywhere"], ending);
 }
 
 #[test]
@@ -410,6 +461,30 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
                 "10",
             ],
             "--eval",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "cliff-walking",
+                "--normalise",
+                "1.5",
+            ],
+            "normalise rate 1.5",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "actor-critic",
+                "--env",
+                "cliff-walking",
+                "--normalise",
+                "0.1",
+            ],
+            "--normalise",
         ),
         (&["train", "--algo", "sarsa", "--env", "gridworld"], "sarsa"),
         (&["train", "--algo", "reinforce", "--env", "pong"], "pong"),

@@ -181,8 +181,9 @@ fn reaches_goal(theta: &[f32], mut cell: Cell) -> bool {
     CLIFF_WALKING.is_terminal(&cell)
 }
 
-/// Cliff Walking at γ 0.9, trained from uniform starts: the median seed's greedy policy
-/// reaches the goal from every cell and is worth ≥ −8.4 from the start (V* = −7.4581).
+/// Cliff Walking at γ 0.9, trained from uniform starts: every run's greedy policy reaches
+/// the goal from every cell (the issue asks it of the median run), and the median is worth
+/// ≥ −8.4 from the start (V* = −7.4581).
 fn cliff_walking_reaches_the_goal(algo: Algo) {
     let v = v_star(&CLIFF_WALKING, 0.9);
     assert!((v[CLIFF_WALKING.start_index()] - -7.4581).abs() < 1e-4);
@@ -199,12 +200,17 @@ fn cliff_walking_reaches_the_goal(algo: Algo) {
             })
             .collect();
         outcomes.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let (value, everywhere) = outcomes[outcomes.len() / 2];
+        let (value, _) = outcomes[outcomes.len() / 2];
         assert!(
-            everywhere && value >= -8.4,
+            value >= -8.4 && outcomes.iter().all(|&(_, everywhere)| everywhere),
             "{algo:?}, base seed {base}: {outcomes:?}"
         );
     }
+}
+
+#[test]
+fn cliff_walking_reinforce() {
+    cliff_walking_reaches_the_goal(Algo::Reinforce);
 }
 
 #[test]
@@ -362,5 +368,102 @@ fn the_same_seed_gives_the_same_weights_bit_for_bit() {
         };
         assert_eq!(bits(short(1)), bits(short(1)), "{algo:?}");
         assert_ne!(bits(short(1)), bits(short(2)), "{algo:?}");
+    }
+}
+
+/// An environment whose rewards are `scale` times those of `inner`.
+struct ScaledRewards<'e, E> {
+    inner: &'e E,
+    scale: f64,
+}
+
+impl<E: Environment> Environment for ScaledRewards<'_, E> {
+    type State = E::State;
+
+    fn num_actions(&self) -> usize {
+        self.inner.num_actions()
+    }
+
+    fn initial_state<R: rand_core::RngCore + ?Sized>(&self, rng: &mut R) -> E::State {
+        self.inner.initial_state(rng)
+    }
+
+    fn is_terminal(&self, state: &E::State) -> bool {
+        self.inner.is_terminal(state)
+    }
+
+    fn step<R: rand_core::RngCore + ?Sized>(
+        &self,
+        state: &E::State,
+        action: usize,
+        rng: &mut R,
+    ) -> Result<tinyrl::env::Step<E::State>, tinyrl::env::StepError> {
+        let mut step = self.inner.step(state, action, rng)?;
+        step.reward *= self.scale;
+        Ok(step)
+    }
+
+    fn time_limit(&self) -> u32 {
+        self.inner.time_limit()
+    }
+}
+
+/// REINFORCE's policy weights after 30 episodes of Cliff Walking (uniform starts) with rewards
+/// times `scale`, at normalise rate `rate`.
+fn reinforce_policy_bits(scale: f64, rate: f64, seed: u64) -> Vec<u32> {
+    let train = CLIFF_WALKING.with_start(StartRule::Uniform);
+    let env = ScaledRewards {
+        inner: &train,
+        scale,
+    };
+    let features = OneHot::new(&CLIFF_WALKING);
+    let n = features.num_features();
+    let (mut theta, mut w) = (vec![0.0f32; 4 * n], vec![0.0f32; n]);
+    let config = ReinforceConfig {
+        normalise: rate,
+        ..ReinforceConfig::for_env(EnvId::CliffWalking)
+    };
+    let mut learner =
+        Box::new(Reinforce::<_, _, 1000>::new(config, features, 4, &mut theta, &mut w).unwrap());
+    let mut rng = tinyrl::rng::seeded(seed);
+    for _ in 0..30 {
+        learner.train_episode(&env, &mut rng).unwrap();
+    }
+    learner
+        .policy()
+        .weights()
+        .iter()
+        .map(|x| x.to_bits())
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Normalising δ makes REINFORCE's policy independent of the reward scale: scaling every
+    /// reward by a power of two (exact in binary floating point) leaves the weights the same
+    /// bit for bit. Without normalisation the scale changes them.
+    #[test]
+    fn normalised_reinforce_ignores_the_reward_scale(
+        exponent in -12i32..12,
+        rate in 0.001f64..=1.0,
+        seed in any::<u64>(),
+    ) {
+        prop_assume!(exponent != 0);
+        let scale = 2f64.powi(exponent);
+        prop_assert_eq!(reinforce_policy_bits(1.0, rate, seed), reinforce_policy_bits(scale, rate, seed));
+        prop_assert_ne!(reinforce_policy_bits(1.0, 0.0, seed), reinforce_policy_bits(scale, 0.0, seed));
+    }
+
+    /// REINFORCE's update never makes NaN, with or without normalisation, for any finite
+    /// reward scale.
+    #[test]
+    fn reinforce_never_makes_nan(
+        scale in prop_oneof![-1e300f64..1e300, -10.0f64..10.0],
+        rate in prop_oneof![Just(0.0), 0.0f64..=1.0],
+        seed in any::<u64>(),
+    ) {
+        let weights = reinforce_policy_bits(scale, rate, seed);
+        prop_assert!(weights.iter().all(|&b| !f32::from_bits(b).is_nan()));
     }
 }

@@ -5,8 +5,8 @@ use tinyrl::env::{
     CAT_MONSTERS, CLIFF_WALKING, CLIFF_WALKING_TERMINAL, EnvId, GRIDWORLD, GridWorld,
 };
 use tinyrl::model::{
-    Convergence, SolveError, TabularModel, TabularPolicy, Tolerance, UniformPolicy,
-    evaluate_policy, value_iteration,
+    Convergence, DeterministicPolicy, SolveError, TabularModel, TabularPolicy, Tolerance,
+    UniformPolicy, evaluate_policy, reaches_terminal, value_iteration,
 };
 
 /// Solves `a · x = b` for a square, non-singular `a` (row-major, `n × n`) by Gaussian
@@ -270,4 +270,50 @@ fn undiscounted_cliff_walking_converges_and_a_capped_run_says_it_did_not() {
         assert_eq!(short.iterations, 3);
         assert!(short.residual > capped.tol);
     }
+}
+
+/// Follows `actions` from state `s` on a deterministic model for as many moves as there are
+/// states (a walk that ends must end by then); true if it enters a terminal state.
+fn walk_ends(model: &GridWorld, actions: &[u8], mut s: usize) -> bool {
+    for _ in 0..model.num_states() {
+        if model.is_terminal_index(s) {
+            return true;
+        }
+        let outcomes = model.transitions(s, usize::from(actions[s])).unwrap();
+        assert_eq!(outcomes.len(), 1, "Cliff Walking is deterministic");
+        s = outcomes[0].next;
+    }
+    model.is_terminal_index(s)
+}
+
+proptest::proptest! {
+    /// For any deterministic policy on both Cliff Walkings, `reaches_terminal` marks exactly
+    /// the states from which walking the policy ends.
+    #[test]
+    fn reaches_terminal_matches_walking_the_policy(
+        actions in proptest::collection::vec(0u8..4, 48),
+        terminal_cliff in proptest::bool::ANY,
+    ) {
+        let world = if terminal_cliff { &CLIFF_WALKING_TERMINAL } else { &CLIFF_WALKING };
+        let n = world.num_states();
+        let actions = &actions[..n];
+        let mut reach = vec![false; n];
+        let count = reaches_terminal(world, &DeterministicPolicy(actions), &mut reach).unwrap();
+        for (s, &marked) in reach.iter().enumerate() {
+            proptest::prop_assert_eq!(marked, walk_ends(world, actions, s), "state {}", s);
+        }
+        proptest::prop_assert_eq!(count, reach.iter().filter(|&&r| r).count());
+    }
+}
+
+#[test]
+fn reaches_terminal_refuses_a_wrong_length() {
+    let mut reach = vec![false; 3];
+    assert_eq!(
+        reaches_terminal(&GRIDWORLD, &UniformPolicy(4), &mut reach),
+        Err(SolveError::Length {
+            expected: GRIDWORLD.num_states(),
+            actual: 3
+        })
+    );
 }

@@ -21,7 +21,7 @@ use tinyrl::actor_critic::{
 };
 use tinyrl::env::{Acrobot, Action, EnvId, Environment, GridWorld, StartRule, StepError};
 use tinyrl::features::{Features, OneHot, TileCoder, TileError, TileShape};
-use tinyrl::model::{ActionSet, TabularModel, Tolerance, evaluate_policy};
+use tinyrl::model::{ActionSet, TabularModel, Tolerance, evaluate_policy, reaches_terminal};
 use tinyrl::policy::{
     EpisodeStats, GridPolicy, LearnError, Learner, Mode, Schedule, SoftmaxPolicy, episode_return,
 };
@@ -101,6 +101,10 @@ pub struct Args {
     /// Entropy regularisation β ≥ 0 [default: below].
     #[arg(long, value_name = "B", allow_negative_numbers = true)]
     pub entropy: Option<f64>,
+    /// REINFORCE only: divide δ in the policy step by its running RMS, updated at rate R in
+    /// [0, 1]; 0 turns it off [default: below].
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    pub normalise: Option<f64>,
     /// Step decay: both step sizes times FACTOR in (0, 1] after every EVERY episodes, e.g.
     /// 0.5/500 [default: constant].
     #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
@@ -112,7 +116,7 @@ pub struct Args {
     #[arg(long, value_name = "K")]
     pub tiles: Option<u32>,
     /// Acrobot: entries of the hashed tile table, from the number of tilings to 2^24
-    /// [default: 16384].
+    /// [default: 65536].
     #[arg(long, value_name = "M")]
     pub table_size: Option<u32>,
     /// Acrobot: evaluation episodes per run, each of the stochastic and the greedy policy
@@ -156,6 +160,8 @@ pub struct Settings {
     /// λ; `Some` exactly for [`Algo::ActorCriticLambda`].
     pub lambda: Option<f64>,
     pub entropy: f64,
+    /// REINFORCE's normalise rate; `Some` exactly for [`Algo::Reinforce`].
+    pub normalise: Option<f64>,
     pub schedule: Schedule,
     /// The tile coding; `Some` exactly for Acrobot.
     pub tiles: Option<TileShape>,
@@ -193,6 +199,7 @@ impl Settings {
                 )
             };
         }
+        let normalise = (algo == Algo::Reinforce).then(|| ReinforceConfig::for_env(env).normalise);
         let (gamma, alpha_policy, alpha_value, lambda, entropy, schedule) = match algo {
             Algo::Reinforce => {
                 let c = ReinforceConfig::for_env(env);
@@ -222,6 +229,7 @@ impl Settings {
             alpha_value,
             lambda,
             entropy,
+            normalise,
             schedule,
             tiles: env.grid().is_none().then_some(TileShape::ACROBOT),
             eval: 100,
@@ -238,6 +246,12 @@ impl Settings {
         if args.lambda.is_some() && args.algo != Algo::ActorCriticLambda {
             return Err(UsageError(format!(
                 "--lambda is not allowed with --algo {}: only actor-critic-lambda has traces",
+                args.algo.name()
+            )));
+        }
+        if args.normalise.is_some() && args.algo != Algo::Reinforce {
+            return Err(UsageError(format!(
+                "--normalise is not allowed with --algo {}: only reinforce normalises δ",
                 args.algo.name()
             )));
         }
@@ -263,6 +277,7 @@ impl Settings {
         s.alpha_value = args.alpha_value.unwrap_or(s.alpha_value);
         s.lambda = args.lambda.or(s.lambda);
         s.entropy = args.entropy.unwrap_or(s.entropy);
+        s.normalise = args.normalise.or(s.normalise);
         s.schedule = args.decay.unwrap_or(s.schedule);
         if let Some(shape) = &mut s.tiles {
             shape.tilings = args.tilings.unwrap_or(shape.tilings);
@@ -283,6 +298,12 @@ impl Settings {
         if self.lambda.is_some() != (self.algo == Algo::ActorCriticLambda) {
             return Err(UsageError(format!(
                 "--lambda is set for {}: it must be given exactly for actor-critic-lambda",
+                self.algo.name()
+            )));
+        }
+        if self.normalise.is_some() != (self.algo == Algo::Reinforce) {
+            return Err(UsageError(format!(
+                "--normalise is set for {}: it must be given exactly for reinforce",
                 self.algo.name()
             )));
         }
@@ -319,6 +340,7 @@ impl Settings {
                 alpha_value,
                 entropy,
                 schedule,
+                normalise: self.normalise.unwrap_or(0.0),
             }),
             Algo::ActorCritic => Config::ActorCritic(ActorCriticConfig {
                 gamma,
@@ -369,12 +391,11 @@ impl Settings {
         if let Some(lambda) = self.lambda {
             let _ = write!(text, ", λ {lambda}");
         }
-        let _ = write!(
-            text,
-            ", β {}, {}",
-            self.entropy,
-            describe_schedule(self.schedule)
-        );
+        let _ = write!(text, ", β {}", self.entropy);
+        if let Some(rate) = self.normalise.filter(|&r| r > 0.0) {
+            let _ = write!(text, ", δ normalised at rate {rate}");
+        }
+        let _ = write!(text, ", {}", describe_schedule(self.schedule));
         if let Some(shape) = self.tiles {
             let _ = write!(
                 text,
@@ -400,6 +421,9 @@ impl Settings {
             s.insert("lambda".into(), json!(lambda));
         }
         s.insert("entropy".into(), json!(self.entropy));
+        if let Some(rate) = self.normalise {
+            s.insert("normalise".into(), json!(rate));
+        }
         let decay = match self.schedule {
             Schedule::Constant => Value::Null,
             Schedule::StepDecay { factor, every } => json!({ "factor": factor, "every": every }),
@@ -443,6 +467,7 @@ fn learn_usage(e: LearnError) -> UsageError {
         LearnError::Lambda(_) => "--lambda: ",
         LearnError::DecayFactor(_) | LearnError::DecayEvery => "--decay: ",
         LearnError::Entropy(_) => "--entropy: ",
+        LearnError::NormaliseRate(_) => "--normalise: ",
         _ => "",
     };
     UsageError(format!("{flag}{e}"))
@@ -472,6 +497,8 @@ pub struct GridJudgement {
     pub optimal: usize,
     /// Non-terminal states.
     pub states: usize,
+    /// Whether the greedy policy ends (reaches a terminal state) from every state.
+    pub ends_everywhere: bool,
 }
 
 /// How an Acrobot run's final policy does over its evaluation episodes.
@@ -638,6 +665,8 @@ fn judge_grid(
         )?;
         Ok(run.converged.then_some(v[world.start_index()]))
     };
+    let mut reach = vec![false; world.num_states()];
+    let ending = reaches_terminal(world, &greedy_policy, &mut reach)?;
     let optimal = greedy
         .iter()
         .zip(&reference.optimal)
@@ -648,6 +677,7 @@ fn judge_grid(
         optimal,
         v_greedy_start: value_at_start(Mode::Greedy)?,
         v_stochastic_start: value_at_start(Mode::Stochastic)?,
+        ends_everywhere: ending == world.num_states(),
         greedy,
     })
 }
@@ -752,6 +782,7 @@ impl TrainOutcome {
                         entry.insert("v_stochastic_start".into(), json!(g.v_stochastic_start));
                         entry.insert("optimal_actions".into(), json!(g.optimal));
                         entry.insert("states".into(), json!(g.states));
+                        entry.insert("greedy_ends_everywhere".into(), json!(g.ends_everywhere));
                     }
                     (Judgement::Acrobot(a), _) => {
                         entry.insert("eval_mean_return_stochastic".into(), json!(a.stochastic));
@@ -766,6 +797,8 @@ impl TrainOutcome {
         let mut medians = Map::new();
         if s.env.grid().is_some() {
             top.insert("v_star_start".into(), json!(self.v_star_start()));
+            let ending = self.grid_runs().filter(|g| g.ends_everywhere).count();
+            top.insert("runs_greedy_ends_everywhere".into(), json!(ending));
             let grid = || self.grid_runs();
             medians.insert(
                 "v_greedy_start".into(),
@@ -856,27 +889,34 @@ impl TrainOutcome {
         }
         writeln!(
             out,
-            "run   V_greedy(start)   V_stochastic(start)   optimal actions"
+            "run   V_greedy(start)   V_stochastic(start)   optimal actions   greedy ends from"
         )?;
         for (r, g) in self.runs.iter().zip(self.grid_runs()) {
             writeln!(
                 out,
-                "{:>3}   {:>15}   {:>19}   {:>15}",
+                "{:>3}   {:>15}   {:>19}   {:>15}   {:>16}",
                 r.run,
                 value_text(g.v_greedy_start),
                 value_text(g.v_stochastic_start),
-                format!("{}/{}", g.optimal, g.states)
+                format!("{}/{}", g.optimal, g.states),
+                if g.ends_everywhere {
+                    "every state"
+                } else {
+                    "not everywhere"
+                }
             )?;
         }
         let greedy = median(self.grid_runs().map(|g| g.v_greedy_start));
         let stochastic = median(self.grid_runs().map(|g| g.v_stochastic_start));
         let optimal = median(self.grid_runs().map(|g| Some(g.optimal as f64)));
+        let ending = self.grid_runs().filter(|g| g.ends_everywhere).count();
         writeln!(
             out,
-            "med   {:>15}   {:>19}   {:>15}",
+            "med   {:>15}   {:>19}   {:>15}   {:>16}",
             value_text(greedy),
             value_text(stochastic),
-            optimal.map_or_else(String::new, |o| o.to_string())
+            optimal.map_or_else(String::new, |o| o.to_string()),
+            format!("{ending} of {} runs", self.runs.len())
         )?;
         if let Some(v_star) = self.v_star_start() {
             writeln!(out)?;
@@ -887,12 +927,13 @@ impl TrainOutcome {
             )?;
             for (name, v) in [("greedy", greedy), ("stochastic", stochastic)] {
                 if let Some(v) = v {
-                    let ratio = if v_star != 0.0 { v / v_star } else { f64::NAN };
-                    writeln!(
-                        out,
-                        "median V_{name}(start) = {v:.4} ({:.1}% of V*)",
-                        100.0 * ratio
-                    )?;
+                    // A ratio reads backwards for negative values: say how far below V* instead.
+                    let gap = if v_star > 0.0 {
+                        format!("{:.1}% of V*", 100.0 * v / v_star)
+                    } else {
+                        format!("V* {:+.4}", v - v_star)
+                    };
+                    writeln!(out, "median V_{name}(start) = {v:.4} ({gap})")?;
                 }
             }
         }
@@ -1059,20 +1100,22 @@ fn action_set(action: Option<usize>) -> ActionSet {
 /// The defaults of every environment and algorithm, from [`Settings::defaults`], for `--help`.
 pub fn defaults_help() -> String {
     let mut text = String::from(
-        "Defaults (the core's tuned `*Config::for_env`; λ only for actor-critic-lambda):\n",
+        "Defaults (the core's tuned `*Config::for_env`; λ only for actor-critic-lambda, the \
+         normalise rate only for reinforce):\n",
     );
     let _ = writeln!(
         text,
-        "  {:<24}{:<21}{:>7}{:>8}{:>7}{:>5}{:>5}{:>10}",
-        "env", "algo", "gamma", "a_pol", "a_val", "lam", "beta", "episodes"
+        "  {:<24}{:<21}{:>7}{:>8}{:>7}{:>5}{:>5}{:>6}{:>10}",
+        "env", "algo", "gamma", "a_pol", "a_val", "lam", "beta", "norm", "episodes"
     );
     for env in EnvId::ALL {
         for algo in Algo::ALL {
             let s = Settings::defaults(env, algo);
             let lambda = s.lambda.map_or_else(|| "-".into(), |l| l.to_string());
+            let normalise = s.normalise.map_or_else(|| "-".into(), |r| r.to_string());
             let _ = writeln!(
                 text,
-                "  {:<24}{:<21}{:>7}{:>8}{:>7}{:>5}{:>5}{:>10}",
+                "  {:<24}{:<21}{:>7}{:>8}{:>7}{:>5}{:>5}{:>6}{:>10}",
                 env.name(),
                 algo.name(),
                 s.gamma,
@@ -1080,6 +1123,7 @@ pub fn defaults_help() -> String {
                 s.alpha_value,
                 lambda,
                 s.entropy,
+                normalise,
                 s.episodes
             );
         }

@@ -65,6 +65,7 @@ fn to_json(outcome: &RunOutcome) -> Value {
         Judgement::Grid(g) => json!({ "grid": {
             "greedy": g.greedy, "v_greedy_start": g.v_greedy_start,
             "v_stochastic_start": g.v_stochastic_start, "optimal": g.optimal, "states": g.states,
+            "ends_everywhere": g.ends_everywhere,
         }}),
         Judgement::Acrobot(a) => {
             json!({ "acrobot": { "stochastic": a.stochastic, "greedy": a.greedy } })
@@ -120,6 +121,7 @@ fn from_json(run: u32, value: &Value) -> Option<RunOutcome> {
             v_stochastic_start: g["v_stochastic_start"].as_f64(),
             optimal: g["optimal"].as_u64()? as usize,
             states: g["states"].as_u64()? as usize,
+            ends_everywhere: g["ends_everywhere"].as_bool()?,
         })
     } else {
         let a = j.get("acrobot")?;
