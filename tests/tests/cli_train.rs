@@ -197,7 +197,10 @@ fn whether_the_greedy_policy_ends_everywhere_agrees_with_walking_it() {
         .map(|run| run["greedy_ends_everywhere"].as_bool().unwrap())
         .collect();
     assert_eq!(stated, walked);
-    assert!(walked.contains(&true) && walked.contains(&false), "{walked:?}");
+    assert!(
+        walked.contains(&true) && walked.contains(&false),
+        "{walked:?}"
+    );
     let ending = walked.iter().filter(|&&e| e).count();
     assert_eq!(report["runs_greedy_ends_everywhere"], ending);
 }

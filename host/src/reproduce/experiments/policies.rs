@@ -12,7 +12,9 @@ use crate::reproduce::{Report, Results, Settings, result};
 use crate::{grid_view, output};
 use serde_json::{Value, json};
 use tinyrl::env::{EnvId, GridWorld};
-use tinyrl::model::{ActionSet, DeterministicPolicy, TabularModel, Tolerance, evaluate_policy};
+use tinyrl::model::{
+    ActionSet, DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, reaches_terminal,
+};
 
 pub struct Policies;
 
@@ -191,6 +193,8 @@ impl Experiment for Policies {
                 });
                 let v_star = vi.values[world.start_index()];
                 let v = j.v_start.or(exact_start(world, j.gamma, &j.actions)?);
+                let mut reach = vec![false; n];
+                let ending = reaches_terminal(world, &DeterministicPolicy(&j.actions), &mut reach)?;
                 rows.push(vec![
                     env.to_string(),
                     j.title.clone(),
@@ -200,6 +204,15 @@ impl Experiment for Policies {
                         format!("{v:.4}")
                     }),
                     format!("{v_star:.4}"),
+                    if ending == n {
+                        "every state".into()
+                    } else {
+                        format!(
+                            "{} of {} states",
+                            ending - (n - live().count()),
+                            live().count()
+                        )
+                    },
                 ]);
             }
             let caption = format!(
@@ -235,9 +248,10 @@ impl Experiment for Policies {
         }
         report.table(
             "policies",
-            "Each policy's agreement with value iteration (states where it picks an optimal action) and its exact value at \
-             the start against V*(start) at the same γ.",
-            &["environment", "policy", "γ", "optimal actions", "V(start)", "V*(start)"],
+            "Each policy's agreement with value iteration (states where it picks an optimal action), its exact value at \
+             the start against V*(start) at the same γ, and the states from which it reaches a terminal state (a policy \
+             that loops somewhere can still look fine from the start).",
+            &["environment", "policy", "γ", "optimal actions", "V(start)", "V*(start)", "ends from"],
             rows,
         )?;
         Ok(())
