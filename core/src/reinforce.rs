@@ -57,18 +57,19 @@ impl ReinforceConfig {
     ///
     /// | environment | α_θ | α_w | β (entropy) | normalise rate | schedule |
     /// |---|---|---|---|---|---|
-    /// | gridworld | 0.02 | 0.3 | 0.1 | 0 | constant |
-    /// | cat-monsters | 0.07 | 0.02 | 0.5 | 0 | constant |
-    /// | cliff-walking | 0.3 | 0.2 | 0.1 | 0.03 | constant |
+    /// | gridworld, cat-monsters, cliff-walking | 0.2 | 0.05 | 0.1 | 0.03 | constant |
     /// | acrobot | 0.0003 | 0.05 | 0 | 0 | constant |
+    ///
+    /// One setting serves every grid because normalising δ takes the reward scale out of
+    /// α_θ. Over base seeds 0–9 (50 runs each) it reaches the goal from every cell of Cliff
+    /// Walking in all 50 runs, ≥ 0.98·V* on the gridworld in 46, and ≥ 0.95·V* on Cat vs
+    /// Monsters in 36 (3 stay in the wall-bumping trap).
     ///
     /// [`TileShape::ACROBOT`]: crate::features::TileShape::ACROBOT
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, entropy, normalise) = match id {
-            EnvId::Gridworld => (0.02, 0.3, 0.1, 0.0),
-            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.07, 0.02, 0.5, 0.0),
-            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.3, 0.2, 0.1, 0.03),
             EnvId::Acrobot => (0.0003, 0.05, 0.0, 0.0),
+            _ => (0.2, 0.05, 0.1, 0.03),
         };
         Self {
             gamma: learning_gamma(id),

@@ -9,7 +9,6 @@ use tinyrl::env::{Action, CLIFF_WALKING, Cell, EnvId, Environment, GRIDWORLD, Gr
 use tinyrl::model::{
     DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, greedy_actions, value_iteration,
 };
-use tinyrl::reinforce::ReinforceConfig;
 use tinyrl_tests::{json, tinyrl};
 
 /// The same command on a pool of `threads` threads.
@@ -172,7 +171,7 @@ fn ends_from_every_cell(actions: &[u8]) -> bool {
 
 #[test]
 fn whether_the_greedy_policy_ends_everywhere_agrees_with_walking_it() {
-    // Short training: at seed 0 some runs end everywhere and some still loop.
+    // Short training with fixed settings: at seed 0 some runs end everywhere, some still loop.
     let report = json(&[
         "train",
         "--algo",
@@ -180,13 +179,20 @@ fn whether_the_greedy_policy_ends_everywhere_agrees_with_walking_it() {
         "--env",
         "cliff-walking",
         "--episodes",
-        "600",
+        "800",
         "--runs",
         "6",
+        "--alpha-policy",
+        "0.2",
+        "--alpha-value",
+        "0.05",
+        "--entropy",
+        "0.1",
+        "--normalise",
+        "0.03",
         "--json",
     ]);
-    let normalise = ReinforceConfig::for_env(EnvId::CliffWalking).normalise;
-    assert_eq!(report["settings"]["normalise"], normalise);
+    assert_eq!(report["settings"]["normalise"], 0.03);
     let runs = report["runs"].as_array().unwrap();
     let walked: Vec<bool> = runs
         .iter()

@@ -156,6 +156,20 @@ fn cat_monsters_escapes_the_trap(algo: Algo) {
     }
 }
 
+/// REINFORCE on Cat vs Monsters: the issue asks only what it reaches; with δ normalised its
+/// median run escapes the trap and reaches the Actor-Critics' ≥ 0.95·V*.
+#[test]
+fn cat_monsters_reinforce_median_escapes_the_trap() {
+    let target = 0.95 * v_star(&CAT_MONSTERS, 0.925)[CAT_MONSTERS.start_index()];
+    for base in BASES {
+        let values = start_values(EnvId::CatMonsters, &CAT_MONSTERS, Algo::Reinforce, base);
+        assert!(
+            median(values.clone()) >= target,
+            "base seed {base}: {values:?} vs {target}"
+        );
+    }
+}
+
 #[test]
 fn cat_monsters_actor_critic() {
     cat_monsters_escapes_the_trap(Algo::ActorCritic);
