@@ -138,13 +138,16 @@ impl ActorCriticLambdaConfig {
     /// | gridworld | 0.5 | 0.2 | 0.8 | 0 |
     /// | cat-monsters | 0.1 | 0.1 | 0.4 | 0.3 |
     /// | cliff-walking | 0.05 | 0.3 | 0.5 | 1 |
-    /// | acrobot | 0.06 | 0.2 | 0.8 | 0 |
+    /// | acrobot | 0.1 | 0.4 | 0.8 | 0 |
+    ///
+    /// On Acrobot the step sizes were tuned with [`crate::features::TileShape::ACROBOT`] on
+    /// base seeds that the tests do not use (λ and step decay were flat around these).
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, lambda, entropy) = match id {
             EnvId::Gridworld => (0.5, 0.2, 0.8, 0.0),
             EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.4, 0.3),
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.05, 0.3, 0.5, 1.0),
-            EnvId::Acrobot => (0.06, 0.2, 0.8, 0.0),
+            EnvId::Acrobot => (0.1, 0.4, 0.8, 0.0),
         };
         Self {
             gamma: learning_gamma(id),

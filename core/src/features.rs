@@ -75,6 +75,18 @@ impl Features<Cell> for OneHot<'_> {
     }
 }
 
+/// The velocity ranges (ω1, ω2) a [`TileCoder`] spans by default: Acrobot's clip ranges
+/// ±4π and ±9π, over which REINFORCE and one-step Actor-Critic were tuned.
+pub const CLIP_VELOCITY_SPAN: [f64; 2] = [MAX_VELOCITY_1, MAX_VELOCITY_2];
+
+/// Narrower velocity ranges, ±2.5π for ω1 and ±5π for ω2 (about 60 % of the clip ranges),
+/// which Actor-Critic(λ)'s Acrobot defaults use ([`TileCoder::with_velocity_span`]). Learned
+/// swing-ups stay inside them in 99.9 % of their steps (|ω1| < 1.8π and |ω2| < 3π in 99 %);
+/// faster velocities fall in the end tiles. Over the clip ranges about half of each velocity
+/// dimension's tiles cover speeds that are seldom visited; the narrower tiles gained AC(λ)
+/// about 3 points of evaluation return at no cost in speed or memory.
+pub const NARROW_VELOCITY_SPAN: [f64; 2] = [2.5 * PI, 5.0 * PI];
+
 /// The shape of a tile coding: how many tilings, how many tiles per dimension, how large the
 /// hashed table is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -101,8 +113,8 @@ impl TileShape {
     };
 }
 
-/// Why a [`TileShape`] was refused.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Why a [`TileShape`] or a velocity span was refused.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TileError {
     /// There must be at least one tiling.
     ZeroTilings,
@@ -117,6 +129,8 @@ pub enum TileError {
         /// Tilings asked for.
         tilings: u32,
     },
+    /// A velocity span must be positive and finite.
+    VelocitySpan(f64),
 }
 
 impl fmt::Display for TileError {
@@ -134,6 +148,10 @@ impl fmt::Display for TileError {
                 f,
                 "table size {table_size} is too small for {tilings} tilings: it must be at least {tilings}"
             ),
+            Self::VelocitySpan(v) => write!(
+                f,
+                "velocity span {v} is not allowed: it must be positive and finite"
+            ),
         }
     }
 }
@@ -147,7 +165,8 @@ impl core::error::Error for TileError {}
 ///
 /// [`TileCoder::code`] tiles any point given in units of its dimension's range; as
 /// [`Features<AcrobotState>`] it tiles (θ1, θ2, ω1, ω2) with the angles wrapping over
-/// [−π, π] and the velocities over their clip ranges [−4π, 4π] and [−9π, 9π].
+/// [−π, π] and the velocities over their clip ranges [−4π, 4π] and [−9π, 9π], or over the
+/// narrower ranges of [`TileCoder::with_velocity_span`] (faster velocities in the end tiles).
 ///
 /// ```
 /// use tinyrl::env::AcrobotState;
@@ -161,9 +180,11 @@ impl core::error::Error for TileError {}
 /// assert!(wild.iter().all(|&i| i < 4096));
 /// # Ok::<(), tinyrl::features::TileError>(())
 /// ```
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TileCoder {
     shape: TileShape,
+    /// Half-widths of the ω1 and ω2 ranges the tiles span.
+    velocity_span: [f64; 2],
 }
 
 impl TileCoder {
@@ -189,12 +210,44 @@ impl TileCoder {
                 tilings: shape.tilings,
             });
         }
-        Ok(Self { shape })
+        Ok(Self {
+            shape,
+            velocity_span: CLIP_VELOCITY_SPAN,
+        })
+    }
+
+    /// This coder with Acrobot's velocities tiled over [−span[0], span[0]] (ω1) and
+    /// [−span[1], span[1]] (ω2) instead of the clip ranges, e.g. [`NARROW_VELOCITY_SPAN`].
+    ///
+    /// ```
+    /// use tinyrl::features::{NARROW_VELOCITY_SPAN, TileCoder, TileShape};
+    /// let coder = TileCoder::new(TileShape::ACROBOT)?.with_velocity_span(NARROW_VELOCITY_SPAN)?;
+    /// assert_eq!(coder.velocity_span(), NARROW_VELOCITY_SPAN);
+    /// assert!(TileCoder::new(TileShape::ACROBOT)?.with_velocity_span([0.0, 1.0]).is_err());
+    /// # Ok::<(), tinyrl::features::TileError>(())
+    /// ```
+    ///
+    /// # Errors
+    ///
+    /// [`TileError::VelocitySpan`] for a span that is not positive and finite.
+    pub fn with_velocity_span(self, span: [f64; 2]) -> Result<Self, TileError> {
+        match span.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+            Some(&v) => Err(TileError::VelocitySpan(v)),
+            None => Ok(Self {
+                velocity_span: span,
+                ..self
+            }),
+        }
     }
 
     /// The shape this coder was built with.
     pub const fn shape(&self) -> TileShape {
         self.shape
+    }
+
+    /// The half-widths of the (ω1, ω2) ranges its Acrobot tiles span.
+    pub const fn velocity_span(&self) -> [f64; 2] {
+        self.velocity_span
     }
 
     /// The active tiles of point `unit`, each coordinate in units of its range (0 and 1 are the
@@ -270,8 +323,8 @@ impl Features<AcrobotState> for TileCoder {
             [
                 angle(s.theta1),
                 angle(s.theta2),
-                speed(s.omega1, MAX_VELOCITY_1),
-                speed(s.omega2, MAX_VELOCITY_2),
+                speed(s.omega1, self.velocity_span[0]),
+                speed(s.omega2, self.velocity_span[1]),
             ],
             [true, true, false, false],
         )
@@ -326,6 +379,39 @@ mod tests {
             })
         };
         assert_eq!(at(PI), at(-PI));
+    }
+
+    #[test]
+    fn velocities_beyond_the_span_fall_in_the_end_tiles() {
+        let clip = coder(8, 6);
+        assert_eq!(clip.velocity_span(), CLIP_VELOCITY_SPAN);
+        let narrow = clip.with_velocity_span(NARROW_VELOCITY_SPAN).unwrap();
+        let at = |c: &TileCoder, omega1, omega2| {
+            c.active(&AcrobotState {
+                theta1: 0.3,
+                theta2: -1.0,
+                omega1,
+                omega2,
+            })
+        };
+        let [w1, w2] = NARROW_VELOCITY_SPAN;
+        assert_eq!(
+            at(&narrow, w1, -w2),
+            at(&narrow, MAX_VELOCITY_1, -MAX_VELOCITY_2)
+        );
+        assert_ne!(
+            at(&clip, w1, -w2),
+            at(&clip, MAX_VELOCITY_1, -MAX_VELOCITY_2)
+        );
+        // The narrow span at a velocity v codes as the clip span does at v scaled up.
+        let scaled = at(&clip, 1.0 * MAX_VELOCITY_1 / w1, 2.0 * MAX_VELOCITY_2 / w2);
+        assert_eq!(at(&narrow, 1.0, 2.0), scaled);
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let refused = clip.with_velocity_span([1.0, bad]);
+            assert!(
+                matches!(refused, Err(TileError::VelocitySpan(v)) if v.to_bits() == bad.to_bits())
+            );
+        }
     }
 
     #[test]

@@ -489,6 +489,25 @@ fn drive_tile_coder(u: &mut Unstructured) -> Result<()> {
             coder
         }
     };
+    // Sometimes narrower (or wider, or invalid) Acrobot velocity ranges.
+    let coder = if u.arbitrary()? {
+        let span = [edgy_f64(u, 4.0 * PI)?, edgy_f64(u, 9.0 * PI)?];
+        let valid = span.iter().all(|w| w.is_finite() && *w > 0.0);
+        match coder.with_velocity_span(span) {
+            Ok(narrow) => {
+                assert!(valid, "{span:?} accepted");
+                assert_eq!(narrow.velocity_span(), span);
+                narrow
+            }
+            Err(e) => {
+                assert!(!valid, "{span:?} refused");
+                assert!(matches!(e, TileError::VelocitySpan(_)), "{e:?}");
+                return Ok(());
+            }
+        }
+    } else {
+        coder
+    };
     for _ in 0..MAX_STEPS {
         if u.is_empty() {
             break;

@@ -366,6 +366,9 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
         (&["--decay", "x/y"], "'x/y'"),
         (&["--eval", "0"], "0"),
         (&["--episodes", "0"], "0"),
+        (&["--velocity-span", "0,5"], "0 is out of range"),
+        (&["--velocity-span", "2.5"], "'2.5'"),
+        (&["--velocity-span", "1,inf"], "inf"),
     ] {
         let args: Vec<&str> = base.iter().chain(extra).copied().collect();
         let (code, out, err) = tinyrl(&args);
@@ -410,6 +413,18 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
                 "10",
             ],
             "--eval",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "actor-critic",
+                "--env",
+                "cliff-walking",
+                "--velocity-span",
+                "2,4",
+            ],
+            "--velocity-span",
         ),
         (&["train", "--algo", "sarsa", "--env", "gridworld"], "sarsa"),
         (&["train", "--algo", "reinforce", "--env", "pong"], "pong"),

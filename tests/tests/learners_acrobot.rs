@@ -1,110 +1,85 @@
-//! Acrobot learning thresholds (γ = 1, default hyperparameters and tile coding, median over 5
-//! seeds `rng::stream(0, run)`, 100 greedy evaluation episodes from `rng::stream(1000, run)`).
+//! Acrobot learning thresholds of issue 4 (γ = 1, default hyperparameters and tile coding),
+//! checked on exactly what `tinyrl train --env acrobot --json` prints: the command runs
+//! in-process, with its own training and evaluation streams (5 runs, 100 evaluation episodes of
+//! each policy), on base seeds 0 and 1.
 //!
 //! These train for millions of steps; the workspace's `[profile.test]` optimises them
-//! (`cargo test -p tinyrl-tests --test learners_acrobot`, a few seconds).
+//! (`cargo test -p tinyrl-tests --test learners_acrobot`).
 
-use tinyrl::actor_critic::{
-    ActorCritic, ActorCriticConfig, ActorCriticLambda, ActorCriticLambdaConfig, TRACE_CAPACITY,
-};
-use tinyrl::env::{Acrobot, EnvId};
-use tinyrl::features::{TileCoder, TileShape};
-use tinyrl::policy::{Learner, Mode, episode_return};
-use tinyrl::reinforce::{Reinforce, ReinforceConfig};
+use serde_json::Value;
+use tinyrl_tests::json;
 
-const SEEDS: u64 = 5;
+const SEEDS: [u64; 2] = [0, 1];
 
-#[derive(Clone, Copy, Debug)]
-enum Algo {
-    Reinforce,
-    ActorCritic,
-    ActorCriticLambda,
-}
-
-/// Mean greedy return over 100 evaluation episodes after `episodes` of training.
-fn greedy_return<L: Learner<Acrobot>>(learner: &mut L, episodes: u32, run: u64) -> f64 {
-    let (env, coder) = (
-        Acrobot::default(),
-        TileCoder::new(TileShape::ACROBOT).unwrap(),
+/// `tinyrl train --algo ALGO --env acrobot --episodes N --seed S --json`.
+fn train(algo: &str, episodes: u32, seed: u64) -> Value {
+    let (episodes, seed) = (episodes.to_string(), seed.to_string());
+    let args = [
+        "train",
+        "--algo",
+        algo,
+        "--env",
+        "acrobot",
+        "--episodes",
+        &episodes,
+        "--seed",
+        &seed,
+        "--json",
+    ];
+    let report = json(&args);
+    println!(
+        "{algo}, {episodes} episodes, seed {seed}: medians {} greedy {:?}",
+        report["medians"],
+        greedy_runs(&report)
     );
-    let mut rng = tinyrl::rng::stream(0, run);
-    for _ in 0..episodes {
-        learner.train_episode(&env, &mut rng).unwrap();
+    report
+}
+
+/// The median over runs of the greedy policy's mean evaluation return.
+fn greedy_median(report: &Value) -> f64 {
+    report["medians"]["eval_mean_return_greedy"]
+        .as_f64()
+        .unwrap()
+}
+
+/// Every run's greedy mean evaluation return.
+fn greedy_runs(report: &Value) -> Vec<f64> {
+    let runs = report["runs"].as_array().unwrap();
+    runs.iter()
+        .map(|r| r["eval_mean_return_greedy"].as_f64().unwrap())
+        .collect()
+}
+
+/// Checks the greedy median of `algo` after `episodes` against `threshold` on every base seed.
+fn median_at_least(algo: &str, episodes: u32, threshold: f64) {
+    for seed in SEEDS {
+        let report = train(algo, episodes, seed);
+        assert_eq!(report["runs"].as_array().unwrap().len(), 5);
+        let median = greedy_median(&report);
+        assert!(median >= threshold, "seed {seed}: {median} < {threshold}");
     }
-    let mut eval = tinyrl::rng::stream(1000, run);
-    let policy = learner.policy();
-    let total: f64 = (0..100)
-        .map(|_| episode_return(&env, &coder, &policy, Mode::Greedy, &mut eval).unwrap())
-        .sum();
-    total / 100.0
-}
-
-fn returns(algo: Algo, episodes: u32) -> Vec<f64> {
-    let id = EnvId::Acrobot;
-    let handles: Vec<_> = (0..SEEDS)
-        .map(|run| {
-            std::thread::spawn(move || {
-                let coder = TileCoder::new(TileShape::ACROBOT).unwrap();
-                let n = TileShape::ACROBOT.table_size as usize;
-                let (mut theta, mut w) = (vec![0.0f32; 3 * n], vec![0.0f32; n]);
-                match algo {
-                    Algo::Reinforce => {
-                        let config = ReinforceConfig::for_env(id);
-                        let mut l = Box::new(
-                            Reinforce::<_, _, 500>::new(config, coder, 3, &mut theta, &mut w)
-                                .unwrap(),
-                        );
-                        greedy_return(&mut *l, episodes, run)
-                    }
-                    Algo::ActorCritic => {
-                        let config = ActorCriticConfig::for_env(id);
-                        let mut l = ActorCritic::new(config, coder, 3, &mut theta, &mut w).unwrap();
-                        greedy_return(&mut l, episodes, run)
-                    }
-                    Algo::ActorCriticLambda => {
-                        let config = ActorCriticLambdaConfig::for_env(id);
-                        let mut l = Box::new(
-                            ActorCriticLambda::<_, TRACE_CAPACITY>::new(
-                                config, coder, 3, &mut theta, &mut w,
-                            )
-                            .unwrap(),
-                        );
-                        greedy_return(&mut *l, episodes, run)
-                    }
-                }
-            })
-        })
-        .collect();
-    let r: Vec<f64> = handles.into_iter().map(|h| h.join().unwrap()).collect();
-    println!("{algo:?}, {episodes} episodes: {r:?}");
-    r
-}
-
-fn median(mut xs: Vec<f64>) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    xs[xs.len() / 2]
 }
 
 #[test]
 fn actor_critic_lambda_500_episodes() {
-    let r = returns(Algo::ActorCriticLambda, 500);
-    assert!(median(r.clone()) >= -85.0, "{r:?}");
+    median_at_least("actor-critic-lambda", 500, -85.0);
 }
 
 #[test]
 fn actor_critic_lambda_1000_episodes() {
-    let r = returns(Algo::ActorCriticLambda, 1000);
-    assert!(median(r.clone()) >= -82.0, "{r:?}");
+    median_at_least("actor-critic-lambda", 1000, -82.0);
 }
 
 #[test]
 fn one_step_actor_critic_500_episodes() {
-    let r = returns(Algo::ActorCritic, 500);
-    assert!(median(r.clone()) >= -90.0, "{r:?}");
+    median_at_least("actor-critic", 500, -90.0);
 }
 
 #[test]
 fn reinforce_1000_episodes_every_seed() {
-    let r = returns(Algo::Reinforce, 1000);
-    assert!(r.iter().all(|&x| x >= -150.0), "{r:?}");
+    for seed in SEEDS {
+        let report = train("reinforce", 1000, seed);
+        let runs = greedy_runs(&report);
+        assert!(runs.iter().all(|&r| r >= -150.0), "seed {seed}: {runs:?}");
+    }
 }

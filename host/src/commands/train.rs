@@ -13,6 +13,7 @@ use crate::plot::{Band, BandChart, PolicyPanel};
 use crate::{args, grid_view, output, plot, runs};
 use clap::ValueEnum;
 use serde_json::{Map, Value, json};
+use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -20,7 +21,9 @@ use tinyrl::actor_critic::{
     ActorCritic, ActorCriticConfig, ActorCriticLambda, ActorCriticLambdaConfig, TRACE_CAPACITY,
 };
 use tinyrl::env::{Acrobot, Action, EnvId, Environment, GridWorld, StartRule, StepError};
-use tinyrl::features::{Features, OneHot, TileCoder, TileError, TileShape};
+use tinyrl::features::{
+    CLIP_VELOCITY_SPAN, Features, NARROW_VELOCITY_SPAN, OneHot, TileCoder, TileError, TileShape,
+};
 use tinyrl::model::{ActionSet, TabularModel, Tolerance, evaluate_policy};
 use tinyrl::policy::{
     EpisodeStats, GridPolicy, LearnError, Learner, Mode, Schedule, SoftmaxPolicy, episode_return,
@@ -112,9 +115,13 @@ pub struct Args {
     #[arg(long, value_name = "K")]
     pub tiles: Option<u32>,
     /// Acrobot: entries of the hashed tile table, from the number of tilings to 2^24
-    /// [default: 16384].
+    /// [default: 65536].
     #[arg(long, value_name = "M")]
     pub table_size: Option<u32>,
+    /// Acrobot: the tiles span ω1 in ±W1·π and ω2 in ±W2·π, faster velocities in the end
+    /// tiles; 4,9 is the clip ranges [default: 2.5,5 for actor-critic-lambda, 4,9 otherwise].
+    #[arg(long, value_name = "W1,W2", value_parser = parse_span)]
+    pub velocity_span: Option<[f64; 2]>,
     /// Acrobot: evaluation episodes per run, each of the stochastic and the greedy policy
     /// [default: 100].
     #[arg(long, value_name = "E", value_parser = args::count)]
@@ -142,6 +149,17 @@ pub fn parse_decay(text: &str) -> Result<Schedule, String> {
     Ok(schedule)
 }
 
+/// `W1,W2` (multiples of π) as the half-widths of the velocity ranges, checked by the core.
+pub fn parse_span(text: &str) -> Result<[f64; 2], String> {
+    let parts = args::list(text, args::positive)?;
+    match parts[..] {
+        [w1, w2] => Ok([w1 * PI, w2 * PI]),
+        _ => Err(format!(
+            "'{text}' is not a velocity span: give W1,W2, two positive numbers (multiples of pi)"
+        )),
+    }
+}
+
 /// Everything one run depends on. [`Settings::defaults`] gives the tuned defaults of the core
 /// (`*Config::for_env`); change fields, then [`Settings::check`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -159,6 +177,8 @@ pub struct Settings {
     pub schedule: Schedule,
     /// The tile coding; `Some` exactly for Acrobot.
     pub tiles: Option<TileShape>,
+    /// Acrobot: half-widths of the (ω1, ω2) ranges the tiles span (unused on the grids).
+    pub velocity_span: [f64; 2],
     /// Acrobot: evaluation episodes of each policy.
     pub eval: u32,
 }
@@ -224,6 +244,10 @@ impl Settings {
             entropy,
             schedule,
             tiles: env.grid().is_none().then_some(TileShape::ACROBOT),
+            velocity_span: match algo {
+                Algo::ActorCriticLambda => NARROW_VELOCITY_SPAN,
+                Algo::Reinforce | Algo::ActorCritic => CLIP_VELOCITY_SPAN,
+            },
             eval: 100,
         }
     }
@@ -246,6 +270,7 @@ impl Settings {
                 ("--tilings", args.tilings.is_some()),
                 ("--tiles", args.tiles.is_some()),
                 ("--table-size", args.table_size.is_some()),
+                ("--velocity-span", args.velocity_span.is_some()),
                 ("--eval", args.eval.is_some()),
             ];
             if let Some((flag, _)) = acrobot_only.iter().find(|(_, given)| *given) {
@@ -269,6 +294,7 @@ impl Settings {
             shape.tiles = args.tiles.unwrap_or(shape.tiles);
             shape.table_size = args.table_size.unwrap_or(shape.table_size);
         }
+        s.velocity_span = args.velocity_span.unwrap_or(s.velocity_span);
         s.eval = args.eval.unwrap_or(s.eval);
         s.check()?;
         Ok(s)
@@ -293,8 +319,8 @@ impl Settings {
             )));
         }
         self.config()?;
-        if let Some(shape) = self.tiles {
-            self.coder(shape)?;
+        if self.tiles.is_some() {
+            self.coder()?;
         }
         if self.eval == 0 {
             return Err(UsageError(
@@ -349,8 +375,16 @@ impl Settings {
         Ok(config)
     }
 
-    pub fn coder(&self, shape: TileShape) -> Result<TileCoder, UsageError> {
-        let coder = TileCoder::new(shape).map_err(tile_usage)?;
+    /// The Acrobot tile coder of these settings.
+    ///
+    /// # Errors
+    ///
+    /// A [`UsageError`] naming the tile option that is out of range.
+    pub fn coder(&self) -> Result<TileCoder, UsageError> {
+        let shape = self.tiles.unwrap_or(TileShape::ACROBOT);
+        let coder = TileCoder::new(shape)
+            .and_then(|c| c.with_velocity_span(self.velocity_span))
+            .map_err(tile_usage)?;
         if shape.table_size > MAX_TABLE {
             return Err(UsageError(format!(
                 "--table-size {} is too large: at most {MAX_TABLE} (2^24) entries",
@@ -378,8 +412,12 @@ impl Settings {
         if let Some(shape) = self.tiles {
             let _ = write!(
                 text,
-                ", {} tilings × {} tiles into {} entries",
-                shape.tilings, shape.tiles, shape.table_size
+                ", {} tilings × {} tiles into {} entries, velocities over ±{}π, ±{}π",
+                shape.tilings,
+                shape.tiles,
+                shape.table_size,
+                self.velocity_span[0] / PI,
+                self.velocity_span[1] / PI
             );
         }
         if uniform_starts(self.env) {
@@ -409,6 +447,8 @@ impl Settings {
             s.insert("tilings".into(), json!(shape.tilings));
             s.insert("tiles".into(), json!(shape.tiles));
             s.insert("table_size".into(), json!(shape.table_size));
+            let span = self.velocity_span.map(|w| w / PI);
+            s.insert("velocity_span_pi".into(), json!(span));
             s.insert("eval".into(), json!(self.eval));
         } else {
             let starts = if uniform_starts(self.env) {
@@ -454,6 +494,7 @@ fn tile_usage(e: TileError) -> UsageError {
         TileError::ZeroTilings | TileError::TooManyTilings(_) => "--tilings",
         TileError::ZeroTiles => "--tiles",
         TileError::TableTooSmall { .. } => "--table-size",
+        TileError::VelocitySpan(_) => "--velocity-span",
     };
     UsageError(format!("{flag}: {e}"))
 }
@@ -531,8 +572,8 @@ pub fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcome> {
             let judgement = judge_grid(settings, world, &weights.0)?;
             (episodes, weights, Judgement::Grid(judgement))
         }
-        (None, shape) => {
-            let coder = settings.coder(shape.unwrap_or(TileShape::ACROBOT))?;
+        (None, _) => {
+            let coder = settings.coder()?;
             let env = Acrobot::default();
             let (episodes, weights) = learn(config, &env, coder, settings.episodes, &mut rng)?;
             let policy = SoftmaxPolicy::new(&weights.0[..], env.num_actions())?;
@@ -1088,11 +1129,17 @@ pub fn defaults_help() -> String {
     let _ = write!(
         text,
         "Step sizes are constant by default. Acrobot is tile-coded with {} tilings × {} tiles per \
-         dimension hashed into {} entries and evaluated over 100 episodes per policy. Grid \
+         dimension hashed into {} entries (angles over [-pi, pi], wrapping; velocities over \
+         ±{}pi and ±{}pi for actor-critic-lambda, over the clip ranges ±4pi and ±9pi otherwise) \
+         and evaluated over 100 episodes per policy. Grid \
          policies are evaluated exactly from the layout's start; cliff-walking and \
          cliff-walking-terminal train from uniform starts, as the study did. Runs of one \
          setting are identical for any number of threads.",
-        tiles.tilings, tiles.tiles, tiles.table_size
+        tiles.tilings,
+        tiles.tiles,
+        tiles.table_size,
+        NARROW_VELOCITY_SPAN[0] / PI,
+        NARROW_VELOCITY_SPAN[1] / PI
     );
     text
 }
