@@ -1,5 +1,5 @@
 //! Training steps per second of each learner with its default settings: Acrobot with the
-//! default tile coding (8 tilings) and the 687-Gridworld with one-hot features.
+//! default tile coding (8 tilings; AC(λ) with its narrower velocity span) and the 687-Gridworld with one-hot features.
 //!
 //! One iteration is one training episode from a fixed learner state (weights after warm-up
 //! training), so the throughput reported is episodes/s; steps/s = episodes/s × the mean
@@ -13,7 +13,7 @@ use tinyrl::actor_critic::{
     ActorCritic, ActorCriticConfig, ActorCriticLambda, ActorCriticLambdaConfig, TRACE_CAPACITY,
 };
 use tinyrl::env::{Acrobot, EnvId, Environment, GRIDWORLD};
-use tinyrl::features::{Features, OneHot, TileCoder, TileShape};
+use tinyrl::features::{Features, NARROW_VELOCITY_SPAN, OneHot, TileCoder, TileShape};
 use tinyrl::policy::Learner;
 use tinyrl::reinforce::{Reinforce, ReinforceConfig};
 
@@ -61,7 +61,7 @@ fn acrobot(c: &mut Criterion) {
     let mut l = Box::new(
         ActorCriticLambda::<_, TRACE_CAPACITY>::new(
             ActorCriticLambdaConfig::for_env(id),
-            coder,
+            coder.with_velocity_span(NARROW_VELOCITY_SPAN).unwrap(),
             3,
             &mut theta,
             &mut w,

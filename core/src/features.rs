@@ -216,8 +216,8 @@ impl TileCoder {
         })
     }
 
-    /// This coder with Acrobot's velocities tiled over [−span[0], span[0]] (ω1) and
-    /// [−span[1], span[1]] (ω2) instead of the clip ranges, e.g. [`NARROW_VELOCITY_SPAN`].
+    /// This coder with Acrobot's velocities tiled over ±`span[0]` (ω1) and ±`span[1]` (ω2)
+    /// instead of the clip ranges, e.g. [`NARROW_VELOCITY_SPAN`].
     ///
     /// ```
     /// use tinyrl::features::{NARROW_VELOCITY_SPAN, TileCoder, TileShape};
