@@ -1,5 +1,6 @@
 //! Training steps per second of each learner with its default settings: Acrobot with the
-//! default tile coding (8 tilings) and the 687-Gridworld with one-hot features.
+//! default tile coding (`TileCoder::acrobot`, 8 tilings) and the 687-Gridworld with one-hot
+//! features.
 //!
 //! One iteration is one training episode from a fixed learner state (weights after warm-up
 //! training), so the throughput reported is episodes/s; steps/s = episodes/s × the mean
@@ -13,7 +14,7 @@ use tinyrl::actor_critic::{
     ActorCritic, ActorCriticConfig, ActorCriticLambda, ActorCriticLambdaConfig, TRACE_CAPACITY,
 };
 use tinyrl::env::{Acrobot, EnvId, Environment, GRIDWORLD};
-use tinyrl::features::{Features, OneHot, TileCoder, TileShape};
+use tinyrl::features::{Features, OneHot, TileCoder};
 use tinyrl::policy::Learner;
 use tinyrl::reinforce::{Reinforce, ReinforceConfig};
 
@@ -44,7 +45,7 @@ fn bench_learner<E: Environment, L: Learner<E>>(
 
 fn acrobot(c: &mut Criterion) {
     let env = Acrobot::default();
-    let coder = TileCoder::new(TileShape::ACROBOT).unwrap();
+    let coder = TileCoder::acrobot();
     let n = coder.num_features();
     let id = EnvId::Acrobot;
     let (mut theta, mut w) = (vec![0.0f32; 3 * n], vec![0.0f32; n]);

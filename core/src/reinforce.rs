@@ -53,23 +53,24 @@ pub struct ReinforceConfig {
 impl ReinforceConfig {
     /// Tuned defaults for each bundled environment (γ is the study's for learning: 0.95 on
     /// the 687-Gridworld, 0.925 on Cat vs Monsters, 0.9 on Cliff Walking, 1 on Acrobot). The
-    /// grid worlds use [`crate::features::OneHot`], Acrobot [`TileShape::ACROBOT`].
+    /// grid worlds use [`crate::features::OneHot`], Acrobot [`TileCoder::acrobot`].
     ///
     /// | environment | α_θ | α_w | β (entropy) | normalise rate | schedule |
     /// |---|---|---|---|---|---|
     /// | gridworld, cat-monsters, cliff-walking | 0.2 | 0.05 | 0.1 | 0.03 | constant |
-    /// | acrobot | 0.0003 | 0.05 | 0 | 0 | constant |
+    /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | 0.03 | constant |
     ///
     /// One setting serves every grid because normalising δ takes the reward scale out of
     /// α_θ. Over base seeds 0–9 (50 runs each) it reaches the goal from every cell of Cliff
     /// Walking in all 50 runs, ≥ 0.98·V* on the gridworld in 46, and ≥ 0.95·V* on Cat vs
-    /// Monsters in 36 (3 stay in the wall-bumping trap).
+    /// Monsters in 36 (3 stay in the wall-bumping trap). On Acrobot it raised the worst of 50
+    /// runs after 1000 episodes from −130 (unnormalised, α_θ 0.0003) to −104.
     ///
-    /// [`TileShape::ACROBOT`]: crate::features::TileShape::ACROBOT
+    /// [`TileCoder::acrobot`]: crate::features::TileCoder::acrobot
     pub const fn for_env(id: EnvId) -> Self {
-        let (alpha_policy, alpha_value, entropy, normalise) = match id {
-            EnvId::Acrobot => (0.0003, 0.05, 0.0, 0.0),
-            _ => (0.2, 0.05, 0.1, 0.03),
+        let (alpha_policy, alpha_value, entropy) = match id {
+            EnvId::Acrobot => (0.05, 0.05, 0.0),
+            _ => (0.2, 0.05, 0.1),
         };
         Self {
             gamma: learning_gamma(id),
@@ -77,7 +78,7 @@ impl ReinforceConfig {
             alpha_value,
             entropy,
             schedule: Schedule::Constant,
-            normalise,
+            normalise: 0.03,
         }
     }
 
