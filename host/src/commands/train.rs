@@ -121,7 +121,7 @@ pub struct Args {
     #[arg(long, value_name = "M")]
     pub table_size: Option<u32>,
     /// Acrobot: the tiles span ω1 in ±W1·π and ω2 in ±W2·π, faster velocities in the end
-    /// tiles; 4,9 is the clip ranges [default: 2.5,5 for actor-critic-lambda, 4,9 otherwise].
+    /// tiles; 4,9 is the clip ranges [default: 2.5,5].
     #[arg(long, value_name = "W1,W2", value_parser = parse_span)]
     pub velocity_span: Option<[f64; 2]>,
     /// Acrobot: evaluation episodes per run, each of the stochastic and the greedy policy
