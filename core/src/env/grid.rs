@@ -267,10 +267,24 @@ pub struct GridWorld {
     moves: [[u8; 4]; MAX_CELLS],
     /// The cell at each offset (saves a division per step).
     cells: [Cell; MAX_CELLS],
-    /// Cumulative slip probabilities in the order intended, veer right, veer left, stay.
-    cumulative: [f64; 4],
+    /// Cumulative slip probabilities in the order intended, veer right, veer left, stay, as
+    /// thresholds on the 53 random bits of a uniform draw: u = x·2⁻⁵³ ≥ c exactly when
+    /// x ≥ ⌈c·2⁵³⌉, so comparing integers picks the same outcome without the float.
+    thresholds: [u64; 4],
     /// The last slip outcome with a positive probability (rounding never picks past it).
     last_slip: u8,
+}
+
+/// ⌈c·2⁵³⌉ for 0 ≤ c (saturating): the least 53-bit integer x with x·2⁻⁵³ ≥ c, the
+/// threshold [`rng::uniform_f64`]'s draw is compared against. Multiplying by 2⁵³ is exact.
+const fn ceil_53(c: f64) -> u64 {
+    let scaled = c * (1u64 << 53) as f64;
+    let whole = scaled as u64;
+    if (whole as f64) < scaled {
+        whole + 1
+    } else {
+        whole
+    }
 }
 
 impl GridWorld {
@@ -407,12 +421,12 @@ impl GridWorld {
             }
             c += 1;
         }
-        let mut cumulative = [0.0; 4];
+        let mut thresholds = [0u64; 4];
         let (mut total, mut last_slip) = (0.0, 0u8);
         let mut k = 0;
         while k < 4 {
             total += probabilities[k];
-            cumulative[k] = total;
+            thresholds[k] = ceil_53(total);
             if probabilities[k] > 0.0 {
                 last_slip = k as u8;
             }
@@ -431,7 +445,7 @@ impl GridWorld {
             start: Cell::new((start / cols) as u8, (start % cols) as u8),
             moves,
             cells: cells_at,
-            cumulative,
+            thresholds,
             last_slip,
         })
     }
@@ -527,15 +541,13 @@ impl GridWorld {
     }
 
     /// The offset a move reaches from `offset` for slip outcome `slip` (0 intended, 1 veer
-    /// right, 2 veer left, 3 stay) of `action`.
+    /// right, 2 veer left, 3 stay) of `action`. Written without a branch on `slip`, which is
+    /// random: a quarter turn clockwise per veer right, three per veer left.
     fn target(&self, offset: usize, action: Action, slip: usize) -> usize {
-        let direction = match slip {
-            0 => action,
-            1 => action.veer_right(),
-            2 => action.veer_left(),
-            _ => return offset,
-        };
-        usize::from(self.moves[offset][direction as usize])
+        const TURNS: [usize; 4] = [0, 1, 3, 0];
+        let direction = (action as usize + TURNS[slip & 3]) % 4;
+        let moved = usize::from(self.moves[offset][direction]);
+        if slip >= 3 { offset } else { moved }
     }
 
     /// The outcome of arriving at the cell at `offset` (after a move or a bump): where the
@@ -559,12 +571,13 @@ impl GridWorld {
         }
     }
 
-    /// Which slip outcome a uniform draw `u` in [0, 1) picks: the first whose cumulative
-    /// probability exceeds `u`. Counting the sums at or below `u`, rather than looping until
-    /// one exceeds it, leaves no branch on `u` for a random walk to mispredict.
+    /// Which slip outcome the 53 random bits `x` of a uniform draw pick: the first whose
+    /// cumulative probability exceeds u = x·2⁻⁵³. Counting the thresholds at or below `x`,
+    /// rather than looping until one exceeds it, leaves no branch on `x` for a random walk to
+    /// mispredict.
     #[inline]
-    fn slip(&self, u: f64) -> usize {
-        let below = self.cumulative.iter().filter(|&&c| u >= c).count();
+    fn slip(&self, x: u64) -> usize {
+        let below = self.thresholds.iter().filter(|&&t| x >= t).count();
         below.min(usize::from(self.last_slip))
     }
 
@@ -609,7 +622,7 @@ impl Environment for GridWorld {
             Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
         let offset = self.steppable(*state)?;
         let slip = if self.layout.slip.intended < 1.0 {
-            self.slip(rng::uniform_f64(rng))
+            self.slip(rng.next_u64() >> 11)
         } else {
             0
         };
