@@ -6,7 +6,7 @@ use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
 use tinyrl::env::{Cell, CellKind, GridWorld};
-use tinyrl::model::ActionSet;
+use tinyrl::model::{ActionSet, TabularModel};
 
 /// One series: its mean over runs at each x, and the smallest and largest run.
 #[derive(Clone, Debug)]
@@ -176,6 +176,32 @@ pub struct PolicyPanel<'a> {
     pub actions: Vec<ActionSet>,
     /// States drawn with a warning background (e.g. where the policy is not optimal).
     pub flagged: Vec<bool>,
+}
+
+impl<'a> PolicyPanel<'a> {
+    /// A deterministic policy, `chosen(state)` (`None` where it has no action), drawn with
+    /// the states where it is not among `optimal`'s actions flagged. Terminal states draw
+    /// no action.
+    pub fn judged(
+        title: String,
+        world: &'a GridWorld,
+        chosen: impl Fn(usize) -> Option<usize>,
+        optimal: &[ActionSet],
+    ) -> Self {
+        let action = |s: usize| chosen(s).filter(|_| !world.is_terminal_index(s));
+        let states = 0..world.num_states();
+        PolicyPanel {
+            title,
+            world,
+            actions: states
+                .clone()
+                .map(|s| ActionSet(action(s).map_or(0, |a| 1 << a)))
+                .collect(),
+            flagged: states
+                .map(|s| action(s).is_some_and(|a| !optimal[s].contains(a)))
+                .collect(),
+        }
+    }
 }
 
 fn escape(text: &str) -> String {

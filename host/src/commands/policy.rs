@@ -62,12 +62,6 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let start = world.start_index();
     let (v_policy, v_star) = (found.values[start], solution.values[start]);
     if let Some(path) = &args.svg {
-        let flagged: Vec<bool> = (0..n)
-            .map(|s| {
-                !world.is_terminal_index(s)
-                    && !solution.optimal[s].contains(usize::from(found.actions[s]))
-            })
-            .collect();
         let panels = [
             PolicyPanel {
                 title: "value iteration".into(),
@@ -75,20 +69,12 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
                 actions: solution.optimal.clone(),
                 flagged: vec![false; n],
             },
-            PolicyPanel {
-                title: "MCTS".into(),
+            PolicyPanel::judged(
+                "MCTS".into(),
                 world,
-                actions: (0..n)
-                    .map(|s| {
-                        if world.is_terminal_index(s) {
-                            ActionSet(0)
-                        } else {
-                            chosen(s)
-                        }
-                    })
-                    .collect(),
-                flagged,
-            },
+                |s| Some(usize::from(found.actions[s])),
+                &solution.optimal,
+            ),
         ];
         let caption = format!(
             "{}: {agree}/{} states optimal, V_mcts(start) {v_policy:.4}, V*(start) {v_star:.4}",

@@ -1097,25 +1097,19 @@ impl TrainOutcome {
         if let (Some(world), Some(reference), Some((index, median))) =
             (self.settings.env.grid(), &self.reference, self.median_run())
         {
-            let greedy: Vec<ActionSet> = median.greedy.iter().map(|&a| action_set(a)).collect();
-            let flagged = greedy
-                .iter()
-                .zip(&reference.optimal)
-                .map(|(g, best)| g.first().is_some_and(|a| !best.contains(a)))
-                .collect();
             let panels = [
                 PolicyPanel {
                     title: "value iteration (ties shown)".into(),
                     world,
                     actions: reference.optimal.clone(),
-                    flagged: vec![false; greedy.len()],
+                    flagged: vec![false; median.greedy.len()],
                 },
-                PolicyPanel {
-                    title: format!("greedy, run {} (median)", self.runs[index].run),
+                PolicyPanel::judged(
+                    format!("greedy, run {} (median)", self.runs[index].run),
                     world,
-                    actions: greedy,
-                    flagged,
-                },
+                    |s| median.greedy[s],
+                    &reference.optimal,
+                ),
             ];
             let caption = format!(
                 "{} · {}: learned greedy policy vs value iteration (γ {}); non-optimal states shaded",

@@ -13,7 +13,7 @@ use crate::{grid_view, output};
 use serde_json::{Value, json};
 use tinyrl::env::{EnvId, GridWorld};
 use tinyrl::model::{
-    ActionSet, DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, reaches_terminal,
+    DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, reaches_terminal,
 };
 
 pub struct Policies;
@@ -175,22 +175,12 @@ impl Experiment for Policies {
                         .get(s)
                         .is_some_and(|&a| vi.optimal[s].contains(usize::from(a)))
                 };
-                panels.push(PolicyPanel {
-                    title: j.title.clone(),
+                panels.push(PolicyPanel::judged(
+                    j.title.clone(),
                     world,
-                    actions: (0..n)
-                        .map(|s| {
-                            if world.is_terminal_index(s) {
-                                ActionSet(0)
-                            } else {
-                                ActionSet(1 << j.actions.get(s).copied().unwrap_or(0))
-                            }
-                        })
-                        .collect(),
-                    flagged: (0..n)
-                        .map(|s| !world.is_terminal_index(s) && !good(s))
-                        .collect(),
-                });
+                    |s| j.actions.get(s).map(|&a| usize::from(a)),
+                    &vi.optimal,
+                ));
                 let v_star = vi.values[world.start_index()];
                 let v = j.v_start.or(exact_start(world, j.gamma, &j.actions)?);
                 let mut reach = vec![false; n];
