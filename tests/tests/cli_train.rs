@@ -7,9 +7,9 @@ use serde_json::Value;
 use tinyrl::actor_critic::ActorCriticLambdaConfig;
 use tinyrl::env::{Action, CLIFF_WALKING, Cell, EnvId, Environment, GRIDWORLD, GridWorld};
 use tinyrl::model::{
-    DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, greedy_actions, value_iteration,
+    DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, greedy_actions,
 };
-use tinyrl_tests::{json, tinyrl};
+use tinyrl_tests::{json, tinyrl, v_star};
 
 /// The same command on a pool of `threads` threads.
 fn on_threads(threads: usize, args: &[&str]) -> Value {
@@ -18,16 +18,6 @@ fn on_threads(threads: usize, args: &[&str]) -> Value {
         .build()
         .unwrap();
     pool.install(|| json(args))
-}
-
-fn v_star(grid: &GridWorld, gamma: f64) -> Vec<f64> {
-    let mut v = vec![0.0; grid.num_states()];
-    assert!(
-        value_iteration(grid, gamma, Tolerance::default(), &mut v)
-            .unwrap()
-            .converged
-    );
-    v
 }
 
 /// The policy of a JSON run as one action per state (terminal states 0).

@@ -15,11 +15,12 @@ use tinyrl::env::{
     GridWorld, StartRule,
 };
 use tinyrl::features::{Features, OneHot, TileCoder, TileShape};
-use tinyrl::model::{TabularModel, Tolerance, evaluate_policy, value_iteration};
+use tinyrl::model::{TabularModel, Tolerance, evaluate_policy};
 use tinyrl::policy::{
     GridPolicy, Learner, Linear, MAX_ACTIONS, Mode, SoftmaxPolicy, learning_gamma, softmax,
 };
 use tinyrl::reinforce::{Reinforce, ReinforceConfig};
+use tinyrl_tests::v_star;
 
 const SEEDS: u64 = 5;
 /// Base seeds: the thresholds must hold for more than the one seed the defaults were first
@@ -34,17 +35,34 @@ enum Algo {
     ActorCriticLambda,
 }
 
-fn train<L: Learner<GridWorld>>(learner: &mut L, env: &GridWorld, base: u64, run: u64) -> Vec<f32> {
+/// Trains `learner` for `episodes` from the stream (`base`, `run`); its policy weights.
+fn train<L: Learner<GridWorld>>(
+    learner: &mut L,
+    env: &GridWorld,
+    (base, run): (u64, u64),
+    episodes: u32,
+) -> Vec<f32> {
     let mut rng = tinyrl::rng::stream(base, run);
-    for _ in 0..EPISODES {
+    for _ in 0..episodes {
         learner.train_episode(env, &mut rng).unwrap();
     }
     learner.policy().weights().to_vec()
 }
 
-/// Trains run `run` of base seed `base` of `algo` with the defaults for `id` on `env` (the
-/// training starts) and returns the policy weights.
+/// Trains run `run` of base seed `base` of `algo` for [`EPISODES`] with the defaults for `id`
+/// on `env` (the training starts) and returns the policy weights.
 fn train_grid(id: EnvId, env: &GridWorld, algo: Algo, base: u64, run: u64) -> Vec<f32> {
+    train_grid_for(id, env, algo, (base, run), EPISODES)
+}
+
+/// [`train_grid`] for `episodes` episodes.
+fn train_grid_for(
+    id: EnvId,
+    env: &GridWorld,
+    algo: Algo,
+    seed: (u64, u64),
+    episodes: u32,
+) -> Vec<f32> {
     let features = OneHot::new(id.grid().unwrap());
     let n = features.num_features();
     let (mut theta, mut w) = (vec![0.0f32; 4 * n], vec![0.0f32; n]);
@@ -54,12 +72,12 @@ fn train_grid(id: EnvId, env: &GridWorld, algo: Algo, base: u64, run: u64) -> Ve
             let mut l = Box::new(
                 Reinforce::<_, _, 1000>::new(config, features, 4, &mut theta, &mut w).unwrap(),
             );
-            train(&mut *l, env, base, run)
+            train(&mut *l, env, seed, episodes)
         }
         Algo::ActorCritic => {
             let config = ActorCriticConfig::for_env(id);
             let mut l = ActorCritic::new(config, features, 4, &mut theta, &mut w).unwrap();
-            train(&mut l, env, base, run)
+            train(&mut l, env, seed, episodes)
         }
         Algo::ActorCriticLambda => {
             let config = ActorCriticLambdaConfig::for_env(id);
@@ -69,20 +87,9 @@ fn train_grid(id: EnvId, env: &GridWorld, algo: Algo, base: u64, run: u64) -> Ve
                 )
                 .unwrap(),
             );
-            train(&mut *l, env, base, run)
+            train(&mut *l, env, seed, episodes)
         }
     }
-}
-
-/// V* of `grid` at γ.
-fn v_star(grid: &GridWorld, gamma: f64) -> Vec<f64> {
-    let mut v = vec![0.0; grid.num_states()];
-    assert!(
-        value_iteration(grid, gamma, Tolerance::default(), &mut v)
-            .unwrap()
-            .converged
-    );
-    v
 }
 
 /// The exact value of the greedy policy of `theta` in every state (−∞ where it does not
@@ -336,50 +343,7 @@ proptest! {
 fn the_same_seed_gives_the_same_weights_bit_for_bit() {
     for algo in [Algo::Reinforce, Algo::ActorCritic, Algo::ActorCriticLambda] {
         let bits = |theta: Vec<f32>| theta.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        let short = |run| {
-            let features = OneHot::new(&CAT_MONSTERS);
-            let (mut theta, mut w) = (vec![0.0f32; 4 * 21], vec![0.0f32; 21]);
-            let mut rng = tinyrl::rng::stream(7, run);
-            let id = EnvId::CatMonsters;
-            for _ in 0..50 {
-                match algo {
-                    Algo::Reinforce => {
-                        let mut l = Reinforce::<_, _, 1000>::new(
-                            ReinforceConfig::for_env(id),
-                            features,
-                            4,
-                            &mut theta,
-                            &mut w,
-                        )
-                        .unwrap();
-                        l.train_episode(&CAT_MONSTERS, &mut rng).unwrap();
-                    }
-                    Algo::ActorCritic => {
-                        let mut l = ActorCritic::new(
-                            ActorCriticConfig::for_env(id),
-                            features,
-                            4,
-                            &mut theta,
-                            &mut w,
-                        )
-                        .unwrap();
-                        l.train_episode(&CAT_MONSTERS, &mut rng).unwrap();
-                    }
-                    Algo::ActorCriticLambda => {
-                        let mut l = ActorCriticLambda::<_, 64>::new(
-                            ActorCriticLambdaConfig::for_env(id),
-                            features,
-                            4,
-                            &mut theta,
-                            &mut w,
-                        )
-                        .unwrap();
-                        l.train_episode(&CAT_MONSTERS, &mut rng).unwrap();
-                    }
-                }
-            }
-            theta
-        };
+        let short = |run| train_grid_for(EnvId::CatMonsters, &CAT_MONSTERS, algo, (7, run), 50);
         assert_eq!(bits(short(1)), bits(short(1)), "{algo:?}");
         assert_ne!(bits(short(1)), bits(short(2)), "{algo:?}");
     }
