@@ -170,38 +170,33 @@ impl Experiment for Policies {
                 let Some(vi) = solution_at(j.gamma) else {
                     continue;
                 };
-                let good = |s: usize| {
-                    j.actions
-                        .get(s)
-                        .is_some_and(|&a| vi.optimal[s].contains(usize::from(a)))
-                };
-                panels.push(PolicyPanel::judged(
+                let panel = PolicyPanel::judged(
                     j.title.clone(),
                     world,
                     |s| j.actions.get(s).map(|&a| usize::from(a)),
                     &vi.optimal,
-                ));
+                );
+                let states = live().count();
+                let optimal = states - panel.flagged.iter().filter(|&&f| f).count();
+                panels.push(panel);
                 let v_star = vi.values[world.start_index()];
                 let v = j.v_start.or(exact_start(world, j.gamma, &j.actions)?);
                 let mut reach = vec![false; n];
-                let ending = reaches_terminal(world, &DeterministicPolicy(&j.actions), &mut reach)?;
+                reaches_terminal(world, &DeterministicPolicy(&j.actions), &mut reach)?;
+                let ending = live().filter(|&s| reach[s]).count();
                 rows.push(vec![
                     env.to_string(),
                     j.title.clone(),
                     j.gamma.to_string(),
-                    format!("{}/{}", live().filter(|&s| good(s)).count(), live().count()),
+                    format!("{optimal}/{states}"),
                     v.map_or("does not reach the goal (γ = 1)".into(), |v| {
                         format!("{v:.4}")
                     }),
                     format!("{v_star:.4}"),
-                    if ending == n {
+                    if ending == states {
                         "every state".into()
                     } else {
-                        format!(
-                            "{} of {} states",
-                            ending - (n - live().count()),
-                            live().count()
-                        )
+                        format!("{ending} of {states} states")
                     },
                 ]);
             }
