@@ -179,10 +179,8 @@ pub struct Settings {
     /// REINFORCE's normalise rate; `Some` exactly for [`Algo::Reinforce`].
     pub normalise: Option<f64>,
     pub schedule: Schedule,
-    /// The tile coding; `Some` exactly for Acrobot.
-    pub tiles: Option<TileShape>,
-    /// Acrobot: half-widths of the (ω1, ω2) ranges the tiles span (unused on the grids).
-    pub velocity_span: [f64; 2],
+    /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
+    pub tiles: Option<TileCoder>,
     /// Acrobot: evaluation episodes of each policy.
     pub eval: u32,
 }
@@ -249,8 +247,7 @@ impl Settings {
             entropy,
             normalise,
             schedule,
-            tiles: env.grid().is_none().then_some(TileShape::ACROBOT),
-            velocity_span: NARROW_VELOCITY_SPAN,
+            tiles: env.grid().is_none().then_some(TileCoder::acrobot()),
             eval: 100,
         }
     }
@@ -299,12 +296,19 @@ impl Settings {
         s.entropy = args.entropy.unwrap_or(s.entropy);
         s.normalise = args.normalise.or(s.normalise);
         s.schedule = args.decay.unwrap_or(s.schedule);
-        if let Some(shape) = &mut s.tiles {
-            shape.tilings = args.tilings.unwrap_or(shape.tilings);
-            shape.tiles = args.tiles.unwrap_or(shape.tiles);
-            shape.table_size = args.table_size.unwrap_or(shape.table_size);
+        if let Some(coder) = s.tiles {
+            let default = coder.shape();
+            let shape = TileShape {
+                tilings: args.tilings.unwrap_or(default.tilings),
+                tiles: args.tiles.unwrap_or(default.tiles),
+                table_size: args.table_size.unwrap_or(default.table_size),
+            };
+            let span = args.velocity_span.unwrap_or(coder.velocity_span());
+            let coder = TileCoder::new(shape)
+                .and_then(|c| c.with_velocity_span(span))
+                .map_err(tile_usage)?;
+            s.tiles = Some(coder);
         }
-        s.velocity_span = args.velocity_span.unwrap_or(s.velocity_span);
         s.eval = args.eval.unwrap_or(s.eval);
         s.check()?;
         Ok(s)
@@ -335,8 +339,13 @@ impl Settings {
             )));
         }
         self.config()?;
-        if self.tiles.is_some() {
-            self.coder()?;
+        if let Some(coder) = self.tiles
+            && coder.shape().table_size > MAX_TABLE
+        {
+            return Err(UsageError(format!(
+                "--table-size {} is too large: at most {MAX_TABLE} (2^24) entries",
+                coder.shape().table_size
+            )));
         }
         if self.eval == 0 {
             return Err(UsageError(
@@ -392,25 +401,6 @@ impl Settings {
         Ok(config)
     }
 
-    /// The Acrobot tile coder of these settings.
-    ///
-    /// # Errors
-    ///
-    /// A [`UsageError`] naming the tile option that is out of range.
-    pub fn coder(&self) -> Result<TileCoder, UsageError> {
-        let shape = self.tiles.unwrap_or(TileShape::ACROBOT);
-        let coder = TileCoder::new(shape)
-            .and_then(|c| c.with_velocity_span(self.velocity_span))
-            .map_err(tile_usage)?;
-        if shape.table_size > MAX_TABLE {
-            return Err(UsageError(format!(
-                "--table-size {} is too large: at most {MAX_TABLE} (2^24) entries",
-                shape.table_size
-            )));
-        }
-        Ok(coder)
-    }
-
     /// The hyperparameters in one line, for captions and text output.
     pub fn describe(&self) -> String {
         let mut text = format!(
@@ -425,15 +415,16 @@ impl Settings {
             let _ = write!(text, ", δ normalised at rate {rate}");
         }
         let _ = write!(text, ", {}", describe_schedule(self.schedule));
-        if let Some(shape) = self.tiles {
+        if let Some(coder) = self.tiles {
+            let (shape, span) = (coder.shape(), coder.velocity_span());
             let _ = write!(
                 text,
                 ", {} tilings × {} tiles into {} entries, velocities over ±{}π, ±{}π",
                 shape.tilings,
                 shape.tiles,
                 shape.table_size,
-                self.velocity_span[0] / PI,
-                self.velocity_span[1] / PI
+                span[0] / PI,
+                span[1] / PI
             );
         }
         if uniform_starts(self.env) {
@@ -462,11 +453,12 @@ impl Settings {
             Schedule::StepDecay { factor, every } => json!({ "factor": factor, "every": every }),
         };
         s.insert("decay".into(), decay);
-        if let Some(shape) = self.tiles {
+        if let Some(coder) = self.tiles {
+            let shape = coder.shape();
             s.insert("tilings".into(), json!(shape.tilings));
             s.insert("tiles".into(), json!(shape.tiles));
             s.insert("table_size".into(), json!(shape.table_size));
-            let span = self.velocity_span.map(|w| w / PI);
+            let span = coder.velocity_span().map(|w| w / PI);
             s.insert("velocity_span_pi".into(), json!(span));
             s.insert("eval".into(), json!(self.eval));
         } else {
@@ -594,8 +586,8 @@ pub fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcome> {
             let judgement = judge_grid(settings, world, &weights.0)?;
             (episodes, weights, Judgement::Grid(judgement))
         }
-        (None, _) => {
-            let coder = settings.coder()?;
+        (None, tiles) => {
+            let coder = tiles.ok_or_else(|| UsageError("acrobot needs a tile coder".into()))?;
             let env = Acrobot::default();
             let (episodes, weights) = learn(config, &env, coder, settings.episodes, &mut rng)?;
             let policy = SoftmaxPolicy::new(&weights.0[..], env.num_actions())?;

@@ -38,7 +38,9 @@ fn play(settings: &Settings, run: u32) -> anyhow::Result<Vec<f64>> {
     let train = learning::train_settings(settings, EnvId::Acrobot, Algo::ActorCriticLambda);
     let trained = run_one(&train, run)?;
     let acrobot = Acrobot::default();
-    let coder = train.coder()?;
+    let coder = train
+        .tiles
+        .ok_or_else(|| anyhow::anyhow!("acrobot settings have a tile coder"))?;
     let policy = SoftmaxPolicy::new(&trained.theta[..], acrobot.num_actions())?;
     let value = LinearValue::new(&trained.w[..]);
     let leaf = Heuristic(|s: &AcrobotState| value.value(&coder.active(s)));
