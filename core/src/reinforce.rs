@@ -160,10 +160,7 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
             value,
             buffer: heapless::Vec::new(),
             episodes: 0,
-            scale: DeltaScale {
-                rate: config.normalise,
-                square: 0.0,
-            },
+            scale: DeltaScale { square: 0.0 },
         })
     }
 
@@ -176,16 +173,14 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
 /// The running scale σ of δ (module docs).
 #[derive(Clone, Copy, Debug)]
 struct DeltaScale {
-    /// r; 0 turns normalisation off.
-    rate: f64,
     /// σ², 0 until the first nonzero δ.
     square: f64,
 }
 
 impl DeltaScale {
-    /// δ as the policy step uses it: δ/σ after updating σ² when normalising, else δ.
-    fn apply(&mut self, delta: f64) -> f64 {
-        if self.rate == 0.0 {
+    /// δ as the policy step uses it: δ/σ after updating σ² at `rate`, or δ itself at rate 0.
+    fn apply(&mut self, delta: f64, rate: f64) -> f64 {
+        if rate == 0.0 {
             return delta;
         }
         // Clamped so a huge δ saturates σ² instead of making ∞ − ∞ = NaN later.
@@ -193,7 +188,7 @@ impl DeltaScale {
         self.square = if self.square == 0.0 {
             square
         } else {
-            (self.square + self.rate * (square - self.square)).min(f64::MAX)
+            (self.square + rate * (square - self.square)).min(f64::MAX)
         };
         if self.square > 0.0 {
             delta / libm::sqrt(self.square)
@@ -276,7 +271,7 @@ where
                 self.value.step(&x, alpha_w / n * delta);
                 let p = self.policy.probabilities(&x);
                 let action = usize::from(stored.action);
-                let policy_delta = self.scale.apply(delta);
+                let policy_delta = self.scale.apply(delta, self.config.normalise);
                 self.policy
                     .step(&x, action, &p, alpha_theta / n * discount * policy_delta);
                 if self.config.entropy > 0.0 {
