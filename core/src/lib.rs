@@ -27,6 +27,8 @@
 //! - [`rng`] — uniform floats, bounded integers and per-run streams on top of `rand_core`.
 //! - [`selftest`] — a seeded workload over all of the above with one digest per part, run by
 //!   the Cortex-M firmware and by the host to prove both compute the same bits.
+//! - [`weights`] — the little-endian file a trained tile-coded actor travels in, from
+//!   `tinyrl train --export` on a host to a firmware's flash.
 //!
 //! Three rules hold throughout:
 //!
@@ -77,3 +79,4 @@ pub mod policy;
 pub mod reinforce;
 pub mod rng;
 pub mod selftest;
+pub mod weights;

@@ -39,6 +39,9 @@ pub enum Command {
     /// episodes (acrobot).
     #[command(after_help = commands::train::defaults_help())]
     Train(commands::train::Args),
+    /// A trained acrobot actor from `tinyrl train --export` acting greedily: each episode's
+    /// return, exactly as the acrobot-controller firmware prints it.
+    Play(commands::play::Args),
     /// Run the self-test workload and print one digest per part, exactly as the firmware does.
     Selftest(commands::selftest::Args),
     /// Rebuild every figure and table of the study, and more, into an offline HTML report.
@@ -56,6 +59,7 @@ impl Command {
             Command::Sweep(args) => commands::sweep::run(args, out),
             Command::Policy(args) => commands::policy::run(args, out),
             Command::Train(args) => commands::train::run(args, out),
+            Command::Play(args) => commands::play::run(args, out),
             Command::Selftest(args) => commands::selftest::run(args, out),
             Command::Reproduce(args) => crate::reproduce::run(args, out),
         }

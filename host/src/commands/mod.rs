@@ -3,6 +3,7 @@
 pub mod envs;
 pub mod mcts;
 pub mod model;
+pub mod play;
 pub mod policy;
 pub mod rollout;
 pub mod selftest;

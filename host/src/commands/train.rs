@@ -134,6 +134,10 @@ pub struct Args {
     /// Print the JSON summary instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Acrobot: write run 0's actor to FILE in tinyrl's weights format (`tinyrl play`, the
+    /// firmware).
+    #[arg(long, value_name = "FILE")]
+    pub export: Option<PathBuf>,
 }
 
 /// `FACTOR/EVERY` as a step-decay schedule, checked by the core.
@@ -1171,7 +1175,13 @@ pub fn defaults_help() -> String {
 
 pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let settings = Settings::from_args(args)?;
+    if args.export.is_some() {
+        crate::commands::play::check_export(&settings)?;
+    }
     let outcome = train(&settings, args.runs)?;
+    if let Some(path) = &args.export {
+        crate::commands::play::export(&settings, &outcome.runs[0].theta, path)?;
+    }
     let written = match &args.out {
         Some(dir) => outcome.write_files(dir)?,
         None => Vec::new(),
