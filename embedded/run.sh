@@ -1,18 +1,29 @@
 #!/usr/bin/env bash
-# Builds the tinyrl self-test firmware for each board, runs it under QEMU, and compares its
-# lines part by part with `tinyrl selftest` on the host.
+# Builds tinyrl's firmware for each board and runs it under QEMU: the self-test, compared part
+# by part with `tinyrl selftest`; the examples (custom-env, grid-agent, acrobot-controller),
+# compared line by line with the same examples run on the host (acrobot-controller with
+# `tinyrl play` on the same weights); and the instruction counts of the core's operations.
 #
 #   embedded/run.sh [BOARD...]     boards: lm3s6965evb mps2-an386 microbit (default: all)
 #
-# Prints `footprint BOARD flash=BYTES ram=BYTES stack=BYTES` per board (flash = text + data,
-# ram = data + bss, stack = peak measured on the device) and exits 0 only when every board
-# exited 0 and printed exactly the host's lines. Installs the thumb targets, QEMU and the
-# ARM binutils when they are missing. Honours CARGO_TARGET_DIR.
+# Prints, per board:
+#   footprint BOARD flash=BYTES ram=BYTES stack=BYTES           the self-test
+#   ok BOARD size=SIZE parts=N time=SECONDS
+#   footprint BOARD/EXAMPLE flash=BYTES ram=BYTES stack=BYTES   each example
+#   ok BOARD/EXAMPLE lines=N time=SECONDS
+#   instructions BOARD OPERATION N                              under qemu -icount shift=0
+# (flash = text + data, ram = data + bss, stack = peak measured on the device), and exits 0
+# only when every firmware exited 0 and printed exactly the host's lines. The acrobot actor is
+# trained first: `tinyrl train --env acrobot --algo actor-critic-lambda --runs 1
+# --table-size 4096 --export FILE` (48 KB of weights, which fit every board's flash).
+# Installs the thumb targets, QEMU and the ARM binutils when they are missing. Honours
+# CARGO_TARGET_DIR.
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 timeout_seconds=${QEMU_TIMEOUT:-120}
 all_boards=(lm3s6965evb mps2-an386 microbit)
+examples=(custom-env grid-agent acrobot-controller)
 boards=("$@")
 [[ ${#boards[@]} -gt 0 ]] || boards=("${all_boards[@]}")
 
@@ -44,34 +55,61 @@ export CARGO_TARGET_DIR=$target_dir
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 
-# The host's lines, once per size the boards need.
+# --- the host's lines ----------------------------------------------------------------------
+tinyrl() { (cd "$root" && cargo run --quiet --release -p tinyrl-host -- "$@"); }
 for board in "${boards[@]}"; do
   read -r _ _ size <<<"${spec[$board]}"
   file=$work/host-$size.txt
   [[ -f $file ]] && continue
-  if ! (cd "$root" && cargo run --quiet --release -p tinyrl-host -- selftest --size "$size") >"$file" ||
-    ! grep -q '^summary ' "$file"; then
+  if ! tinyrl selftest --size "$size" >"$file" || ! grep -q '^summary ' "$file"; then
     echo "FAIL host: 'tinyrl selftest --size $size' did not print its lines" >&2
     exit 1
   fi
 done
+export TINYRL_WEIGHTS=$target_dir/acrobot.weights
+mkdir -p "$target_dir"
+tinyrl train --env acrobot --algo actor-critic-lambda --runs 1 --table-size 4096 \
+  --export "$TINYRL_WEIGHTS" >/dev/null
+tinyrl play --weights "$TINYRL_WEIGHTS" --episodes 10 --seed 0 >"$work/host-acrobot-controller.txt"
+for example in custom-env grid-agent; do
+  (cd "$root/embedded" && cargo run --quiet --release --example "$example") >"$work/host-$example.txt"
+done
+
+# --- the boards ----------------------------------------------------------------------------
+# run BOARD ELF OUTPUT [QEMU OPTION...]: runs ELF under QEMU; sets `status` and `seconds`.
+run() {
+  local board=$1 elf=$2 output=$3 cpu
+  shift 3
+  read -r _ cpu _ <<<"${spec[$board]}"
+  status=0
+  local start
+  start=$(date +%s.%N)
+  timeout "$timeout_seconds" qemu-system-arm -cpu "$cpu" -machine "$board" -nographic "$@" \
+    -semihosting-config enable=on,target=native -kernel "$elf" \
+    >"$output" 2> >(grep -v "Timer with period zero, disabling" >&2) || status=$?
+  seconds=$(echo "$(date +%s.%N) - $start" | bc)
+  [[ $status -ne 124 ]] || echo "timeout $board: $elf did not exit within ${timeout_seconds}s"
+}
+
+# footprint NAME ELF OUTPUT: the `footprint` line of a firmware.
+footprint() {
+  local text data bss stack
+  read -r text data bss _ < <(arm-none-eabi-size "$2" | tail -n 1)
+  stack=$(sed -n 's/^stack \([0-9]*\)$/\1/p' "$3")
+  echo "footprint $1 flash=$((text + data)) ram=$((data + bss)) stack=${stack:-unknown}"
+}
 
 failed=0
 for board in "${boards[@]}"; do
   read -r target cpu size <<<"${spec[$board]}"
   # Built from inside embedded/ so that embedded/.cargo/config.toml (-Tlink.x) applies.
-  (cd "$root/embedded" && cargo build --quiet --release --target "$target" --features "$board")
+  build() { (cd "$root/embedded" && cargo build --quiet --release --target "$target" --features "$board" "$@"); }
+
+  # The self-test, part by part: every host line must appear, identical, in its output.
+  build --bin tinyrl-firmware
   elf=$target_dir/$target/release/tinyrl-firmware
   expected=$work/host-$size.txt
-
-  status=0
-  start=$(date +%s.%N)
-  timeout "$timeout_seconds" qemu-system-arm -cpu "$cpu" -machine "$board" -nographic \
-    -semihosting-config enable=on,target=native -kernel "$elf" \
-    >"$work/$board.txt" 2> >(grep -v "Timer with period zero, disabling" >&2) || status=$?
-  seconds=$(echo "$(date +%s.%N) - $start" | bc)
-
-  # Part by part: every host line must appear, identical, in the firmware's output.
+  run "$board" "$elf" "$work/$board.txt"
   grep -E '^(part|summary) ' "$work/$board.txt" >"$work/$board.lines" || true
   mismatches=0
   while read -r line; do
@@ -88,17 +126,43 @@ for board in "${boards[@]}"; do
     mismatches=$((mismatches + 1))
   fi
   grep '^error ' "$work/$board.txt" || true
-
-  read -r text data bss _ < <(arm-none-eabi-size "$elf" | tail -n 1)
-  stack=$(sed -n 's/^stack \([0-9]*\)$/\1/p' "$work/$board.txt")
-  echo "footprint $board flash=$((text + data)) ram=$((data + bss)) stack=${stack:-unknown}"
-
+  footprint "$board" "$elf" "$work/$board.txt"
   if [[ $status -ne 0 || $mismatches -ne 0 ]]; then
-    [[ $status -eq 124 ]] && echo "timeout $board: no exit within ${timeout_seconds}s"
     echo "FAIL $board size=$size exit=$status mismatches=$mismatches time=${seconds}s"
     failed=1
   else
     echo "ok $board size=$size parts=$(grep -c '^part ' "$expected") time=${seconds}s"
+  fi
+
+  # The examples, line by line (all but the board's `stack` line).
+  for example in "${examples[@]}"; do
+    build --example "$example"
+    elf=$target_dir/$target/release/examples/$example
+    out=$work/$board-$example.txt
+    run "$board" "$elf" "$out"
+    footprint "$board/$example" "$elf" "$out"
+    if [[ $status -eq 0 ]] && diff <(grep -v '^stack ' "$out") "$work/host-$example.txt" >"$work/diff"; then
+      echo "ok $board/$example lines=$(wc -l <"$work/host-$example.txt") time=${seconds}s"
+    else
+      sed 's/^/  /' "$work/diff"
+      echo "FAIL $board/$example exit=$status time=${seconds}s"
+      failed=1
+    fi
+  done
+
+  # Instruction counts: deterministic under -icount, so no host comparison; the board checks
+  # its counter on a loop of known length.
+  build --example instructions
+  out=$work/$board-instructions.txt
+  run "$board" "$target_dir/$target/release/examples/instructions" "$out" -icount shift=0
+  sed -n "s/^instructions /instructions $board /p" "$out"
+  read -r _ _ want got < <(grep '^check spin ' "$out" || echo "- - 0 -1")
+  # Within one SysTick tick (at most 84 instructions on these boards).
+  if [[ $status -eq 0 && $(grep -c '^instructions ' "$out") -eq 6 && $((got - want)) -ge -100 && $((got - want)) -le 100 ]]; then
+    echo "ok $board/instructions check=$got/$want time=${seconds}s"
+  else
+    echo "FAIL $board/instructions exit=$status check=$got/$want"
+    failed=1
   fi
 done
 exit $failed

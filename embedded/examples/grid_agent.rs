@@ -1,0 +1,73 @@
+//! The 687-Gridworld played for whole episodes: MCTS chooses every action from a node pool in
+//! a `static`, and the firmware prints each episode's return and number of decisions.
+//!
+//! It prints with [`Line`], not `println!`: `core::fmt` would cost 3 KB of its 12 KB of flash.
+//! The pool is the firmware's only large buffer (`NODES` × 24 bytes in `.bss`, no flash). A
+//! full pool is not an error: the search goes on with the tree it has. Episode `i` draws from
+//! random stream (`SEED`, `i`), so the host (`cargo run --example grid-agent` in `embedded/`)
+//! prints the same lines.
+#![cfg_attr(target_os = "none", no_std, no_main)]
+
+use core::cell::RefCell;
+use critical_section::Mutex;
+use tinyrl::env::{Cell, Episode, GRIDWORLD};
+use tinyrl::mcts::{Mcts, MctsError, Node, Settings, Tree};
+use tinyrl_firmware::{Line, exit};
+
+const EPISODES: u32 = 5;
+const SEED: u64 = 687;
+/// 6 KB of RAM: enough for one search of `BUDGET` iterations, which adds a node each.
+const NODES: usize = 256;
+const BUDGET: u32 = 200;
+
+static POOL: Mutex<RefCell<[Node<Cell>; NODES]>> =
+    Mutex::new(RefCell::new([Node::zeroed(Cell::new(0, 0)); NODES]));
+
+/// Plays episode `index`: returns its return and the number of decisions.
+fn play(pool: &mut [Node<Cell>], index: u32) -> Result<(f64, u32), MctsError> {
+    // The study's settings (c = 2, γ = 0.99) with a smaller budget and depth.
+    let settings = Settings {
+        budget: BUDGET,
+        depth: 50,
+        ..Settings::default()
+    };
+    let mcts = Mcts::new(&GRIDWORLD, settings)?;
+    let mut rng = tinyrl::rng::stream(SEED, u64::from(index));
+    let mut episode = Episode::start(&GRIDWORLD, &mut rng);
+    let mut tree = Tree::new(pool, episode.state())?;
+    let mut total = 0.0;
+    while !episode.is_over() {
+        tree.reset(episode.state());
+        let action = mcts.search(&mut tree, &mut rng)?.action;
+        total += episode.step(action, &mut rng)?.reward;
+    }
+    Ok((total, episode.steps()))
+}
+
+#[cfg_attr(target_os = "none", cortex_m_rt::entry)]
+fn main() -> ! {
+    let code = critical_section::with(|cs| {
+        let mut pool = POOL.borrow_ref_mut(cs);
+        for i in 0..EPISODES {
+            match play(&mut *pool, i) {
+                // The return as a whole number (every gridworld return is one) and its bits.
+                Ok((total, decisions)) => Line::new()
+                    .str("episode ")
+                    .int(i as i32)
+                    .str(" return ")
+                    .int(total as i32)
+                    .str(" bits ")
+                    .hex(total.to_bits())
+                    .str(" decisions ")
+                    .int(decisions as i32)
+                    .print(),
+                Err(_) => {
+                    Line::new().str("error: the search failed").print();
+                    return 1;
+                }
+            }
+        }
+        0
+    });
+    exit(code)
+}
