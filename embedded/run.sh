@@ -16,6 +16,8 @@
 # only when every firmware exited 0 and printed exactly the host's lines. The acrobot actor is
 # trained first: `tinyrl train --env acrobot --algo actor-critic-lambda --runs 1
 # --table-size 4096 --export FILE` (48 KB of weights, which fit every board's flash).
+# With TOP_SYMBOLS=N it also prints each firmware's N largest symbols in flash, as
+#   symbol BOARD[/EXAMPLE] BYTES NAME
 # Installs the thumb targets, QEMU and the ARM binutils when they are missing. Honours
 # CARGO_TARGET_DIR.
 set -euo pipefail
@@ -97,6 +99,12 @@ footprint() {
   read -r text data bss _ < <(arm-none-eabi-size "$2" | tail -n 1)
   stack=$(sed -n 's/^stack \([0-9]*\)$/\1/p' "$3")
   echo "footprint $1 flash=$((text + data)) ram=$((data + bss)) stack=${stack:-unknown}"
+  local shown=0 size kind name
+  while [[ $shown -lt ${TOP_SYMBOLS:-0} ]] && read -r _ size kind name; do
+    [[ $kind == [bB] ]] && continue # .bss costs no flash
+    echo "symbol $1 $((16#$size)) $name"
+    shown=$((shown + 1))
+  done < <(arm-none-eabi-nm --size-sort --print-size --demangle --reverse-sort "$2")
 }
 
 failed=0

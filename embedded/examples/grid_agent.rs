@@ -47,7 +47,10 @@ fn play(pool: &mut [Node<Cell>], index: u32) -> Result<(f64, u32), MctsError> {
 #[cfg_attr(target_os = "none", cortex_m_rt::entry)]
 fn main() -> ! {
     let code = critical_section::with(|cs| {
-        let mut pool = POOL.borrow_ref_mut(cs);
+        // `try_`: no panic path (and its formatting code) for a borrow that cannot fail.
+        let Ok(mut pool) = POOL.borrow(cs).try_borrow_mut() else {
+            return 1;
+        };
         for i in 0..EPISODES {
             match play(&mut *pool, i) {
                 // The return as a whole number (every gridworld return is one) and its bits.
