@@ -43,14 +43,7 @@ fn main() -> ! {
     for i in 0..EPISODES {
         let mut rng = tinyrl::rng::stream(SEED, u64::from(i));
         match episode_return(&env, &coder, &policy, Mode::Greedy, &mut rng) {
-            Ok(total) => Line::new()
-                .str("episode ")
-                .int(i as i32)
-                .str(" return ")
-                .int(total as i32)
-                .str(" bits ")
-                .hex(total.to_bits())
-                .print(),
+            Ok(total) => Line::new().episode(i, total).print(),
             Err(_) => {
                 Line::new().str("error: a step was refused").print();
                 exit(1)

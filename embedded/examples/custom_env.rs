@@ -75,13 +75,14 @@ impl Environment for Corridor {
 /// Plays one episode, MCTS choosing every move; returns the return and the number of moves.
 fn play() -> Result<(f64, u32), MctsError> {
     let settings = Settings {
-        budget: 100, // iterations per decision
+        budget: 200, // iterations per decision
         depth: 20,   // steps per iteration (tree descent plus random rollout)
         gamma: 0.95,
+        normalize: true, // UCT on values rescaled to [0, 1]: `c` fits any reward scale
         ..Settings::default()
     };
     let mcts = Mcts::new(&Corridor, settings)?;
-    let mut pool = [Node::zeroed(0u8); 128]; // 24 bytes a node; more nodes never hurt
+    let mut pool = [Node::zeroed(0u8); 256]; // 24 bytes a node; more nodes never hurt
     let mut rng = tinyrl::rng::seeded(7);
     let mut episode = Episode::start(&Corridor, &mut rng);
     let mut tree = Tree::new(&mut pool, episode.state())?;
@@ -89,11 +90,10 @@ fn play() -> Result<(f64, u32), MctsError> {
     while !episode.is_over() {
         tree.reset(episode.state()); // a fresh search from where the robot is
         let action = mcts.search(&mut tree, &mut rng)?.action;
+        let from = episode.state();
         let step = episode.step(action, &mut rng)?;
-        println!(
-            "cell {} action {action} reward {}",
-            step.state, step.reward as i32
-        );
+        let (to, reward) = (step.state, step.reward as i32);
+        println!("cell {from} action {action} -> cell {to} reward {reward}");
         total += step.reward;
     }
     Ok((total, episode.steps()))

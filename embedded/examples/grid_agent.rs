@@ -53,14 +53,8 @@ fn main() -> ! {
         };
         for i in 0..EPISODES {
             match play(&mut *pool, i) {
-                // The return as a whole number (every gridworld return is one) and its bits.
                 Ok((total, decisions)) => Line::new()
-                    .str("episode ")
-                    .int(i as i32)
-                    .str(" return ")
-                    .int(total as i32)
-                    .str(" bits ")
-                    .hex(total.to_bits())
+                    .episode(i, total)
                     .str(" decisions ")
                     .int(decisions as i32)
                     .print(),

@@ -103,6 +103,18 @@ impl Line {
         self.bytes(&digits)
     }
 
+    /// Appends `episode I return R bits B`: an episode's return as a whole number (every
+    /// return of the gridworld and of Acrobot is one) and the bits of the `f64`, exactly as
+    /// `tinyrl play` prints it.
+    pub fn episode(&mut self, index: u32, total: f64) -> &mut Self {
+        self.str("episode ")
+            .int(index as i32)
+            .str(" return ")
+            .int(total as i32)
+            .str(" bits ")
+            .hex(total.to_bits())
+    }
+
     /// Prints the line and a newline.
     pub fn print(&mut self) {
         self.bytes(b"\n");

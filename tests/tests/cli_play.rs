@@ -2,7 +2,7 @@
 //! whatever the number of runs, `play` prints the returns of an independent greedy rollout of
 //! that actor, and bad files or options are one-line errors with exit code 2.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use tinyrl::env::{Acrobot, Environment};
 use tinyrl::features::Features;
 use tinyrl::weights::ActorWeights;
@@ -14,7 +14,7 @@ fn scratch(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-fn export(path: &PathBuf, runs: &str) {
+fn export(path: &Path, runs: &str) {
     let args = [
         "train",
         "--env",
