@@ -165,7 +165,7 @@ for board in "${boards[@]}"; do
   run "$board" "$target_dir/$target/release/examples/instructions" "$out" -icount shift=0
   sed -n "s/^instructions /instructions $board /p" "$out"
   read -r _ _ want got < <(grep '^check spin ' "$out" || echo "- - 0 -1")
-  # Within one SysTick tick (at most 84 instructions on these boards).
+  # Within one SysTick tick (at most 80 instructions on these boards).
   if [[ $status -eq 0 && $(grep -c '^instructions ' "$out") -eq 6 && $((got - want)) -ge -100 && $((got - want)) -le 100 ]]; then
     echo "ok $board/instructions check=$got/$want time=${seconds}s"
   else

@@ -3,11 +3,12 @@
 //! virtual time.
 //!
 //! QEMU models no cycles, so these are instructions, not cycles. A SysTick tick spans many
-//! instructions (QEMU clocks the lm3s6965evb at 12 MHz, the mps2-an386 at 25 MHz and the
-//! micro:bit at 16 MHz: 40 to 84 instructions a tick), and the clock differs per board, so
-//! [`Counter::new`] calibrates it on a loop of known length, 2·10⁷ instructions, and
-//! [`Counter::measure`] converts ticks with that rate and subtracts the cost of measuring
-//! nothing. Counts are means over many repetitions, so the tick's granularity vanishes.
+//! instructions, and how many differs per board: the calibration finds 80 on the lm3s6965evb
+//! (QEMU clocks it at 12.5 MHz), 40 on the mps2-an386 (25 MHz) and 62.5 on the micro:bit
+//! (16 MHz). So [`Counter::new`] calibrates SysTick on a loop of known length, 2·10⁷
+//! instructions, and [`Counter::measure`] converts ticks at that rate and subtracts the cost
+//! of measuring nothing (under one tick on every board). Counts are means over many
+//! repetitions, so the tick's granularity vanishes.
 
 use cortex_m::peripheral::SYST;
 use cortex_m::peripheral::syst::SystClkSource;
