@@ -85,10 +85,10 @@ fn play() -> Result<(f64, u32), MctsError> {
     let mut pool = [Node::zeroed(0u8); 256]; // 24 bytes a node; more nodes never hurt
     let mut rng = tinyrl::rng::seeded(7);
     let mut episode = Episode::start(&Corridor, &mut rng);
-    let mut tree = Tree::new(&mut pool, episode.state())?;
     let mut total = 0.0;
     while !episode.is_over() {
-        tree.reset(episode.state()); // a fresh search from where the robot is
+        // A fresh tree from where the robot is, in the same pool.
+        let mut tree = Tree::new(&mut pool, episode.state())?;
         let action = mcts.search(&mut tree, &mut rng)?.action;
         let from = episode.state();
         let step = episode.step(action, &mut rng)?;

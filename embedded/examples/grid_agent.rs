@@ -34,10 +34,9 @@ fn play(pool: &mut [Node<Cell>], index: u32) -> Result<(f64, u32), MctsError> {
     let mcts = Mcts::new(&GRIDWORLD, settings)?;
     let mut rng = tinyrl::rng::stream(SEED, u64::from(index));
     let mut episode = Episode::start(&GRIDWORLD, &mut rng);
-    let mut tree = Tree::new(pool, episode.state())?;
     let mut total = 0.0;
     while !episode.is_over() {
-        tree.reset(episode.state());
+        let mut tree = Tree::new(&mut *pool, episode.state())?;
         let action = mcts.search(&mut tree, &mut rng)?.action;
         total += episode.step(action, &mut rng)?.reward;
     }
