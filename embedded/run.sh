@@ -13,7 +13,8 @@
 #   ok BOARD/EXAMPLE lines=N time=SECONDS
 #   instructions BOARD OPERATION N                              under qemu -icount shift=0
 # (flash = text + data, ram = data + bss, stack = peak measured on the device), and exits 0
-# only when every firmware exited 0 and printed exactly the host's lines. The acrobot actor is
+# only when every firmware exited 0, printed exactly the host's lines and kept within its flash
+# budget (the M4F self-test 60 KB, grid-agent 12 KB). The acrobot actor is
 # trained first: `tinyrl train --env acrobot --algo actor-critic-lambda --runs 1
 # --table-size 4096 --export FILE` (48 KB of weights, which fit every board's flash).
 # With TOP_SYMBOLS=N it also prints each firmware's N largest symbols in flash, as
@@ -93,18 +94,28 @@ run() {
   [[ $status -ne 124 ]] || echo "timeout $board: $elf did not exit within ${timeout_seconds}s"
 }
 
-# footprint NAME ELF OUTPUT: the `footprint` line of a firmware.
+# footprint NAME ELF OUTPUT: the `footprint` line of a firmware; sets `flash`.
 footprint() {
   local text data bss stack
   read -r text data bss _ < <(arm-none-eabi-size "$2" | tail -n 1)
   stack=$(sed -n 's/^stack \([0-9]*\)$/\1/p' "$3")
-  echo "footprint $1 flash=$((text + data)) ram=$((data + bss)) stack=${stack:-unknown}"
+  flash=$((text + data))
+  echo "footprint $1 flash=$flash ram=$((data + bss)) stack=${stack:-unknown}"
   local shown=0 size kind name
   while [[ $shown -lt ${TOP_SYMBOLS:-0} ]] && read -r _ size kind name; do
     [[ $kind == [bB] ]] && continue # .bss costs no flash
     echo "symbol $1 $((16#$size)) $name"
     shown=$((shown + 1))
   done < <(arm-none-eabi-nm --size-sort --print-size --demangle --reverse-sort "$2")
+}
+
+# The flash budgets of issue 13: the M4F self-test within 60 KB, grid-agent within 12 KB.
+declare -A budget=([mps2-an386]=61440 [lm3s6965evb/grid-agent]=12288
+  [mps2-an386/grid-agent]=12288 [microbit/grid-agent]=12288)
+# over_budget NAME: true (and says so) when the firmware just measured exceeds its budget.
+over_budget() {
+  [[ -n ${budget[$1]:-} && $flash -gt ${budget[$1]} ]] || return 1
+  echo "over budget $1: flash=$flash, at most ${budget[$1]}"
 }
 
 failed=0
@@ -135,6 +146,7 @@ for board in "${boards[@]}"; do
   fi
   grep '^error ' "$work/$board.txt" || true
   footprint "$board" "$elf" "$work/$board.txt"
+  if over_budget "$board"; then mismatches=$((mismatches + 1)); fi
   if [[ $status -ne 0 || $mismatches -ne 0 ]]; then
     echo "FAIL $board size=$size exit=$status mismatches=$mismatches time=${seconds}s"
     failed=1
@@ -149,7 +161,7 @@ for board in "${boards[@]}"; do
     out=$work/$board-$example.txt
     run "$board" "$elf" "$out"
     footprint "$board/$example" "$elf" "$out"
-    if [[ $status -eq 0 ]] && diff <(grep -v '^stack ' "$out") "$work/host-$example.txt" >"$work/diff"; then
+    if [[ $status -eq 0 ]] && ! over_budget "$board/$example" && diff <(grep -v '^stack ' "$out") "$work/host-$example.txt" >"$work/diff"; then
       echo "ok $board/$example lines=$(wc -l <"$work/host-$example.txt") time=${seconds}s"
     else
       sed 's/^/  /' "$work/diff"

@@ -3,8 +3,8 @@
 //! under QEMU (printing over semihosting) and on the host (printing to stdout), which is how
 //! `embedded/run.sh` checks a board's lines against the host's.
 //!
-//! On a board it also supplies what a device crate would: the panic handler (it prints the
-//! panic's location) and the interrupt vector table (one entry: no firmware here enables an
+//! On a board it also supplies what a device crate would: the panic handler (it prints only
+//! that there was a panic) and the interrupt vector table (one entry: no firmware here enables an
 //! interrupt). Both are smaller than the defaults, which matters under a 12 KB budget.
 #![no_std]
 
@@ -69,24 +69,37 @@ impl Line {
         self
     }
 
-    /// Appends `n` in decimal (32-bit: a 64-bit division would cost another kilobyte).
+    /// Appends `n` in decimal, by subtracting powers of ten: a Cortex-M0 has no divide
+    /// instruction, and the software division would cost 400 bytes.
     pub fn int(&mut self, n: i32) -> &mut Self {
-        let mut digits = [0u8; 11];
-        let mut at = digits.len();
+        if n < 0 {
+            self.str("-");
+        }
         let mut rest = n.unsigned_abs();
-        loop {
-            at -= 1;
-            digits[at] = b'0' + (rest % 10) as u8;
-            rest /= 10;
-            if rest == 0 {
-                break;
+        let mut started = false;
+        for power in [
+            1_000_000_000,
+            100_000_000,
+            10_000_000,
+            1_000_000,
+            100_000,
+            10_000,
+            1_000,
+            100,
+            10,
+            1,
+        ] {
+            let mut digit = b'0';
+            while rest >= power {
+                rest -= power;
+                digit += 1;
+            }
+            started |= digit != b'0' || power == 1;
+            if started {
+                self.bytes(&[digit]);
             }
         }
-        if n < 0 {
-            at -= 1;
-            digits[at] = b'-';
-        }
-        self.bytes(&digits[at..])
+        self
     }
 
     /// Appends `n` as 16 lower-case hexadecimal digits (the bits of an `f64`, say).
@@ -134,17 +147,14 @@ impl Default for Line {
     }
 }
 
-/// Prints `panic at FILE:LINE` and exits with status 101. The message is not printed: that
-/// would link `core::fmt`; run the same code on the host to see it.
+/// Prints `panic` and exits with status 101. Neither the message nor the location is
+/// printed: the location strings (whole source paths) and the formatting code that the
+/// core's bounds checks would then need cost 2 KB of `grid-agent`'s flash and 4 KB of the
+/// self-test's. Every example runs unchanged on the host, which prints both.
 #[cfg(target_os = "none")]
 #[panic_handler]
-fn panic(info: &core::panic::PanicInfo<'_>) -> ! {
-    let mut line = Line::new();
-    line.str("panic at ");
-    match info.location() {
-        Some(at) => line.str(at.file()).str(":").int(at.line() as i32).print(),
-        None => line.str("an unknown place").print(),
-    }
+fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
+    Line::new().str("panic").print();
     semihosting::process::exit(101)
 }
 
