@@ -1,7 +1,7 @@
 //! The 687-Gridworld played for whole episodes: MCTS chooses every action from a node pool in
 //! a `static`, and the firmware prints each episode's return and number of decisions.
 //!
-//! It prints with [`Line`], not `println!`: `core::fmt` would cost 3 KB of its 12 KB of flash.
+//! It prints with [`Line`], not `println!`: `core::fmt` would cost 1.5 KB of its 12 KB of flash.
 //! The pool is the firmware's only large buffer (`NODES` × 24 bytes in `.bss`, no flash). A
 //! full pool is not an error: the search goes on with the tree it has. Episode `i` draws from
 //! random stream (`SEED`, `i`), so the host (`cargo run --example grid-agent` in `embedded/`)

@@ -32,7 +32,7 @@ pub fn exit(code: i32) -> ! {
 }
 
 /// One line of output built without `core::fmt`, whose machinery (padding, integer and
-/// `Display` code) costs about 3 KB of flash: what `grid-agent` cannot afford. Text past
+/// `Display` code) costs about 1.5 KB of flash: what `grid-agent` cannot afford. Text past
 /// `Line::CAPACITY` bytes is dropped.
 ///
 /// `Line::new().str("return ").int(-7).str(" bits ").hex(0xc01c).print()` prints

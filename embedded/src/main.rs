@@ -3,7 +3,7 @@
 //! Runs [`tinyrl::selftest::run`] and prints, over semihosting, one line per part and the
 //! summary — exactly the lines of the `Display` impls of [`selftest::Part`] and
 //! [`selftest::Summary`] that `tinyrl selftest --size <size>` prints on the host, written with
-//! [`Line`] because `core::fmt` would cost 2 KB of flash (`run.sh` checks they agree) — then
+//! [`Line`] because `core::fmt` would cost 1.4 KB of flash (`run.sh` checks they agree) — then
 //! `stack <bytes>`, the peak stack depth ([`tinyrl_firmware::exit`]), and exits with status 0
 //! (1 if a part failed).
 //! No allocator is linked: everything lives on the stack or in the `static` below.
