@@ -1,0 +1,367 @@
+//! One update of each learner against numbers worked out by hand, on a two-state chain with
+//! hand-picked features:
+//!
+//! ```text
+//! s0 --(reward 1)--> s1 --(reward 2)--> T (terminal)      every action moves right
+//! x(s0) = {0}   x(s1) = {1, 2}   x(T) = {3}               4 features, 2 actions
+//! ```
+//!
+//! γ = 0.5, α_θ = 0.4, α_w = 0.3, no entropy, θ = 0 (so π is uniform, ½ each), and
+//! w = [1, 0.5, 0.25, 4], so v(s0) = 1, v(s1) = 0.75 and the terminal state's features are
+//! worth 4: a learner that bootstraps from a terminal state is off by γ·4 = 2. The two
+//! features of s1 make every step size there divide by n = 2. Actions are chosen by a
+//! scripted random source (0 draws action 0, `u64::MAX` action 1): A0 = 0 in s0, A1 = 1 in s1.
+//!
+//! The expected weights below are written out as numbers, each derived in its comment.
+
+use rand_core::RngCore;
+use tinyrl::actor_critic::{
+    ActorCritic, ActorCriticConfig, ActorCriticLambda, ActorCriticLambdaConfig, Ending,
+};
+use tinyrl::env::{Environment, Step, StepError};
+use tinyrl::features::{Active, Features};
+use tinyrl::policy::{Learner, Linear, Schedule};
+use tinyrl::reinforce::{Reinforce, ReinforceConfig};
+
+const S0: u8 = 0;
+const S1: u8 = 1;
+const T: u8 = 2;
+const GAMMA: f64 = 0.5;
+const ALPHA_POLICY: f64 = 0.4;
+const ALPHA_VALUE: f64 = 0.3;
+const W0: [f32; 4] = [1.0, 0.5, 0.25, 4.0];
+
+/// The chain, cut after `limit` steps.
+struct Chain {
+    limit: u32,
+}
+
+impl Environment for Chain {
+    type State = u8;
+
+    fn num_actions(&self) -> usize {
+        2
+    }
+
+    fn initial_state<R: RngCore + ?Sized>(&self, _: &mut R) -> u8 {
+        S0
+    }
+
+    fn is_terminal(&self, state: &u8) -> bool {
+        *state == T
+    }
+
+    fn step<R: RngCore + ?Sized>(
+        &self,
+        state: &u8,
+        _action: usize,
+        _: &mut R,
+    ) -> Result<Step<u8>, StepError> {
+        let (state, reward) = match *state {
+            S0 => (S1, 1.0),
+            S1 => (T, 2.0),
+            _ => return Err(StepError::TerminalState),
+        };
+        Ok(Step {
+            state,
+            reward,
+            terminated: state == T,
+        })
+    }
+
+    fn time_limit(&self) -> u32 {
+        self.limit
+    }
+}
+
+/// x(s0) = {0}, x(s1) = {1, 2}, x(T) = {3}.
+#[derive(Clone, Copy)]
+struct ChainFeatures;
+
+impl Features<u8> for ChainFeatures {
+    fn num_features(&self) -> usize {
+        4
+    }
+
+    fn active(&self, state: &u8) -> Active {
+        let indices: &[u32] = match *state {
+            S0 => &[0],
+            S1 => &[1, 2],
+            _ => &[3],
+        };
+        Active::from_slice(indices).unwrap()
+    }
+}
+
+/// Hands out the words it was given, in order: 0 makes a categorical draw pick the first
+/// action, `u64::MAX` the last.
+struct Scripted(Vec<u64>);
+
+impl RngCore for Scripted {
+    fn next_u32(&mut self) -> u32 {
+        self.next_u64() as u32
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        assert!(!self.0.is_empty(), "the script ran out");
+        self.0.remove(0)
+    }
+
+    fn fill_bytes(&mut self, dest: &mut [u8]) {
+        for byte in dest {
+            *byte = self.next_u64() as u8;
+        }
+    }
+}
+
+/// A0 = 0, A1 = 1.
+fn actions() -> Scripted {
+    Scripted(vec![0, u64::MAX])
+}
+
+/// θ, action-major: `[θ(a0, f0..f3), θ(a1, f0..f3)]`.
+type Theta = [f32; 8];
+
+fn assert_weights(what: &str, (theta, w): (&[f32], &[f32]), expected: (Theta, [f32; 4])) {
+    for (got, want) in theta.iter().zip(&expected.0) {
+        assert!(
+            (got - want).abs() < 1e-6,
+            "{what}: θ {theta:?}, expected {:?}",
+            expected.0
+        );
+    }
+    for (got, want) in w.iter().zip(&expected.1) {
+        assert!(
+            (got - want).abs() < 1e-6,
+            "{what}: w {w:?}, expected {:?}",
+            expected.1
+        );
+    }
+}
+
+fn weights(learner: &impl Linear) -> (Vec<f32>, Vec<f32>) {
+    (
+        learner.policy().weights().to_vec(),
+        learner.value().weights().to_vec(),
+    )
+}
+
+fn reinforce_config() -> ReinforceConfig {
+    ReinforceConfig {
+        gamma: GAMMA,
+        alpha_policy: ALPHA_POLICY,
+        alpha_value: ALPHA_VALUE,
+        entropy: 0.0,
+        schedule: Schedule::Constant,
+        normalise: 0.0,
+    }
+}
+
+/// One REINFORCE episode s0 → s1 → T.
+///
+/// Returns: G1 = 2; G0 = 1 + γ·2 = 2 (T's value 4 is never added).
+/// t = 0: δ = G0 − v(s0) = 1; w0 += 0.3/1·1 = 0.3 → 1.3;
+///        θ(·, f0) += 0.4/1 · γ⁰ · 1 · (1[b = 0] − ½) = ±0.2.
+/// t = 1: δ = G1 − v(s1) = 1.25; w1, w2 += 0.3/2·1.25 = 0.1875 → 0.6875, 0.4375;
+///        θ(·, f1), θ(·, f2) += 0.4/2 · γ¹ · 1.25 · (1[b = 1] − ½) = ∓0.0625.
+#[test]
+fn one_reinforce_episode() {
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let mut learner =
+        Reinforce::<u8, _, 8>::new(reinforce_config(), ChainFeatures, 2, &mut theta, &mut w)
+            .unwrap();
+    let stats = learner
+        .train_episode(&Chain { limit: 10 }, &mut actions())
+        .unwrap();
+    assert_eq!(
+        (stats.length, stats.total_reward, stats.truncated),
+        (2, 3.0, false)
+    );
+    assert_weights(
+        "REINFORCE",
+        (&weights(&learner).0, &weights(&learner).1),
+        (
+            [0.2, -0.0625, -0.0625, 0.0, -0.2, 0.0625, 0.0625, 0.0],
+            [1.3, 0.6875, 0.4375, 4.0],
+        ),
+    );
+}
+
+/// REINFORCE cut by the time limit in s1 completes the return with γ·v(s1):
+/// G0 = 1 + 0.5·0.75 = 1.375, δ = 0.375; w0 += 0.3·0.375 = 0.1125; θ(·, f0) += ±0.4·0.375/2.
+#[test]
+fn reinforce_bootstraps_on_truncation() {
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let mut learner =
+        Reinforce::<u8, _, 8>::new(reinforce_config(), ChainFeatures, 2, &mut theta, &mut w)
+            .unwrap();
+    let stats = learner
+        .train_episode(&Chain { limit: 1 }, &mut actions())
+        .unwrap();
+    assert_eq!((stats.length, stats.truncated), (1, true));
+    assert_weights(
+        "REINFORCE, truncated",
+        (&weights(&learner).0, &weights(&learner).1),
+        (
+            [0.075, 0.0, 0.0, 0.0, -0.075, 0.0, 0.0, 0.0],
+            [1.1125, 0.5, 0.25, 4.0],
+        ),
+    );
+}
+
+fn actor_critic_config() -> ActorCriticConfig {
+    ActorCriticConfig {
+        gamma: GAMMA,
+        alpha_policy: ALPHA_POLICY,
+        alpha_value: ALPHA_VALUE,
+        entropy: 0.0,
+        schedule: Schedule::Constant,
+    }
+}
+
+/// One-step Actor-Critic over the episode s0 → s1 → T.
+///
+/// Step 1 (I = 1): δ = 1 + γ·v(s1) − v(s0) = 0.375; w0 += 0.3/1·0.375 → 1.1125;
+///                 θ(·, f0) += 0.4/1 · 1 · 0.375 · (1[b = 0] − ½) = ±0.075.
+/// Step 2 (I = γ = 0.5): δ = 2 − v(s1) = 1.25 (terminal: no γ·v(T) = 2);
+///                 w1, w2 += 0.3/2·1.25 = 0.1875; θ(·, f1/f2) += 0.4/2 · 0.5 · 1.25 · (1[b = 1] − ½)
+///                 = ∓0.0625.
+const ACTOR_CRITIC_EPISODE: (Theta, [f32; 4]) = (
+    [0.075, -0.0625, -0.0625, 0.0, -0.075, 0.0625, 0.0625, 0.0],
+    [1.1125, 0.6875, 0.4375, 4.0],
+);
+
+#[test]
+fn one_step_actor_critic_by_hand() {
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let mut ac =
+        ActorCritic::new::<u8>(actor_critic_config(), ChainFeatures, 2, &mut theta, &mut w)
+            .unwrap();
+    ac.begin_episode();
+    ac.update(&S0, 0, 1.0, &S1, Ending::Continues);
+    ac.update(&S1, 1, 2.0, &T, Ending::Terminated);
+    let (theta, w) = weights(&ac);
+    assert_weights("AC, update", (&theta, &w), ACTOR_CRITIC_EPISODE);
+}
+
+/// The episode loop passes the right ending: the same episode by `train_episode` gives the
+/// same weights.
+#[test]
+fn one_step_actor_critic_episode_by_hand() {
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let mut ac =
+        ActorCritic::new::<u8>(actor_critic_config(), ChainFeatures, 2, &mut theta, &mut w)
+            .unwrap();
+    ac.train_episode(&Chain { limit: 10 }, &mut actions())
+        .unwrap();
+    let (theta, w) = weights(&ac);
+    assert_weights("AC, episode", (&theta, &w), ACTOR_CRITIC_EPISODE);
+}
+
+/// Cut by the time limit in s1 (its first step only): s1 has a future, so δ = 1 + γ·v(s1) −
+/// v(s0) = 0.375 as in the first step above.
+#[test]
+fn one_step_actor_critic_bootstraps_on_truncation() {
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let mut ac =
+        ActorCritic::new::<u8>(actor_critic_config(), ChainFeatures, 2, &mut theta, &mut w)
+            .unwrap();
+    let stats = ac
+        .train_episode(&Chain { limit: 1 }, &mut actions())
+        .unwrap();
+    assert!(stats.truncated);
+    let (theta, w) = weights(&ac);
+    assert_weights(
+        "AC, truncated",
+        (&theta, &w),
+        (
+            [0.075, 0.0, 0.0, 0.0, -0.075, 0.0, 0.0, 0.0],
+            [1.1125, 0.5, 0.25, 4.0],
+        ),
+    );
+}
+
+fn lambda_config() -> ActorCriticLambdaConfig {
+    ActorCriticLambdaConfig {
+        gamma: GAMMA,
+        alpha_policy: ALPHA_POLICY,
+        alpha_value: ALPHA_VALUE,
+        lambda: 0.5,
+        trace_threshold: 0.0,
+        entropy: 0.0,
+        schedule: Schedule::Constant,
+    }
+}
+
+/// AC(λ) with λ = 0.5 (so γλ = 0.25) over s0 → s1 → T.
+///
+/// Step 1 (I = 1): z_w = e0, z_θ(·, f0) = ±½; δ = 0.375: the same as one-step AC,
+///                 w0 → 1.1125, θ(·, f0) = ±0.075. Then z ← 0.25·z: z_w(f0) = 0.25,
+///                 z_θ(·, f0) = ±0.125.
+/// Step 2 (I = 0.5): z_w(f1), z_w(f2) = 1; z_θ(·, f1/f2) = 0.5·(1[b = 1] − ½) = ∓0.25;
+///                 δ = 2 − v(s1) = 1.25 (no bootstrap from T); step sizes over n = 2:
+///                 w += 0.3/2 · 1.25 · z_w = 0.1875·z_w: w0 → 1.1125 + 0.046875 = 1.159375,
+///                 w1, w2 → 0.6875, 0.4375;
+///                 θ += 0.4/2 · 1.25 · z_θ = 0.25·z_θ: θ(·, f0) → ±(0.075 + 0.03125) = ±0.10625,
+///                 θ(·, f1/f2) → ∓0.0625.
+///                 Then z ← 0.25·z: z_w = [0.0625, 0.25, 0.25].
+#[test]
+fn one_actor_critic_lambda_step_by_hand() {
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let mut ac =
+        ActorCriticLambda::<_, 8>::new::<u8>(lambda_config(), ChainFeatures, 2, &mut theta, &mut w)
+            .unwrap();
+    ac.begin_episode();
+    ac.update(&S0, 0, 1.0, &S1, Ending::Continues);
+    let (theta, w) = weights(&ac);
+    assert_weights(
+        "AC(λ), step 1",
+        (&theta, &w),
+        (
+            [0.075, 0.0, 0.0, 0.0, -0.075, 0.0, 0.0, 0.0],
+            [1.1125, 0.5, 0.25, 4.0],
+        ),
+    );
+    ac.update(&S1, 1, 2.0, &T, Ending::Terminated);
+    let (theta, w) = weights(&ac);
+    assert_weights(
+        "AC(λ), step 2",
+        (&theta, &w),
+        (
+            [
+                0.10625, -0.0625, -0.0625, 0.0, -0.10625, 0.0625, 0.0625, 0.0,
+            ],
+            [1.159375, 0.6875, 0.4375, 4.0],
+        ),
+    );
+    let traces = ac.traces();
+    let mut critic: Vec<(u32, f64)> = traces
+        .entries()
+        .iter()
+        .map(|e| (e.feature, f64::from(e.critic) * traces.scale()))
+        .collect();
+    critic.sort_by_key(|&(f, _)| f);
+    assert_eq!(critic, [(0, 0.0625), (1, 0.25), (2, 0.25)]);
+}
+
+/// AC(λ)'s episode loop bootstraps on truncation: cut in s1, δ = 0.375 as in step 1.
+#[test]
+fn actor_critic_lambda_bootstraps_on_truncation() {
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let mut ac =
+        ActorCriticLambda::<_, 8>::new::<u8>(lambda_config(), ChainFeatures, 2, &mut theta, &mut w)
+            .unwrap();
+    let stats = ac
+        .train_episode(&Chain { limit: 1 }, &mut actions())
+        .unwrap();
+    assert!(stats.truncated);
+    let (theta, w) = weights(&ac);
+    assert_weights(
+        "AC(λ), truncated",
+        (&theta, &w),
+        (
+            [0.075, 0.0, 0.0, 0.0, -0.075, 0.0, 0.0, 0.0],
+            [1.1125, 0.5, 0.25, 4.0],
+        ),
+    );
+}
