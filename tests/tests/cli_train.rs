@@ -242,9 +242,14 @@ fn acrobot_reports_evaluation_returns_in_range() {
     for run in runs {
         assert!(run.get("policy").is_none());
         for key in ["eval_mean_return_stochastic", "eval_mean_return_greedy"] {
-            // Acrobot returns are −1 per step over at most 500 steps.
+            // Each Acrobot return is a whole number (−1 per step, 0 on the terminating step),
+            // so a mean over exactly `--eval 4` of them is a whole number of quarters; a mean
+            // over any other count (the default 100, say) of four episodes is not, except by
+            // a coincidence these seeds do not hit.
             let r = run[key].as_f64().unwrap();
-            assert!((-500.0..=0.0).contains(&r), "{key} {r}");
+            let quarters = r * 4.0;
+            assert_eq!(quarters, quarters.round(), "{key} {r}: not a mean of 4 returns");
+            assert!((-500.0..=-1.0).contains(&r), "{key} {r}");
         }
         greedy.push(run["eval_mean_return_greedy"].as_f64().unwrap());
     }

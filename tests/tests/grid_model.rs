@@ -175,25 +175,77 @@ fn find_outcome(
         .unwrap_or_else(|| panic!("sampled {step:?} is not in the model {outcomes:?}"))
 }
 
-/// Upper 0.1 % points of the chi-square distribution for 1, 2 and 3 degrees of freedom
-/// (standard tables; e.g. NIST/SEMATECH e-Handbook, table 1.3.6.7.4): a correct sampler
-/// exceeds them with probability 0.001 per (state, action). A grid move has at most four
-/// outcomes, so at most 3 degrees of freedom.
-///
-/// Why p = 0.001 and a fixed seed: the test is deterministic (one seed, so it cannot flake),
-/// and with 20 000 draws it is still very sensitive — a probability off by 0.01 (say the
-/// report's 0.08 stay probability instead of 0.06, an excess of 400 draws over 1 200
-/// expected) adds about 130 to the statistic, ten times the threshold. There are about 250
-/// (state, action) pairs with more than one outcome; at p = 0.001 a correct sampler passes
-/// all of them at a given seed with probability about 0.78, so a failure here would be
-/// looked into, never fixed by changing the seed.
-const CHI_SQUARE_CRITICAL_P001: [f64; 3] = [10.828, 13.816, 16.266];
-const DRAWS: u32 = 20_000;
+/// P(χ²_k ≥ x), the chi-square survival function for k = 1, 2 or 3 degrees of freedom, in
+/// closed form: Q₁(x) = erfc(√(x/2)), Q₂(x) = e^(−x/2), Q₃(x) = Q₁(x) + √(2x/π)·e^(−x/2)
+/// (Abramowitz & Stegun 26.4.4–26.4.5). A grid move has at most four outcomes, so at most
+/// 3 degrees of freedom.
+fn chi_square_survival(x: f64, dof: usize) -> f64 {
+    let q1 = libm::erfc((x / 2.0).sqrt());
+    match dof {
+        1 => q1,
+        2 => (-x / 2.0).exp(),
+        3 => q1 + (2.0 * x / std::f64::consts::PI).sqrt() * (-x / 2.0).exp(),
+        _ => panic!("{dof} degrees of freedom"),
+    }
+}
+
+/// The family-wise error rate of the chi-square test below: the probability that a correct
+/// sampler fails it at a given seed is at most this, whatever the seed.
+const FAMILY_ALPHA: f64 = 0.001;
+/// Draws per (state, action) pair. A probability moved by 0.01 from the intended move to a
+/// slip (0.8 → 0.79 and 0.05 → 0.06 on the 687-Gridworld) adds about
+/// 50 000·(0.01²/0.8 + 0.01²/0.05) ≈ 106 to that pair's statistic, far past the corrected
+/// critical value (about 28 for 3 degrees of freedom at 0.001/250).
+const DRAWS: u32 = 50_000;
+
+/// Holm's step-down procedure at family-wise level `alpha`: the indices of the hypotheses
+/// it rejects (the smallest p-values, while p₍ᵢ₎ ≤ α/(m − i)). It controls the family-wise
+/// error rate for any dependence between the tests, and rejects at least what Bonferroni
+/// rejects.
+fn holm_rejections(p_values: &[f64], alpha: f64) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..p_values.len()).collect();
+    order.sort_by(|&a, &b| p_values[a].total_cmp(&p_values[b]));
+    let m = p_values.len();
+    order
+        .into_iter()
+        .enumerate()
+        .take_while(|&(i, k)| p_values[k] <= alpha / (m - i) as f64)
+        .map(|(_, k)| k)
+        .collect()
+}
 
 #[test]
+fn chi_square_survival_matches_tables() {
+    // Upper 0.1 % points (NIST/SEMATECH e-Handbook, table 1.3.6.7.4) and 5 % points.
+    for (x, dof, p) in [
+        (10.828, 1, 0.001),
+        (13.816, 2, 0.001),
+        (16.266, 3, 0.001),
+        (3.841, 1, 0.05),
+        (7.815, 3, 0.05),
+    ] {
+        let q = chi_square_survival(x, dof);
+        assert!((q - p).abs() < 1e-3 * p, "Q{dof}({x}) = {q}, table {p}");
+    }
+}
+
+#[test]
+fn holm_rejects_step_down() {
+    // m = 4 at α = 0.05: thresholds 0.0125, 0.0167, 0.025, 0.05 for the sorted p-values.
+    assert_eq!(holm_rejections(&[0.04, 0.001, 0.016, 0.3], 0.05), [1, 2]);
+    assert_eq!(
+        holm_rejections(&[0.04, 0.02, 0.016, 0.3], 0.05),
+        Vec::<usize>::new()
+    );
+}
+
+/// Every stochastic (state, action) pair of every grid, sampled [`DRAWS`] times on its own
+/// stream, against the model by Pearson's chi-square test, with Holm's correction over all
+/// pairs at [`FAMILY_ALPHA`]: a correct sampler fails at most 0.1 % of seeds, so a failure
+/// is a bug to look into, never a seed to change.
+#[test]
 fn sampled_steps_follow_the_model_chi_square() {
-    let mut pairs = 0u64;
-    let mut worst: (f64, String) = (0.0, String::new());
+    let mut pairs: Vec<(String, f64, f64)> = Vec::new();
     for (id, world) in grids() {
         for s in 0..world.num_states() {
             let cell = world.cell_of(s).unwrap();
@@ -208,8 +260,7 @@ fn sampled_steps_follow_the_model_chi_square() {
                 }
                 // An independent stream per (state, action) pair, so the counts do not
                 // depend on the order the pairs are visited in.
-                let mut rng = rng::stream(0x00C4_15C0, pairs);
-                pairs += 1;
+                let mut rng = rng::stream(0x00C4_15C0, pairs.len() as u64);
                 let mut counts = [0u32; 4];
                 for _ in 0..DRAWS {
                     let step = world.step(&cell, a, &mut rng).unwrap();
@@ -225,27 +276,42 @@ fn sampled_steps_follow_the_model_chi_square() {
                     })
                     .sum();
                 let dof = outcomes.len() - 1;
-                let critical = CHI_SQUARE_CRITICAL_P001[dof - 1];
-                assert!(
-                    statistic <= critical,
-                    "{id}: state {s} {cell}, action {a}: chi-square {statistic:.3} > \
-                     {critical} ({dof} dof); counts {counts:?}, model {outcomes:?}"
-                );
-                if statistic / critical > worst.0 {
-                    worst = (
-                        statistic / critical,
-                        format!("{id} {cell} a={a}: {statistic:.3} ({dof} dof)"),
-                    );
-                }
+                pairs.push((
+                    format!(
+                        "{id} state {s} {cell}, action {a}: counts {counts:?}, model {outcomes:?}"
+                    ),
+                    statistic,
+                    chi_square_survival(statistic, dof),
+                ));
             }
         }
     }
+    assert!(pairs.len() > 200, "only {} stochastic pairs", pairs.len());
+    let p_values: Vec<f64> = pairs.iter().map(|p| p.2).collect();
+    let smallest = p_values.iter().copied().fold(1.0, f64::min);
     println!(
-        "chi-square: {pairs} (state, action) pairs x {DRAWS} draws; largest statistic \
-         relative to its critical value: {:.3} at {}",
-        worst.0, worst.1
+        "chi-square: {} (state, action) pairs x {DRAWS} draws; smallest p-value {smallest:.3e} \
+         (Holm's first threshold {:.3e})",
+        pairs.len(),
+        FAMILY_ALPHA / pairs.len() as f64
     );
-    assert!(pairs > 200, "only {pairs} stochastic pairs");
+    let rejected = holm_rejections(&p_values, FAMILY_ALPHA);
+    let report: Vec<String> = rejected
+        .iter()
+        .map(|&k| {
+            format!(
+                "{} (χ² {:.2}, p {:.2e})",
+                pairs[k].0, pairs[k].1, pairs[k].2
+            )
+        })
+        .collect();
+    assert!(
+        rejected.is_empty(),
+        "{} of {} pairs rejected at family-wise {FAMILY_ALPHA} (Holm):\n{}",
+        rejected.len(),
+        pairs.len(),
+        report.join("\n")
+    );
 }
 
 fn grid_strategy() -> impl Strategy<Value = &'static GridWorld> {
