@@ -31,8 +31,9 @@
 use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::{Active, Features, MAX_ACTIVE};
 use crate::policy::{
-    ActionValues, EpisodeStats, LearnError, Learner, Linear, LinearValue, MAX_ACTIONS, Schedule,
-    SoftmaxPolicy, check_common, finite_scale, learning_gamma, linear_pair, nudge, policy_loss,
+    ActionValues, EpisodeStats, HALVE_EVERY_250, HALVE_EVERY_400, LearnError, Learner, Linear,
+    LinearValue, MAX_ACTIONS, Schedule, SoftmaxPolicy, check_common, finite_scale, learning_gamma,
+    linear_pair, nudge, policy_loss,
 };
 use rand_core::RngCore;
 
@@ -62,24 +63,36 @@ pub struct ActorCriticConfig {
     pub entropy: f64,
     /// How both step sizes change over episodes.
     pub schedule: Schedule,
+    /// How β changes over episodes, on top of `schedule`: a step decay lets the policy
+    /// explore early and then settle on its greedy choice (a fixed β keeps it soft where two
+    /// actions are close, and a soft policy's values can prefer the wrong one).
+    pub entropy_schedule: Schedule,
 }
 
 impl ActorCriticConfig {
     /// Tuned defaults for each bundled environment (γ from [`learning_gamma`]; features as
     /// for [`crate::reinforce::ReinforceConfig::for_env`]).
     ///
-    /// | environment | α_θ | α_w | β (entropy) |
-    /// |---|---|---|---|
-    /// | gridworld | 0.3 | 0.2 | 0 |
-    /// | cat-monsters | 0.1 | 0.1 | 0.3 |
-    /// | cliff-walking | 0.1 | 0.3 | 0.5 |
-    /// | acrobot | 0.03 | 0.3 | 0 |
+    /// | environment | α_θ | α_w | β (entropy) | β decay |
+    /// |---|---|---|---|---|
+    /// | gridworld | 0.3 | 0.2 | 0 | – |
+    /// | cat-monsters | 0.1 | 0.1 | 1 | × 0.5 every 400 episodes |
+    /// | cliff-walking | 0.1 | 0.3 | 1 | × 0.5 every 250 episodes |
+    /// | acrobot | 0.03 | 0.3 | 0 | – |
+    ///
+    /// A large β that decays (as for [`crate::reinforce::ReinforceConfig::for_env`]) keeps
+    /// the policy exploring until it has found the way past the monsters or along the cliff,
+    /// then lets it commit: with a constant β the softmax policy stays soft where two moves
+    /// are close, and under a soft policy the safe move (bumping a wall next to a monster,
+    /// say) can be worth more than the optimal one, so the greedy policy picks it. With a
+    /// constant β (0.3 and 0.5), 2 of 20 base seeds (100–119) had a run below 0.95·V* on Cat
+    /// vs Monsters, and 2 of 40 a run on Cliff Walking whose greedy policy loops.
     pub const fn for_env(id: EnvId) -> Self {
-        let (alpha_policy, alpha_value, entropy) = match id {
-            EnvId::Gridworld => (0.3, 0.2, 0.0),
-            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.3),
-            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.1, 0.3, 0.5),
-            EnvId::Acrobot => (0.03, 0.3, 0.0),
+        let (alpha_policy, alpha_value, entropy, entropy_schedule) = match id {
+            EnvId::Gridworld => (0.3, 0.2, 0.0, Schedule::Constant),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 1.0, HALVE_EVERY_400),
+            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.1, 0.3, 1.0, HALVE_EVERY_250),
+            EnvId::Acrobot => (0.03, 0.3, 0.0, Schedule::Constant),
         };
         Self {
             gamma: learning_gamma(id),
@@ -87,6 +100,7 @@ impl ActorCriticConfig {
             alpha_value,
             entropy,
             schedule: Schedule::Constant,
+            entropy_schedule,
         }
     }
 
@@ -102,7 +116,8 @@ impl ActorCriticConfig {
             self.alpha_value,
             self.entropy,
             self.schedule,
-        )
+        )?;
+        self.entropy_schedule.check()
     }
 }
 
@@ -126,6 +141,10 @@ pub struct ActorCriticLambdaConfig {
     pub entropy: f64,
     /// How both step sizes change over episodes.
     pub schedule: Schedule,
+    /// How β changes over episodes, on top of `schedule`: a step decay lets the policy
+    /// explore early and then settle on its greedy choice (a fixed β keeps it soft where two
+    /// actions are close, and a soft policy's values can prefer the wrong one).
+    pub entropy_schedule: Schedule,
 }
 
 impl ActorCriticLambdaConfig {
@@ -133,21 +152,28 @@ impl ActorCriticLambdaConfig {
     /// for [`crate::reinforce::ReinforceConfig::for_env`]; trace threshold 0.01, use with
     /// [`TRACE_CAPACITY`] entries).
     ///
-    /// | environment | α_θ | α_w | λ | β (entropy) |
-    /// |---|---|---|---|---|
-    /// | gridworld | 0.5 | 0.2 | 0.8 | 0 |
-    /// | cat-monsters | 0.1 | 0.1 | 0.4 | 0.3 |
-    /// | cliff-walking | 0.05 | 0.3 | 0.5 | 1 |
-    /// | acrobot | 0.1 | 0.4 | 0.8 | 0 |
+    /// | environment | α_θ | α_w | λ | β (entropy) | β decay |
+    /// |---|---|---|---|---|---|
+    /// | gridworld | 0.3 | 0.2 | 0.5 | 0.3 | × 0.5 every 250 episodes |
+    /// | cat-monsters | 0.1 | 0.1 | 0.2 | 1.5 | × 0.5 every 400 episodes |
+    /// | cliff-walking | 0.05 | 0.3 | 0.3 | 1 | × 0.5 every 250 episodes |
+    /// | acrobot | 0.1 | 0.4 | 0.8 | 0 | – |
     ///
-    /// On Acrobot the step sizes were tuned with [`crate::features::TileCoder::acrobot`] on
-    /// base seeds that the tests do not use (λ and step decay were flat around these).
+    /// The grid settings were tuned on base seeds 100–139, which the tests do not use; β
+    /// decays for the reason given at [`ActorCriticConfig::for_env`]. On the gridworld the
+    /// previous α_θ 0.5, λ 0.8 (no entropy) left the median run just under 0.98·V* on 12 of
+    /// 40 base seeds; on Cliff Walking λ 0.5 let a run's greedy policy loop on 3 of 20; on
+    /// Cat vs Monsters λ 0.4 and β 1 left a run below 0.95·V* on 2 of 80 (100–139, 200–239). On
+    /// Acrobot the step sizes were tuned with [`crate::features::TileCoder::acrobot`] on base
+    /// seeds that the tests do not use (λ and step decay were flat around these).
     pub const fn for_env(id: EnvId) -> Self {
-        let (alpha_policy, alpha_value, lambda, entropy) = match id {
-            EnvId::Gridworld => (0.5, 0.2, 0.8, 0.0),
-            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.4, 0.3),
-            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.05, 0.3, 0.5, 1.0),
-            EnvId::Acrobot => (0.1, 0.4, 0.8, 0.0),
+        let (alpha_policy, alpha_value, lambda, entropy, entropy_schedule) = match id {
+            EnvId::Gridworld => (0.3, 0.2, 0.5, 0.3, HALVE_EVERY_250),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.2, 1.5, HALVE_EVERY_400),
+            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => {
+                (0.05, 0.3, 0.3, 1.0, HALVE_EVERY_250)
+            }
+            EnvId::Acrobot => (0.1, 0.4, 0.8, 0.0, Schedule::Constant),
         };
         Self {
             gamma: learning_gamma(id),
@@ -157,6 +183,7 @@ impl ActorCriticLambdaConfig {
             trace_threshold: 0.01,
             entropy,
             schedule: Schedule::Constant,
+            entropy_schedule,
         }
     }
 
@@ -173,6 +200,7 @@ impl ActorCriticLambdaConfig {
             self.entropy,
             self.schedule,
         )?;
+        self.entropy_schedule.check()?;
         if !(0.0..=1.0).contains(&self.lambda) {
             return Err(LearnError::Lambda(self.lambda));
         }
@@ -260,7 +288,7 @@ where
 /// use tinyrl::env::GRIDWORLD;
 /// use tinyrl::features::OneHot;
 /// use tinyrl::policy::{Learner, Linear, Schedule};
-/// let config = ActorCriticConfig { gamma: 0.95, alpha_policy: 0.5, alpha_value: 0.5, entropy: 0.0, schedule: Schedule::Constant };
+/// let config = ActorCriticConfig { gamma: 0.95, alpha_policy: 0.5, alpha_value: 0.5, entropy: 0.0, schedule: Schedule::Constant, entropy_schedule: Schedule::Constant };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = ActorCritic::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
 /// let mut rng = tinyrl::rng::seeded(0);
@@ -281,6 +309,8 @@ pub struct ActorCritic<'w, F> {
     discount: f64,
     /// The schedule's multiplier for the current episode.
     multiplier: f64,
+    /// β for the current episode (the entropy schedule applied).
+    entropy: f64,
 }
 
 impl<'w, F> ActorCritic<'w, F> {
@@ -310,6 +340,7 @@ impl<'w, F> ActorCritic<'w, F> {
             episodes: 0,
             discount: 1.0,
             multiplier: config.schedule.multiplier(0),
+            entropy: config.entropy * config.entropy_schedule.multiplier(0),
         })
     }
 
@@ -317,6 +348,7 @@ impl<'w, F> ActorCritic<'w, F> {
     pub fn begin_episode(&mut self) {
         self.discount = 1.0;
         self.multiplier = self.config.schedule.multiplier(self.episodes);
+        self.entropy = self.config.entropy * self.config.entropy_schedule.multiplier(self.episodes);
     }
 
     /// One update from the transition `state`, `action`, `reward`, `next`, and returns its
@@ -382,8 +414,8 @@ impl<S, F: Features<S>> Online<S> for ActorCritic<'_, F> {
             self.value.step(x, alpha_w * delta);
             self.policy
                 .step(x, action, p, alpha_theta * self.discount * delta);
-            if self.config.entropy > 0.0 {
-                let scale = alpha_theta * self.discount * self.config.entropy;
+            if self.entropy > 0.0 {
+                let scale = alpha_theta * self.discount * self.entropy;
                 self.policy.entropy_step(x, p, scale);
             }
         }
@@ -711,6 +743,7 @@ impl Weights<'_> {
 /// let config = ActorCriticLambdaConfig {
 ///     gamma: 0.95, alpha_policy: 0.5, alpha_value: 0.5, lambda: 0.8,
 ///     trace_threshold: 1e-3, entropy: 0.0, schedule: Schedule::Constant,
+///     entropy_schedule: Schedule::Constant,
 /// };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = ActorCriticLambda::<_, 64>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
@@ -733,6 +766,8 @@ pub struct ActorCriticLambda<'w, F, const N: usize> {
     discount: f64,
     /// The schedule's multiplier for the current episode.
     multiplier: f64,
+    /// β for the current episode (the entropy schedule applied).
+    entropy: f64,
 }
 
 impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
@@ -764,6 +799,7 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
             episodes: 0,
             discount: 1.0,
             multiplier: config.schedule.multiplier(0),
+            entropy: config.entropy * config.entropy_schedule.multiplier(0),
         })
     }
 
@@ -774,6 +810,7 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
         self.discount = 1.0;
         self.traces.clear();
         self.multiplier = self.config.schedule.multiplier(self.episodes);
+        self.entropy = self.config.entropy * self.config.entropy_schedule.multiplier(self.episodes);
     }
 
     /// The current traces.
@@ -886,10 +923,9 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
         // x's entries were paid in `prepare`: its weights are exact.
         let delta = reward + gamma * future - self.value.value(x);
         let n = x.len().max(1) as f64;
-        if self.config.entropy > 0.0 {
-            let scale = self.config.alpha_policy * self.multiplier / n
-                * self.discount
-                * self.config.entropy;
+        if self.entropy > 0.0 {
+            let scale =
+                self.config.alpha_policy * self.multiplier / n * self.discount * self.entropy;
             self.policy.entropy_step(x, p, scale);
         }
 
@@ -981,6 +1017,7 @@ mod tests {
             trace_threshold: 0.0,
             entropy: 0.0,
             schedule: Schedule::Constant,
+            entropy_schedule: Schedule::Constant,
         }
     }
 
@@ -995,6 +1032,7 @@ mod tests {
             alpha_value: one.alpha_value,
             entropy: 0.0,
             schedule: one.schedule,
+            entropy_schedule: Schedule::Constant,
         };
         let features = OneHot::new(&GRIDWORLD);
         let mut a = ActorCritic::new(config, features, 4, &mut t1, &mut w1).unwrap();
@@ -1069,6 +1107,7 @@ mod tests {
             alpha_value: 1.0,
             entropy: 0.0,
             schedule: Schedule::Constant,
+            entropy_schedule: Schedule::Constant,
         };
         let mut ac =
             ActorCritic::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w).unwrap();
@@ -1098,6 +1137,42 @@ mod tests {
             .unwrap();
         assert!(stats.overflow > 0);
         assert!(ac.traces().entries().len() <= 2);
+    }
+
+    /// Episode k of a learner whose β decays by half every episode is episode k of a learner
+    /// with the constant β·½ᵏ, from the same weights and random stream.
+    #[test]
+    fn the_entropy_schedule_scales_beta_per_episode() {
+        let config = |entropy, entropy_schedule| ActorCriticConfig {
+            gamma: 0.9,
+            alpha_policy: 0.3,
+            alpha_value: 0.3,
+            entropy,
+            schedule: Schedule::Constant,
+            entropy_schedule,
+        };
+        let features = OneHot::new(&GRIDWORLD);
+        let halving = Schedule::StepDecay {
+            factor: 0.5,
+            every: 1,
+        };
+        let (mut t1, mut w1) = ([0.0f32; 92], [0.0f32; 23]);
+        let mut rng = crate::rng::seeded(9);
+        let mut decaying =
+            ActorCritic::new(config(0.8, halving), features, 4, &mut t1, &mut w1).unwrap();
+        for _ in 0..3 {
+            decaying.train_episode(&GRIDWORLD, &mut rng).unwrap();
+        }
+        let (mut t2, mut w2) = ([0.0f32; 92], [0.0f32; 23]);
+        let mut rng = crate::rng::seeded(9);
+        for beta in [0.8, 0.4, 0.2] {
+            let constant = config(beta, Schedule::Constant);
+            let mut step = ActorCritic::new(constant, features, 4, &mut t2, &mut w2).unwrap();
+            step.train_episode(&GRIDWORLD, &mut rng).unwrap();
+        }
+        assert_eq!(t1, t2);
+        assert_eq!(w1, w2);
+        assert!(t1.iter().any(|&x| x != 0.0));
     }
 
     #[test]

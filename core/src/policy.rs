@@ -152,6 +152,20 @@ impl Schedule {
     }
 }
 
+/// β × 0.5 every 250 episodes: the entropy decay of the grid defaults (β/256 by episode
+/// 2000, when training ends).
+pub(crate) const HALVE_EVERY_250: Schedule = Schedule::StepDecay {
+    factor: 0.5,
+    every: 250,
+};
+
+/// β × 0.5 every 400 episodes (β/16 by episode 2000), for the actor-critics on Cat vs
+/// Monsters, which need longer to find the way past the monsters.
+pub(crate) const HALVE_EVERY_400: Schedule = Schedule::StepDecay {
+    factor: 0.5,
+    every: 400,
+};
+
 /// The discount the study used for learning in each environment: 0.95 on the 687-Gridworld
 /// (its planning γ is 0.99), 0.925 on Cat vs Monsters, 0.9 on Cliff Walking, 1 on Acrobot.
 ///

@@ -25,8 +25,8 @@
 use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::Features;
 use crate::policy::{
-    EpisodeStats, LearnError, Learner, Linear, LinearValue, Schedule, SoftmaxPolicy, check_common,
-    learning_gamma, linear_pair, policy_loss,
+    EpisodeStats, HALVE_EVERY_250, LearnError, Learner, Linear, LinearValue, Schedule,
+    SoftmaxPolicy, check_common, learning_gamma, linear_pair, policy_loss,
 };
 use rand_core::RngCore;
 
@@ -45,6 +45,10 @@ pub struct ReinforceConfig {
     pub entropy: f64,
     /// How both step sizes change over episodes.
     pub schedule: Schedule,
+    /// How β changes over episodes, on top of `schedule`: a step decay lets the policy
+    /// explore early and then settle on its greedy choice (a fixed β keeps it soft where two
+    /// actions are close, and a soft policy's values can prefer the wrong one).
+    pub entropy_schedule: Schedule,
     /// Rate r in [0, 1] of the running mean square of δ by whose root the policy step divides
     /// δ (module docs); 0 is the plain algorithm.
     pub normalise: f64,
@@ -55,22 +59,29 @@ impl ReinforceConfig {
     /// the 687-Gridworld, 0.925 on Cat vs Monsters, 0.9 on Cliff Walking, 1 on Acrobot). The
     /// grid worlds use [`crate::features::OneHot`], Acrobot [`TileCoder::acrobot`].
     ///
-    /// | environment | α_θ | α_w | β (entropy) | normalise rate | schedule |
-    /// |---|---|---|---|---|---|
-    /// | gridworld, cat-monsters, cliff-walking | 0.2 | 0.05 | 0.1 | 0.03 | constant |
-    /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | 0.03 | constant |
+    /// | environment | α_θ | α_w | β (entropy) | β decay | normalise rate | schedule |
+    /// |---|---|---|---|---|---|---|
+    /// | gridworld, cliff-walking | 0.2 | 0.05 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant |
+    /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant |
+    /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03 | constant |
     ///
-    /// One setting serves every grid because normalising δ takes the reward scale out of
-    /// α_θ. Over base seeds 0–9 (50 runs each) it reaches the goal from every cell of Cliff
-    /// Walking in all 50 runs, ≥ 0.98·V* on the gridworld in 46, and ≥ 0.95·V* on Cat vs
-    /// Monsters in 36 (3 stay in the wall-bumping trap). On Acrobot it raised the worst of 50
-    /// runs after 1000 episodes from −130 (unnormalised, α_θ 0.0003) to −104.
+    /// Normalising δ takes the reward scale out of α_θ, so the step sizes serve every grid.
+    /// β starts high and halves every 250 episodes: early on the policy must keep trying
+    /// moves (on Cat vs Monsters a random walk from the start meets the monsters so often
+    /// that bumping the wall forever, worth −0.667, looks better than moving, and a small β
+    /// lets that trap set in: 3 of 50 runs with a constant β 0.1); later a small β lets the
+    /// policy commit where two moves are close. On Cat vs Monsters a faster running scale
+    /// (rate 0.1) follows δ down as the monster hits become rare: at 0.03 the median run fell
+    /// just short of 0.95·V* on 1 of 80 base seeds, at 0.1 on none. Tuned on base seeds
+    /// 100–139 and 200–239; the tests use 0–9. On Acrobot normalising raised the worst of 50 runs after 1000 episodes from −130
+    /// (unnormalised, α_θ 0.0003) to −104.
     ///
     /// [`TileCoder::acrobot`]: crate::features::TileCoder::acrobot
     pub const fn for_env(id: EnvId) -> Self {
-        let (alpha_policy, alpha_value, entropy) = match id {
-            EnvId::Acrobot => (0.05, 0.05, 0.0),
-            _ => (0.2, 0.05, 0.1),
+        let (alpha_policy, alpha_value, entropy, entropy_schedule, normalise) = match id {
+            EnvId::Acrobot => (0.05, 0.05, 0.0, Schedule::Constant, 0.03),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.2, 0.05, 1.0, HALVE_EVERY_250, 0.1),
+            _ => (0.2, 0.05, 0.3, HALVE_EVERY_250, 0.03),
         };
         Self {
             gamma: learning_gamma(id),
@@ -78,7 +89,8 @@ impl ReinforceConfig {
             alpha_value,
             entropy,
             schedule: Schedule::Constant,
-            normalise: 0.03,
+            entropy_schedule,
+            normalise,
         }
     }
 
@@ -95,6 +107,7 @@ impl ReinforceConfig {
             self.entropy,
             self.schedule,
         )?;
+        self.entropy_schedule.check()?;
         if !(0.0..=1.0).contains(&self.normalise) {
             return Err(LearnError::NormaliseRate(self.normalise));
         }
@@ -118,7 +131,7 @@ struct Stored<S> {
 /// use tinyrl::features::OneHot;
 /// use tinyrl::policy::{Learner, Schedule};
 /// use tinyrl::reinforce::{Reinforce, ReinforceConfig};
-/// let config = ReinforceConfig { gamma: 0.95, alpha_policy: 0.1, alpha_value: 0.1, entropy: 0.0, schedule: Schedule::Constant, normalise: 0.0 };
+/// let config = ReinforceConfig { gamma: 0.95, alpha_policy: 0.1, alpha_value: 0.1, entropy: 0.0, schedule: Schedule::Constant, entropy_schedule: Schedule::Constant, normalise: 0.0 };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = Reinforce::<_, _, 1000>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
 /// let mut rng = tinyrl::rng::seeded(0);
@@ -262,6 +275,7 @@ where
             self.config.alpha_policy * multiplier,
             self.config.alpha_value * multiplier,
         );
+        let entropy = self.config.entropy * self.config.entropy_schedule.multiplier(self.episodes);
         let mut discount = 1.0;
         for stored in &self.buffer {
             let x = self.features.active(&stored.state);
@@ -274,8 +288,8 @@ where
                 let policy_delta = self.scale.apply(delta, self.config.normalise);
                 self.policy
                     .step(&x, action, &p, alpha_theta / n * discount * policy_delta);
-                if self.config.entropy > 0.0 {
-                    let scale = alpha_theta / n * discount * self.config.entropy;
+                if entropy > 0.0 {
+                    let scale = alpha_theta / n * discount * entropy;
                     self.policy.entropy_step(&x, &p, scale);
                 }
                 stats.value_loss += 0.5 * delta * delta;
@@ -305,6 +319,7 @@ mod tests {
             alpha_value: 0.1,
             entropy: 0.0,
             schedule: Schedule::Constant,
+            entropy_schedule: Schedule::Constant,
             normalise: 0.0,
         }
     }

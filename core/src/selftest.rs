@@ -884,6 +884,7 @@ const GRID_ACTOR_CRITIC: ActorCriticConfig = ActorCriticConfig {
     alpha_value: 0.2,
     entropy: 0.01,
     schedule: Schedule::Constant,
+    entropy_schedule: Schedule::Constant,
 };
 
 /// REINFORCE with baseline on the 687-Gridworld.
@@ -893,6 +894,7 @@ const GRID_REINFORCE: ReinforceConfig = ReinforceConfig {
     alpha_value: 0.3,
     entropy: 0.01,
     schedule: Schedule::Constant,
+    entropy_schedule: Schedule::Constant,
     normalise: 0.0,
 };
 
@@ -908,6 +910,7 @@ const ACROBOT_ACTOR_CRITIC: ActorCriticLambdaConfig = ActorCriticLambdaConfig {
     trace_threshold: 0.05,
     entropy: 0.0,
     schedule: Schedule::Constant,
+    entropy_schedule: Schedule::Constant,
 };
 
 /// AC(λ)'s trace entries: 32 of 40 bytes on the stack (a full list evicts, which is counted).

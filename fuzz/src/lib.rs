@@ -666,6 +666,7 @@ where
         alpha_value: h.alpha_value,
         entropy: h.entropy,
         schedule: h.schedule,
+        entropy_schedule: h.schedule,
     };
     let lambda = ActorCriticLambdaConfig {
         gamma: h.gamma,
@@ -675,6 +676,7 @@ where
         trace_threshold: h.trace_threshold,
         entropy: h.entropy,
         schedule: h.schedule,
+        entropy_schedule: h.schedule,
     };
     // Capacity 8 so that tile-coded traces overflow and evict.
     let mut learner: Box<dyn Update<S>> = match if traces {

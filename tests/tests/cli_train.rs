@@ -202,7 +202,7 @@ fn whether_the_greedy_policy_ends_everywhere_agrees_with_walking_it() {
 }
 
 #[test]
-fn acrobot_reports_evaluation_returns_in_range() {
+fn acrobot_reports_means_over_exactly_the_eval_episodes() {
     let report = json(&[
         "train",
         "--algo",
@@ -248,7 +248,11 @@ fn acrobot_reports_evaluation_returns_in_range() {
             // a coincidence these seeds do not hit.
             let r = run[key].as_f64().unwrap();
             let quarters = r * 4.0;
-            assert_eq!(quarters, quarters.round(), "{key} {r}: not a mean of 4 returns");
+            assert_eq!(
+                quarters,
+                quarters.round(),
+                "{key} {r}: not a mean of 4 returns"
+            );
             assert!((-500.0..=-1.0).contains(&r), "{key} {r}");
         }
         greedy.push(run["eval_mean_return_greedy"].as_f64().unwrap());
@@ -419,6 +423,8 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
         (&["--decay", "2/10"], "decay factor 2"),
         (&["--decay", "0.5/0"], "every 0"),
         (&["--decay", "x/y"], "'x/y'"),
+        (&["--entropy-decay", "0/250"], "decay factor 0"),
+        (&["--entropy-decay", "0.5"], "'0.5'"),
         (&["--eval", "0"], "0"),
         (&["--episodes", "0"], "0"),
         (&["--velocity-span", "0,5"], "0 is out of range"),

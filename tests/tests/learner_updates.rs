@@ -20,7 +20,7 @@ use tinyrl::actor_critic::{
 };
 use tinyrl::env::{Environment, Step, StepError};
 use tinyrl::features::{Active, Features};
-use tinyrl::policy::{Learner, Linear, Schedule};
+use tinyrl::policy::{EpisodeStats, Learner, Linear, Schedule};
 use tinyrl::reinforce::{Reinforce, ReinforceConfig};
 
 const S0: u8 = 0;
@@ -119,42 +119,47 @@ fn actions() -> Scripted {
     Scripted(vec![0, u64::MAX])
 }
 
-/// θ, action-major: `[θ(a0, f0..f3), θ(a1, f0..f3)]`.
-type Theta = [f32; 8];
+/// θ, action-major: `[θ(a0, f0..f3), θ(a1, f0..f3)]`, and w.
+type Weights = ([f32; 8], [f32; 4]);
 
-fn assert_weights(what: &str, (theta, w): (&[f32], &[f32]), expected: (Theta, [f32; 4])) {
-    for (got, want) in theta.iter().zip(&expected.0) {
-        assert!(
-            (got - want).abs() < 1e-6,
-            "{what}: θ {theta:?}, expected {:?}",
-            expected.0
-        );
-    }
-    for (got, want) in w.iter().zip(&expected.1) {
-        assert!(
-            (got - want).abs() < 1e-6,
-            "{what}: w {w:?}, expected {:?}",
-            expected.1
-        );
-    }
+/// The weights after the first step s0 → s1 of every learner here (worked out at
+/// [`ACTOR_CRITIC_EPISODE`]'s step 1): δ = 1 + γ·v(s1) − v(s0) = 0.375, so w0 = 1 + 0.3·0.375
+/// and θ(·, f0) = ±0.4·0.375·½ = ±0.075.
+const FIRST_STEP: Weights = (
+    [0.075, 0.0, 0.0, 0.0, -0.075, 0.0, 0.0, 0.0],
+    [1.1125, 0.5, 0.25, 4.0],
+);
+
+fn assert_weights(what: &str, learner: &impl Linear, expected: Weights) {
+    let (policy, value) = (learner.policy(), learner.value());
+    let (theta, w) = (policy.weights(), value.weights());
+    let close = |got: &[f32], want: &[f32]| {
+        got.len() == want.len() && got.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-6)
+    };
+    assert!(
+        close(theta, &expected.0) && close(w, &expected.1),
+        "{what}: θ {theta:?}, w {w:?}; expected {expected:?}"
+    );
 }
 
-fn weights(learner: &impl Linear) -> (Vec<f32>, Vec<f32>) {
-    (
-        learner.policy().weights().to_vec(),
-        learner.value().weights().to_vec(),
-    )
+/// Trains `learner` for one episode of the chain cut after `limit` steps, actions scripted.
+fn episode(learner: &mut impl Learner<Chain>, limit: u32) -> EpisodeStats {
+    learner
+        .train_episode(&Chain { limit }, &mut actions())
+        .unwrap()
 }
 
-fn reinforce_config() -> ReinforceConfig {
-    ReinforceConfig {
+fn reinforce<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> Reinforce<'w, u8, ChainFeatures, 8> {
+    let config = ReinforceConfig {
         gamma: GAMMA,
         alpha_policy: ALPHA_POLICY,
         alpha_value: ALPHA_VALUE,
         entropy: 0.0,
         schedule: Schedule::Constant,
+        entropy_schedule: Schedule::Constant,
         normalise: 0.0,
-    }
+    };
+    Reinforce::new(config, ChainFeatures, 2, theta, w).unwrap()
 }
 
 /// One REINFORCE episode s0 → s1 → T.
@@ -167,19 +172,15 @@ fn reinforce_config() -> ReinforceConfig {
 #[test]
 fn one_reinforce_episode() {
     let (mut theta, mut w) = ([0.0f32; 8], W0);
-    let mut learner =
-        Reinforce::<u8, _, 8>::new(reinforce_config(), ChainFeatures, 2, &mut theta, &mut w)
-            .unwrap();
-    let stats = learner
-        .train_episode(&Chain { limit: 10 }, &mut actions())
-        .unwrap();
+    let mut learner = reinforce(&mut theta, &mut w);
+    let stats = episode(&mut learner, 10);
     assert_eq!(
         (stats.length, stats.total_reward, stats.truncated),
         (2, 3.0, false)
     );
     assert_weights(
         "REINFORCE",
-        (&weights(&learner).0, &weights(&learner).1),
+        &learner,
         (
             [0.2, -0.0625, -0.0625, 0.0, -0.2, 0.0625, 0.0625, 0.0],
             [1.3, 0.6875, 0.4375, 4.0],
@@ -188,35 +189,26 @@ fn one_reinforce_episode() {
 }
 
 /// REINFORCE cut by the time limit in s1 completes the return with γ·v(s1):
-/// G0 = 1 + 0.5·0.75 = 1.375, δ = 0.375; w0 += 0.3·0.375 = 0.1125; θ(·, f0) += ±0.4·0.375/2.
+/// G0 = 1 + 0.5·0.75 = 1.375, δ = 0.375, the same update as [`FIRST_STEP`].
 #[test]
 fn reinforce_bootstraps_on_truncation() {
     let (mut theta, mut w) = ([0.0f32; 8], W0);
-    let mut learner =
-        Reinforce::<u8, _, 8>::new(reinforce_config(), ChainFeatures, 2, &mut theta, &mut w)
-            .unwrap();
-    let stats = learner
-        .train_episode(&Chain { limit: 1 }, &mut actions())
-        .unwrap();
+    let mut learner = reinforce(&mut theta, &mut w);
+    let stats = episode(&mut learner, 1);
     assert_eq!((stats.length, stats.truncated), (1, true));
-    assert_weights(
-        "REINFORCE, truncated",
-        (&weights(&learner).0, &weights(&learner).1),
-        (
-            [0.075, 0.0, 0.0, 0.0, -0.075, 0.0, 0.0, 0.0],
-            [1.1125, 0.5, 0.25, 4.0],
-        ),
-    );
+    assert_weights("REINFORCE, truncated", &learner, FIRST_STEP);
 }
 
-fn actor_critic_config() -> ActorCriticConfig {
-    ActorCriticConfig {
+fn actor_critic<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> ActorCritic<'w, ChainFeatures> {
+    let config = ActorCriticConfig {
         gamma: GAMMA,
         alpha_policy: ALPHA_POLICY,
         alpha_value: ALPHA_VALUE,
         entropy: 0.0,
         schedule: Schedule::Constant,
-    }
+        entropy_schedule: Schedule::Constant,
+    };
+    ActorCritic::new::<u8>(config, ChainFeatures, 2, theta, w).unwrap()
 }
 
 /// One-step Actor-Critic over the episode s0 → s1 → T.
@@ -226,7 +218,7 @@ fn actor_critic_config() -> ActorCriticConfig {
 /// Step 2 (I = γ = 0.5): δ = 2 − v(s1) = 1.25 (terminal: no γ·v(T) = 2);
 ///                 w1, w2 += 0.3/2·1.25 = 0.1875; θ(·, f1/f2) += 0.4/2 · 0.5 · 1.25 · (1[b = 1] − ½)
 ///                 = ∓0.0625.
-const ACTOR_CRITIC_EPISODE: (Theta, [f32; 4]) = (
+const ACTOR_CRITIC_EPISODE: Weights = (
     [0.075, -0.0625, -0.0625, 0.0, -0.075, 0.0625, 0.0625, 0.0],
     [1.1125, 0.6875, 0.4375, 4.0],
 );
@@ -234,55 +226,30 @@ const ACTOR_CRITIC_EPISODE: (Theta, [f32; 4]) = (
 #[test]
 fn one_step_actor_critic_by_hand() {
     let (mut theta, mut w) = ([0.0f32; 8], W0);
-    let mut ac =
-        ActorCritic::new::<u8>(actor_critic_config(), ChainFeatures, 2, &mut theta, &mut w)
-            .unwrap();
+    let mut ac = actor_critic(&mut theta, &mut w);
     ac.begin_episode();
     ac.update(&S0, 0, 1.0, &S1, Ending::Continues);
+    assert_weights("AC, step 1", &ac, FIRST_STEP);
     ac.update(&S1, 1, 2.0, &T, Ending::Terminated);
-    let (theta, w) = weights(&ac);
-    assert_weights("AC, update", (&theta, &w), ACTOR_CRITIC_EPISODE);
+    assert_weights("AC, step 2", &ac, ACTOR_CRITIC_EPISODE);
 }
 
 /// The episode loop passes the right ending: the same episode by `train_episode` gives the
-/// same weights.
+/// same weights, and cut by the time limit in s1 it bootstraps from v(s1) as in step 1.
 #[test]
-fn one_step_actor_critic_episode_by_hand() {
+fn one_step_actor_critic_episodes_by_hand() {
     let (mut theta, mut w) = ([0.0f32; 8], W0);
-    let mut ac =
-        ActorCritic::new::<u8>(actor_critic_config(), ChainFeatures, 2, &mut theta, &mut w)
-            .unwrap();
-    ac.train_episode(&Chain { limit: 10 }, &mut actions())
-        .unwrap();
-    let (theta, w) = weights(&ac);
-    assert_weights("AC, episode", (&theta, &w), ACTOR_CRITIC_EPISODE);
+    let mut ac = actor_critic(&mut theta, &mut w);
+    assert!(!episode(&mut ac, 10).truncated);
+    assert_weights("AC, episode", &ac, ACTOR_CRITIC_EPISODE);
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let mut ac = actor_critic(&mut theta, &mut w);
+    assert!(episode(&mut ac, 1).truncated);
+    assert_weights("AC, truncated", &ac, FIRST_STEP);
 }
 
-/// Cut by the time limit in s1 (its first step only): s1 has a future, so δ = 1 + γ·v(s1) −
-/// v(s0) = 0.375 as in the first step above.
-#[test]
-fn one_step_actor_critic_bootstraps_on_truncation() {
-    let (mut theta, mut w) = ([0.0f32; 8], W0);
-    let mut ac =
-        ActorCritic::new::<u8>(actor_critic_config(), ChainFeatures, 2, &mut theta, &mut w)
-            .unwrap();
-    let stats = ac
-        .train_episode(&Chain { limit: 1 }, &mut actions())
-        .unwrap();
-    assert!(stats.truncated);
-    let (theta, w) = weights(&ac);
-    assert_weights(
-        "AC, truncated",
-        (&theta, &w),
-        (
-            [0.075, 0.0, 0.0, 0.0, -0.075, 0.0, 0.0, 0.0],
-            [1.1125, 0.5, 0.25, 4.0],
-        ),
-    );
-}
-
-fn lambda_config() -> ActorCriticLambdaConfig {
-    ActorCriticLambdaConfig {
+fn lambda<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> ActorCriticLambda<'w, ChainFeatures, 8> {
+    let config = ActorCriticLambdaConfig {
         gamma: GAMMA,
         alpha_policy: ALPHA_POLICY,
         alpha_value: ALPHA_VALUE,
@@ -290,7 +257,9 @@ fn lambda_config() -> ActorCriticLambdaConfig {
         trace_threshold: 0.0,
         entropy: 0.0,
         schedule: Schedule::Constant,
-    }
+        entropy_schedule: Schedule::Constant,
+    };
+    ActorCriticLambda::new::<u8>(config, ChainFeatures, 2, theta, w).unwrap()
 }
 
 /// AC(λ) with λ = 0.5 (so γλ = 0.25) over s0 → s1 → T.
@@ -308,25 +277,14 @@ fn lambda_config() -> ActorCriticLambdaConfig {
 #[test]
 fn one_actor_critic_lambda_step_by_hand() {
     let (mut theta, mut w) = ([0.0f32; 8], W0);
-    let mut ac =
-        ActorCriticLambda::<_, 8>::new::<u8>(lambda_config(), ChainFeatures, 2, &mut theta, &mut w)
-            .unwrap();
+    let mut ac = lambda(&mut theta, &mut w);
     ac.begin_episode();
     ac.update(&S0, 0, 1.0, &S1, Ending::Continues);
-    let (theta, w) = weights(&ac);
-    assert_weights(
-        "AC(λ), step 1",
-        (&theta, &w),
-        (
-            [0.075, 0.0, 0.0, 0.0, -0.075, 0.0, 0.0, 0.0],
-            [1.1125, 0.5, 0.25, 4.0],
-        ),
-    );
+    assert_weights("AC(λ), step 1", &ac, FIRST_STEP);
     ac.update(&S1, 1, 2.0, &T, Ending::Terminated);
-    let (theta, w) = weights(&ac);
     assert_weights(
         "AC(λ), step 2",
-        (&theta, &w),
+        &ac,
         (
             [
                 0.10625, -0.0625, -0.0625, 0.0, -0.10625, 0.0625, 0.0625, 0.0,
@@ -348,20 +306,7 @@ fn one_actor_critic_lambda_step_by_hand() {
 #[test]
 fn actor_critic_lambda_bootstraps_on_truncation() {
     let (mut theta, mut w) = ([0.0f32; 8], W0);
-    let mut ac =
-        ActorCriticLambda::<_, 8>::new::<u8>(lambda_config(), ChainFeatures, 2, &mut theta, &mut w)
-            .unwrap();
-    let stats = ac
-        .train_episode(&Chain { limit: 1 }, &mut actions())
-        .unwrap();
-    assert!(stats.truncated);
-    let (theta, w) = weights(&ac);
-    assert_weights(
-        "AC(λ), truncated",
-        (&theta, &w),
-        (
-            [0.075, 0.0, 0.0, 0.0, -0.075, 0.0, 0.0, 0.0],
-            [1.1125, 0.5, 0.25, 4.0],
-        ),
-    );
+    let mut ac = lambda(&mut theta, &mut w);
+    assert!(episode(&mut ac, 1).truncated);
+    assert_weights("AC(λ), truncated", &ac, FIRST_STEP);
 }

@@ -323,7 +323,7 @@ proptest! {
         let (mut theta, mut w) = (theta, w);
         let config = ActorCriticLambdaConfig {
             gamma: 0.9, alpha_policy: alpha, alpha_value: alpha, lambda,
-            trace_threshold: 0.0, entropy: 0.5, schedule: tinyrl::policy::Schedule::Constant,
+            trace_threshold: 0.0, entropy: 0.5, schedule: tinyrl::policy::Schedule::Constant, entropy_schedule: tinyrl::policy::Schedule::Constant,
         };
         let features = OneHot::new(&GRIDWORLD);
         let mut learner = ActorCriticLambda::<_, 8>::new(config, features, 4, &mut theta, &mut w).unwrap();

@@ -110,6 +110,10 @@ pub struct Args {
     /// 0.5/500 [default: constant].
     #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
     pub decay: Option<Schedule>,
+    /// Entropy decay: β times FACTOR in (0, 1] after every EVERY episodes, on top of --decay
+    /// [default: below].
+    #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
+    pub entropy_decay: Option<Schedule>,
     /// Acrobot: number of offset tilings, 1 to 32 [default: 8].
     #[arg(long, value_name = "T")]
     pub tilings: Option<u32>,
@@ -179,6 +183,8 @@ pub struct Settings {
     /// REINFORCE's normalise rate; `Some` exactly for [`Algo::Reinforce`].
     pub normalise: Option<f64>,
     pub schedule: Schedule,
+    /// How β decays over episodes.
+    pub entropy_schedule: Schedule,
     /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
     pub tiles: Option<TileCoder>,
     /// Acrobot: evaluation episodes of each policy.
@@ -212,24 +218,26 @@ impl Settings {
                     $lambda,
                     $c.entropy,
                     $c.schedule,
+                    $c.entropy_schedule,
                 )
             };
         }
         let normalise = (algo == Algo::Reinforce).then(|| ReinforceConfig::for_env(env).normalise);
-        let (gamma, alpha_policy, alpha_value, lambda, entropy, schedule) = match algo {
-            Algo::Reinforce => {
-                let c = ReinforceConfig::for_env(env);
-                shared!(c, None)
-            }
-            Algo::ActorCritic => {
-                let c = ActorCriticConfig::for_env(env);
-                shared!(c, None)
-            }
-            Algo::ActorCriticLambda => {
-                let c = ActorCriticLambdaConfig::for_env(env);
-                shared!(c, Some(c.lambda))
-            }
-        };
+        let (gamma, alpha_policy, alpha_value, lambda, entropy, schedule, entropy_schedule) =
+            match algo {
+                Algo::Reinforce => {
+                    let c = ReinforceConfig::for_env(env);
+                    shared!(c, None)
+                }
+                Algo::ActorCritic => {
+                    let c = ActorCriticConfig::for_env(env);
+                    shared!(c, None)
+                }
+                Algo::ActorCriticLambda => {
+                    let c = ActorCriticLambdaConfig::for_env(env);
+                    shared!(c, Some(c.lambda))
+                }
+            };
         let episodes = match (env.grid(), algo) {
             (Some(_), _) => 2000,
             (None, Algo::Reinforce) => 1000,
@@ -247,6 +255,7 @@ impl Settings {
             entropy,
             normalise,
             schedule,
+            entropy_schedule,
             tiles: env.grid().is_none().then_some(TileCoder::acrobot()),
             eval: 100,
         }
@@ -296,6 +305,7 @@ impl Settings {
         s.entropy = args.entropy.unwrap_or(s.entropy);
         s.normalise = args.normalise.or(s.normalise);
         s.schedule = args.decay.unwrap_or(s.schedule);
+        s.entropy_schedule = args.entropy_decay.unwrap_or(s.entropy_schedule);
         if let Some(coder) = s.tiles {
             let default = coder.shape();
             let shape = TileShape {
@@ -356,12 +366,13 @@ impl Settings {
     }
 
     fn config(&self) -> Result<Config, UsageError> {
-        let (gamma, alpha_policy, alpha_value, entropy, schedule) = (
+        let (gamma, alpha_policy, alpha_value, entropy, schedule, entropy_schedule) = (
             self.gamma,
             self.alpha_policy,
             self.alpha_value,
             self.entropy,
             self.schedule,
+            self.entropy_schedule,
         );
         let config = match self.algo {
             Algo::Reinforce => Config::Reinforce(ReinforceConfig {
@@ -370,6 +381,7 @@ impl Settings {
                 alpha_value,
                 entropy,
                 schedule,
+                entropy_schedule,
                 normalise: self.normalise.unwrap_or(0.0),
             }),
             Algo::ActorCritic => Config::ActorCritic(ActorCriticConfig {
@@ -378,6 +390,7 @@ impl Settings {
                 alpha_value,
                 entropy,
                 schedule,
+                entropy_schedule,
             }),
             Algo::ActorCriticLambda => {
                 let defaults = ActorCriticLambdaConfig::for_env(self.env);
@@ -388,6 +401,7 @@ impl Settings {
                     lambda: self.lambda.unwrap_or(defaults.lambda),
                     entropy,
                     schedule,
+                    entropy_schedule,
                     ..defaults
                 })
             }
@@ -411,6 +425,9 @@ impl Settings {
             let _ = write!(text, ", λ {lambda}");
         }
         let _ = write!(text, ", β {}", self.entropy);
+        if let Schedule::StepDecay { factor, every } = self.entropy_schedule {
+            let _ = write!(text, " × {factor} every {every} episodes");
+        }
         if let Some(rate) = self.normalise.filter(|&r| r > 0.0) {
             let _ = write!(text, ", δ normalised at rate {rate}");
         }
@@ -448,11 +465,12 @@ impl Settings {
         if let Some(rate) = self.normalise {
             s.insert("normalise".into(), json!(rate));
         }
-        let decay = match self.schedule {
+        let decay = |schedule| match schedule {
             Schedule::Constant => Value::Null,
             Schedule::StepDecay { factor, every } => json!({ "factor": factor, "every": every }),
         };
-        s.insert("decay".into(), decay);
+        s.insert("decay".into(), decay(self.schedule));
+        s.insert("entropy_decay".into(), decay(self.entropy_schedule));
         if let Some(coder) = self.tiles {
             let shape = coder.shape();
             s.insert("tilings".into(), json!(shape.tilings));
@@ -1127,17 +1145,21 @@ pub fn defaults_help() -> String {
     );
     let _ = writeln!(
         text,
-        "  {:<24}{:<21}{:>7}{:>8}{:>7}{:>5}{:>5}{:>6}{:>10}",
-        "env", "algo", "gamma", "a_pol", "a_val", "lam", "beta", "norm", "episodes"
+        "  {:<24}{:<21}{:>7}{:>8}{:>7}{:>5}{:>5}{:>10}{:>6}{:>10}",
+        "env", "algo", "gamma", "a_pol", "a_val", "lam", "beta", "beta_dec", "norm", "episodes"
     );
     for env in EnvId::ALL {
         for algo in Algo::ALL {
             let s = Settings::defaults(env, algo);
             let lambda = s.lambda.map_or_else(|| "-".into(), |l| l.to_string());
             let normalise = s.normalise.map_or_else(|| "-".into(), |r| r.to_string());
+            let entropy_decay = match s.entropy_schedule {
+                Schedule::Constant => "-".into(),
+                Schedule::StepDecay { factor, every } => format!("{factor}/{every}"),
+            };
             let _ = writeln!(
                 text,
-                "  {:<24}{:<21}{:>7}{:>8}{:>7}{:>5}{:>5}{:>6}{:>10}",
+                "  {:<24}{:<21}{:>7}{:>8}{:>7}{:>5}{:>5}{:>10}{:>6}{:>10}",
                 env.name(),
                 algo.name(),
                 s.gamma,
@@ -1145,6 +1167,7 @@ pub fn defaults_help() -> String {
                 s.alpha_value,
                 lambda,
                 s.entropy,
+                entropy_decay,
                 normalise,
                 s.episodes
             );
@@ -1153,7 +1176,8 @@ pub fn defaults_help() -> String {
     let tiles = TileShape::ACROBOT;
     let _ = write!(
         text,
-        "Step sizes are constant by default. Acrobot is tile-coded with {} tilings × {} tiles per \
+        "Step sizes are constant by default; beta_dec 0.5/250 halves β every 250 episodes \
+         (--entropy-decay). Acrobot is tile-coded with {} tilings × {} tiles per \
          dimension hashed into {} entries (angles over [-pi, pi], wrapping; velocities over \
          ±{}pi and ±{}pi, faster ones in the end tiles; `--velocity-span 4,9` tiles the clip ranges) \
          and evaluated over 100 episodes per policy. Grid \
