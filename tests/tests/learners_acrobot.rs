@@ -1,15 +1,16 @@
-//! Acrobot learning thresholds of issue 4 (γ = 1, default hyperparameters and tile coding),
-//! checked on exactly what `tinyrl train --env acrobot --json` prints: the command runs
-//! in-process, with its own training and evaluation streams (5 runs, 100 evaluation episodes of
-//! each policy), on base seeds 0 and 1.
+//! Acrobot learning thresholds (γ = 1, default hyperparameters and tile coding), checked on
+//! exactly what `tinyrl train --env acrobot --json` prints: the command runs in-process, with
+//! its own training and evaluation streams (5 runs, 100 evaluation episodes of each policy), on
+//! ten base seeds in parallel (the defaults were tuned on others).
 //!
 //! These train for millions of steps; the workspace's `[profile.test]` optimises them
 //! (`cargo test -p tinyrl-tests --test learners_acrobot`).
 
+use rayon::prelude::*;
 use serde_json::Value;
 use tinyrl_tests::json;
 
-const SEEDS: [u64; 2] = [0, 1];
+const SEEDS: std::ops::Range<u64> = 0..10;
 
 /// `tinyrl train --algo ALGO --env acrobot --episodes N --seed S --json`.
 fn train(algo: &str, episodes: u32, seed: u64) -> Value {
@@ -50,14 +51,37 @@ fn greedy_runs(report: &Value) -> Vec<f64> {
         .collect()
 }
 
+/// Runs `check` on the report of `algo` after `episodes` for every base seed in parallel;
+/// fails naming each base seed whose report fails it.
+fn on_every_seed(algo: &str, episodes: u32, check: impl Fn(&Value) -> Result<(), String> + Sync) {
+    let failures: Vec<String> = SEEDS
+        .into_par_iter()
+        .filter_map(|seed| {
+            let report = train(algo, episodes, seed);
+            assert_eq!(report["runs"].as_array().unwrap().len(), 5);
+            check(&report).err().map(|e| format!("seed {seed}: {e}"))
+        })
+        .collect();
+    assert!(
+        failures.is_empty(),
+        "{algo}, {episodes} episodes:\n{}",
+        failures.join("\n")
+    );
+}
+
 /// Checks the greedy median of `algo` after `episodes` against `threshold` on every base seed.
 fn median_at_least(algo: &str, episodes: u32, threshold: f64) {
-    for seed in SEEDS {
-        let report = train(algo, episodes, seed);
-        assert_eq!(report["runs"].as_array().unwrap().len(), 5);
-        let median = greedy_median(&report);
-        assert!(median >= threshold, "seed {seed}: {median} < {threshold}");
-    }
+    on_every_seed(algo, episodes, |report| {
+        let median = greedy_median(report);
+        if median >= threshold {
+            Ok(())
+        } else {
+            Err(format!(
+                "median {median} < {threshold}, runs {:?}",
+                greedy_runs(report)
+            ))
+        }
+    });
 }
 
 #[test]
@@ -75,11 +99,15 @@ fn one_step_actor_critic_500_episodes() {
     median_at_least("actor-critic", 500, -90.0);
 }
 
+/// Every run, not only the median: REINFORCE's worst run after 1000 episodes.
 #[test]
-fn reinforce_1000_episodes_every_seed() {
-    for seed in SEEDS {
-        let report = train("reinforce", 1000, seed);
-        let runs = greedy_runs(&report);
-        assert!(runs.iter().all(|&r| r >= -150.0), "seed {seed}: {runs:?}");
-    }
+fn reinforce_1000_episodes_every_run() {
+    on_every_seed("reinforce", 1000, |report| {
+        let runs = greedy_runs(report);
+        if runs.iter().all(|&r| r >= -120.0) {
+            Ok(())
+        } else {
+            Err(format!("a run below -120: {runs:?}"))
+        }
+    });
 }

@@ -1,5 +1,6 @@
 //! Value iteration and exact policy evaluation against an independent oracle (a dense linear
-//! solve of the Bellman expectation equation) and against published values.
+//! solve of the Bellman expectation equation) and against reference values, each labelled with
+//! its source (one published, the others from this solver or a closed form).
 
 use tinyrl::env::{
     CAT_MONSTERS, CLIFF_WALKING, CLIFF_WALKING_TERMINAL, EnvId, GRIDWORLD, GridWorld,
@@ -164,24 +165,38 @@ fn uniform_policy_evaluation_matches_exact_solve() {
     }
 }
 
-/// Published values of V*(start) (the issues quote them; the 687-Gridworld one at γ = 0.9 is
-/// the course's). Cliff Walking's is also −(1 − 0.9¹³)/(1 − 0.9): thirteen steps of −1 along
-/// the top of the cliff.
+/// V*(start) against values from outside the solver under test, each labelled with where it
+/// comes from. Only the first is published; the others pin the solution so a change shows.
 #[test]
-fn published_start_values() {
-    let cases: [(&GridWorld, f64, f64); 4] = [
-        (&GRIDWORLD, 0.9, 4.0187),
-        (&GRIDWORLD, 0.95, 6.3930),
-        (&CAT_MONSTERS, 0.925, 2.6639),
-        (&CLIFF_WALKING, 0.9, -7.4581),
+fn reference_start_values() {
+    let cases: [(&GridWorld, f64, f64, &str); 4] = [
+        (&GRIDWORLD, 0.9, 4.0187, "published by the CS 687 course"),
+        (
+            &GRIDWORLD,
+            0.95,
+            6.3930,
+            "not published: value iteration here, agreeing with the dense solve above",
+        ),
+        (
+            &CAT_MONSTERS,
+            0.925,
+            2.6639,
+            "not published: value iteration here, agreeing with the dense solve above",
+        ),
+        (
+            &CLIFF_WALKING,
+            0.9,
+            -7.4581,
+            "closed form: −(1 − 0.9¹³)/(1 − 0.9), thirteen steps of −1 along the cliff",
+        ),
     ];
-    for (world, gamma, published) in cases {
+    for (world, gamma, reference, source) in cases {
         let (v, _) = solve(world, gamma);
         let start = v[world.start_index()];
-        println!("γ={gamma}: V*(start) = {start:.6} (published {published})");
+        println!("γ={gamma}: V*(start) = {start:.6} (reference {reference}, {source})");
         assert!(
-            (start - published).abs() <= 1e-4,
-            "γ={gamma}: V*(start) = {start}, published {published}"
+            (start - reference).abs() <= 1e-4,
+            "γ={gamma}: V*(start) = {start}, reference {reference} ({source})"
         );
     }
     let (v, _) = solve(&CLIFF_WALKING, 0.9);
