@@ -1145,7 +1145,7 @@ pub fn defaults_help() -> String {
     );
     let _ = writeln!(
         text,
-        "  {:<24}{:<21}{:>7}{:>8}{:>7}{:>5}{:>5}{:>10}{:>6}{:>10}",
+        "  {:<23}{:<20}{:>6}{:>6}{:>6}{:>5}{:>5}{:>9}{:>5}{:>9}",
         "env", "algo", "gamma", "a_pol", "a_val", "lam", "beta", "beta_dec", "norm", "episodes"
     );
     for env in EnvId::ALL {
@@ -1159,7 +1159,7 @@ pub fn defaults_help() -> String {
             };
             let _ = writeln!(
                 text,
-                "  {:<24}{:<21}{:>7}{:>8}{:>7}{:>5}{:>5}{:>10}{:>6}{:>10}",
+                "  {:<23}{:<20}{:>6}{:>6}{:>6}{:>5}{:>5}{:>9}{:>5}{:>9}",
                 env.name(),
                 algo.name(),
                 s.gamma,
