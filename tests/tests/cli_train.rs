@@ -202,7 +202,7 @@ fn whether_the_greedy_policy_ends_everywhere_agrees_with_walking_it() {
 }
 
 #[test]
-fn acrobot_reports_evaluation_returns_in_range() {
+fn acrobot_reports_means_over_exactly_the_eval_episodes() {
     let report = json(&[
         "train",
         "--algo",
@@ -242,9 +242,18 @@ fn acrobot_reports_evaluation_returns_in_range() {
     for run in runs {
         assert!(run.get("policy").is_none());
         for key in ["eval_mean_return_stochastic", "eval_mean_return_greedy"] {
-            // Acrobot returns are −1 per step over at most 500 steps.
+            // Each Acrobot return is a whole number (−1 per step, 0 on the terminating step),
+            // so a mean over exactly `--eval 4` of them is a whole number of quarters; a mean
+            // over any other count (the default 100, say) of four episodes is not, except by
+            // a coincidence these seeds do not hit.
             let r = run[key].as_f64().unwrap();
-            assert!((-500.0..=0.0).contains(&r), "{key} {r}");
+            let quarters = r * 4.0;
+            assert_eq!(
+                quarters,
+                quarters.round(),
+                "{key} {r}: not a mean of 4 returns"
+            );
+            assert!((-500.0..=-1.0).contains(&r), "{key} {r}");
         }
         greedy.push(run["eval_mean_return_greedy"].as_f64().unwrap());
     }
@@ -414,6 +423,8 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
         (&["--decay", "2/10"], "decay factor 2"),
         (&["--decay", "0.5/0"], "every 0"),
         (&["--decay", "x/y"], "'x/y'"),
+        (&["--entropy-decay", "0/250"], "decay factor 0"),
+        (&["--entropy-decay", "0.5"], "'0.5'"),
         (&["--eval", "0"], "0"),
         (&["--episodes", "0"], "0"),
         (&["--velocity-span", "0,5"], "0 is out of range"),
@@ -515,11 +526,16 @@ fn help_documents_the_defaults_of_every_environment() {
     let (code, text, _) = tinyrl(&["train", "--help"]);
     assert_eq!(code, 0);
     assert!(text.contains("Defaults"), "{text}");
-    for line in [
-        "gridworld               actor-critic",
-        "acrobot                 actor-critic-lambda",
-        "cliff-walking           reinforce",
-    ] {
-        assert!(text.contains(line), "{line} missing:\n{text}");
-    }
+    // One row per (environment, algorithm): its fields, e.g. the β decay of AC(λ) on Cat vs
+    // Monsters (0.5/400) and the lack of one on Acrobot.
+    let row = |env: &str, algo: &str| -> Vec<String> {
+        text.lines()
+            .map(|l| l.split_whitespace().map(String::from).collect::<Vec<_>>())
+            .find(|f| f.len() == 10 && f[0] == env && f[1] == algo)
+            .unwrap_or_else(|| panic!("no row for {env} {algo}:\n{text}"))
+    };
+    assert_eq!(row("cat-monsters", "actor-critic-lambda")[7], "0.5/400");
+    assert_eq!(row("acrobot", "actor-critic-lambda")[7], "-");
+    assert_eq!(row("cliff-walking", "reinforce")[8], "0.03");
+    assert_eq!(row("gridworld", "actor-critic")[9], "2000");
 }
