@@ -12,31 +12,45 @@
 //!
 //! The final action is the most-visited root action.
 //!
-//! ## A closed-loop tree
+//! ## A closed-loop tree with explicit edges
 //!
-//! A node is a *state*, reached from its parent by an action and a sampled outcome. Children of
-//! one action are keyed by the sampled next state, so a stochastic transition grows one child
-//! per outcome seen and the statistics of an action are the visit-weighted mix of its outcomes
-//! (its chance node). An open-loop tree that stores one state per action is wrong under
-//! randomness; this one is exact for the grid worlds and costs nothing for deterministic
-//! Acrobot.
+//! A node is a *state*. Each of its actions is an [`Edge`] stored inline in the node: the
+//! action's visits, its value and the list of outcomes (child nodes) sampled from it, keyed by
+//! the next state. A stochastic transition grows one child per outcome seen, so the edge is
+//! the action's chance node; an open-loop tree that stores one state per action is wrong
+//! under randomness. Selection reads the edges directly and never walks outcome lists.
 //!
 //! ## Memory
 //!
 //! The tree lives in a [`Tree`] over a `&mut [Node<S>]` the caller owns (a `static` array on
-//! a microcontroller, a `Vec` on a host). One iteration adds at most one node. When the pool
-//! is full the search keeps running on the tree it has (rollouts still start from the new
-//! outcome, it is just not stored) and the [`SearchResult`] says `pool_limited`. Any capacity
-//! ≥ 1 works. A node is first-child/next-sibling linked with `u32` indices and `f32`
-//! statistics: **24 bytes** for a grid world's 2-byte [`Cell`](crate::env::Cell), **56
-//! bytes** for [`AcrobotState`](crate::env::AcrobotState) (four `f64`).
+//! a microcontroller, a `Vec` on a host). One iteration adds at most one node. A full pool is
+//! an ordinary regime, chosen by [`Settings::when_full`]:
+//!
+//! - [`WhenFull::Keep`]: the tree stops growing. An iteration that reaches an outcome with no
+//!   room still evaluates it and counts it for the edge that sampled it, so the frontier's
+//!   statistics keep accumulating; with a pool of one node the search is exactly UCB1 (or
+//!   PUCT) over the root's actions.
+//! - [`WhenFull::Recycle`]: memory-bounded MCTS (Powley, Cowling and Whitehouse, AIIDE 2017).
+//!   Nodes sit on a least-recently-visited list; a full pool reclaims the least recently
+//!   visited leaf that is not on the current path, so the tree keeps growing where the search
+//!   goes.
+//!
+//! Any capacity ≥ 1 works, and the [`SearchResult`] says `pool_limited` and how many nodes
+//! were `recycled`. A node holds its state, [`MAX_ACTIONS`] edges (visits `u32`, value `f32`,
+//! first outcome `u32`) and its own links and statistics: **80 bytes** for a grid world's
+//! 2-byte [`Cell`], **112 bytes** for [`AcrobotState`](crate::env::AcrobotState) (four `f64`).
+//!
+//! With a transposition table ([`Tree::with_transpositions`]) there is one node per *state*,
+//! not per path: the table maps a state to its node and every path through the state shares
+//! its edges. The memory a search needs then follows the states it visits — at most 48 nodes
+//! for the grid worlds here.
 //!
 //! ## Beyond the study, each one option
 //!
 //! - [`Settings::normalize`]: UCT on values rescaled to `[0, 1]` by the smallest and largest
 //!   action value seen in the tree, so one `c` works whether returns span 1 or 100;
 //! - **tree reuse**: [`Tree::advance`] re-roots on the taken action and the observed next
-//!   state, compacting that subtree to the front of the pool;
+//!   state and frees everything else;
 //! - a pluggable leaf [`Evaluator`]: [`RandomRollout`] (the study) or any [`Heuristic`]
 //!   function of the state, such as Acrobot's energy, or a learned value function;
 //! - a pluggable [`Prior`]: with one, selection is PUCT, `Q + c·P(a)·sqrt(N)/(1 + n)`;
@@ -49,42 +63,43 @@
 //!
 //! ```
 //! use tinyrl::env::{Cell, Environment, GRIDWORLD};
-//! use tinyrl::mcts::{Mcts, Node, Settings, Tree};
+//! use tinyrl::mcts::{Mcts, Node, Settings, Tree, WhenFull};
 //!
-//! let settings = Settings { budget: 2000, depth: 50, ..Settings::default() };
+//! let settings = Settings { budget: 2000, depth: 50, when_full: WhenFull::Recycle, ..Settings::default() };
 //! let mcts = Mcts::new(&GRIDWORLD, settings)?;
-//! let mut pool = [Node::vacant(Cell::new(0, 0)); 2048]; // caller-owned storage
+//! let mut pool = [Node::vacant(Cell::new(0, 0)); 256]; // caller-owned storage
 //! let mut tree = Tree::new(&mut pool, GRIDWORLD.start_cell())?;
 //! let mut rng = tinyrl::rng::seeded(1);
 //! let result = mcts.search(&mut tree, &mut rng)?;
 //! assert!(result.action < GRIDWORLD.num_actions());
-//! assert!(result.nodes_used <= 2048);
+//! assert!(result.pool_limited && result.recycled > 0 && result.nodes_used == 256);
 //! # Ok::<(), Box<dyn core::error::Error>>(())
 //! ```
 
-use crate::env::{Environment, GridWorld, StepError};
+use crate::env::{Cell, Environment, GridWorld, StepError};
 use crate::model::TabularModel;
 use crate::rng;
 use core::fmt;
 use rand_core::RngCore;
 
-/// The most actions an environment may have for the search (per-action statistics are
-/// gathered in fixed arrays of this size).
-pub const MAX_ACTIONS: usize = 8;
+/// The most actions an environment may have for the search. Every node stores this many
+/// edges inline, so it is kept at what the environments here need (4 for the grids, 3 for
+/// Acrobot): each extra action costs 12 bytes in every node.
+pub const MAX_ACTIONS: usize = 4;
 
 /// The deepest path the tree itself grows. Beyond it an iteration stops descending and the
 /// leaf evaluator covers the rest of the depth limit, so the path buffer lives on the stack
-/// (256 × 8 bytes) instead of in every node as a parent link.
+/// (256 × 16 bytes).
 pub const MAX_TREE_DEPTH: usize = 256;
 
 /// No node (an end of a link list).
 const NONE: u32 = u32::MAX;
-/// The largest usable pool: compaction encodes `index·2 + field` in a `u32`.
-const MAX_NODES: usize = (u32::MAX >> 1) as usize;
+/// The largest usable pool: every index below [`NONE`].
+const MAX_NODES: usize = NONE as usize;
 /// Node flag: the state is terminal.
 const TERMINAL: u8 = 1;
-/// Node flag: kept by a re-root in progress.
-const MARK: u8 = 2;
+/// Node flag: the slot is on the free list.
+const FREE: u8 = 2;
 
 /// Why a search refused to run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -144,15 +159,27 @@ pub enum Backup {
     /// The study's: every node's value is the mean of the discounted returns through it.
     #[default]
     MonteCarlo,
-    /// MaxUCT / DP-UCT: a node's value is the best tried action's value; an action's value is
-    /// the expectation over its outcomes seen so far (the mean of rollouts only at leaves).
+    /// MaxUCT / DP-UCT: a node's value is the best action's value once every action has been
+    /// tried (the mean of its returns before); an action's value is the expectation over its
+    /// outcomes seen so far (the mean of its returns while it has none stored).
     Bellman,
+}
+
+/// What the search does when it wants a new node and the pool is full.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum WhenFull {
+    /// The tree stops growing; iterations end at its frontier and still count there.
+    #[default]
+    Keep,
+    /// The least recently visited leaf off the current path gives its slot to the new node
+    /// (memory-bounded MCTS, Powley, Cowling and Whitehouse, 2017).
+    Recycle,
 }
 
 /// The search's hyperparameters, in one place (CleanRL style).
 ///
 /// [`Settings::default`] is the study's 687-Gridworld setting: budget 10 000, depth 200,
-/// c = 2, γ = 0.99, no normalisation, Monte Carlo backups.
+/// c = 2, γ = 0.99, no normalisation, Monte Carlo backups, a full pool kept as it is.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
     /// Iterations per call of [`Mcts::search`] (a continued search adds this many more).
@@ -169,6 +196,8 @@ pub struct Settings {
     pub normalize: bool,
     /// Monte Carlo means (the study) or Bellman backups.
     pub backup: Backup,
+    /// Keep a full tree as it is, or recycle its least recently visited leaves.
+    pub when_full: WhenFull,
 }
 
 impl Default for Settings {
@@ -180,6 +209,7 @@ impl Default for Settings {
             gamma: 0.99,
             normalize: false,
             backup: Backup::MonteCarlo,
+            when_full: WhenFull::Keep,
         }
     }
 }
@@ -215,19 +245,62 @@ impl Settings {
     }
 }
 
-/// One node of the search tree: a state, the action and outcome that led to it, and its
-/// statistics. Build pools with [`Node::vacant`]; the search owns the contents.
+/// One action of a node: its statistics and the outcomes sampled from it.
 ///
-/// Statistics are `f32` (memory; 24 bits of mantissa are far finer than the sampling noise
-/// of any estimate they hold); the arithmetic on them is `f64`.
+/// `f32` statistics (memory; 24 bits of mantissa are far finer than the sampling noise of any
+/// estimate they hold); the arithmetic on them is `f64`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Edge {
+    visits: u32,
+    value: f32,
+    /// The first outcome (child node), or [`NONE`].
+    first: u32,
+}
+
+impl Edge {
+    const UNTRIED: Edge = Edge {
+        visits: 0,
+        value: 0.0,
+        first: NONE,
+    };
+
+    /// Iterations that took this action, stored outcome or not.
+    pub fn visits(&self) -> u32 {
+        self.visits
+    }
+
+    /// The action's value: the mean discounted return through it (Monte Carlo), or its
+    /// Bellman value.
+    pub fn value(&self) -> f64 {
+        f64::from(self.value)
+    }
+
+    /// Records one more return `g` through the action as a running mean.
+    fn add_return(&mut self, g: f64) {
+        self.visits = self.visits.saturating_add(1);
+        let v = f64::from(self.value);
+        self.value = (v + (g - v) / f64::from(self.visits)) as f32;
+    }
+}
+
+/// One node of the search tree: a state, its actions' [`Edge`]s, the links that place it in
+/// the tree, and its own statistics. Build pools with [`Node::vacant`]; the search owns the
+/// contents.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Node<S> {
     state: S,
-    first_child: u32,
-    next_sibling: u32,
+    edges: [Edge; MAX_ACTIONS],
     visits: u32,
     value: f32,
     reward: f32,
+    /// The parent (tree mode; [`NONE`] for the root and in a shared tree).
+    parent: u32,
+    /// The next outcome of the parent's edge, or the next free slot.
+    next: u32,
+    /// Neighbours on the least-recently-visited list: the next more recently visited node
+    /// and the next less recently visited one.
+    newer: u32,
+    older: u32,
     action: u8,
     flags: u8,
 }
@@ -240,16 +313,19 @@ impl<S: Copy> Node<S> {
     /// use tinyrl::env::Cell;
     /// use tinyrl::mcts::Node;
     /// let pool = [Node::vacant(Cell::new(0, 0)); 64];
-    /// assert_eq!(core::mem::size_of_val(&pool[0]), 24);
+    /// assert_eq!(core::mem::size_of_val(&pool[0]), 80);
     /// ```
     pub const fn vacant(state: S) -> Self {
         Self {
             state,
-            first_child: NONE,
-            next_sibling: NONE,
+            edges: [Edge::UNTRIED; MAX_ACTIONS],
             visits: 0,
             value: 0.0,
             reward: 0.0,
+            parent: NONE,
+            next: NONE,
+            newer: NONE,
+            older: NONE,
             action: 0,
             flags: 0,
         }
@@ -270,9 +346,17 @@ impl<S: Copy> Node<S> {
     /// # Ok::<(), tinyrl::mcts::MctsError>(())
     /// ```
     pub const fn zeroed(state: S) -> Self {
+        const ZERO: Edge = Edge {
+            visits: 0,
+            value: 0.0,
+            first: 0,
+        };
         Self {
-            first_child: 0,
-            next_sibling: 0,
+            edges: [ZERO; MAX_ACTIONS],
+            parent: 0,
+            next: 0,
+            newer: 0,
+            older: 0,
             ..Self::vacant(state)
         }
     }
@@ -282,9 +366,15 @@ impl<S: Copy> Node<S> {
         &self.state
     }
 
-    /// The action taken in the parent to get here (0 for the root).
+    /// The action taken in the parent to get here (0 for a first root; meaningless in a
+    /// shared tree, where a node has no single parent).
     pub fn action(&self) -> usize {
         usize::from(self.action)
+    }
+
+    /// The statistics of `action` (`None` past [`MAX_ACTIONS`]).
+    pub fn edge(&self, action: usize) -> Option<&Edge> {
+        self.edges.get(action)
     }
 
     /// Iterations that passed through this node.
@@ -314,31 +404,32 @@ impl<S: Copy> Node<S> {
         let v = f64::from(self.value);
         self.value = (v + (g - v) / f64::from(self.visits)) as f32;
     }
+
+    /// The first stored outcome over all actions, in action order.
+    fn first_child(&self) -> u32 {
+        self.edges
+            .iter()
+            .map(|e| e.first)
+            .find(|&f| f != NONE)
+            .unwrap_or(NONE)
+    }
 }
 
-/// Shared statistics of one state in a transposition table: every node holding the state
-/// reads and writes the same value (see [`Tree::with_transpositions`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// One slot of a transposition table: the node that holds a state (see
+/// [`Tree::with_transpositions`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Entry {
-    visits: u32,
-    value: f32,
+    node: u32,
 }
 
 impl Entry {
     /// An unused entry, for filling tables (usable in `const` context).
-    pub const VACANT: Entry = Entry {
-        visits: 0,
-        value: 0.0,
-    };
+    pub const VACANT: Entry = Entry { node: NONE };
+}
 
-    /// Backups that wrote this state.
-    pub fn visits(&self) -> u32 {
-        self.visits
-    }
-
-    /// The state's shared value.
-    pub fn value(&self) -> f64 {
-        f64::from(self.value)
+impl Default for Entry {
+    fn default() -> Self {
+        Self::VACANT
     }
 }
 
@@ -361,16 +452,28 @@ impl<S> fmt::Debug for Transpositions<'_, S> {
 
 /// A search tree over a caller-owned pool of nodes.
 ///
-/// Slot 0 is always the root; nodes `0..len()` are the tree and the rest of the pool is free.
-/// A `Tree` can be searched again (the search continues), re-rooted with [`Tree::advance`] or
-/// cleared with [`Tree::reset`].
+/// Slots are handed out in order and returned to a free list when a re-root or a recycle
+/// drops their nodes. A `Tree` can be searched again (the search continues), re-rooted with
+/// [`Tree::advance`] or cleared with [`Tree::reset`].
 #[derive(Debug)]
 pub struct Tree<'p, S> {
     pool: &'p mut [Node<S>],
+    root: u32,
+    /// Nodes in use.
     len: u32,
+    /// Slots ever written: `0..high`.
+    high: u32,
+    /// The first free slot below `high`.
+    free: u32,
+    /// Ends of the least-recently-visited list.
+    newest: u32,
+    oldest: u32,
+    /// Iterations through the root since it became the root.
+    iterations: u32,
     /// Smallest and largest action value seen, for [`Settings::normalize`].
     bounds: (f64, f64),
     limited: bool,
+    recycled: u32,
     shared: Option<Transpositions<'p, S>>,
 }
 
@@ -386,21 +489,29 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
         }
         let mut tree = Self {
             pool,
+            root: 0,
             len: 0,
+            high: 0,
+            free: NONE,
+            newest: NONE,
+            oldest: NONE,
+            iterations: 0,
             bounds: (f64::INFINITY, f64::NEG_INFINITY),
             limited: false,
+            recycled: 0,
             shared: None,
         };
         tree.reset(root);
         Ok(tree)
     }
 
-    /// A tree whose nodes share statistics by state through `shared` — for small discrete
-    /// state spaces. Every node reads a state's value from its entry, every backup through a
-    /// node writes it, and a newly added state already in the table takes its value instead
-    /// of a rollout. Under [`Backup::Bellman`] that turns the search into asynchronous value
-    /// iteration along the sampled trajectories (much like RTDP), so what one branch learns
-    /// about a state every branch uses. The table is cleared with the tree.
+    /// A tree with one node per state, found through `shared` — for small discrete state
+    /// spaces. Every path into a state reaches the same node and shares its edges, so the
+    /// pool needs a node per state visited rather than per path, and what one branch learns
+    /// about a state every branch uses. Under [`Backup::Bellman`] with an [`OutcomeModel`]
+    /// that lists outcomes the search becomes asynchronous value iteration along the sampled
+    /// trajectories (much like RTDP). Terminal states and states without a key are never
+    /// stored (an iteration ends there). The table is cleared with the tree.
     ///
     /// # Errors
     ///
@@ -411,12 +522,14 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
     /// use tinyrl::mcts::{Backup, Entry, Mcts, Node, Settings, Transpositions, Tree};
     /// let key = |c: &Cell| GRIDWORLD.index_of(*c);
     /// let mut table = [Entry::VACANT; 23];
-    /// let mut pool = vec![Node::vacant(Cell::new(0, 0)); 2000];
+    /// let mut pool = vec![Node::vacant(Cell::new(0, 0)); 32]; // one node per state is enough
     /// let shared = Transpositions { table: &mut table, key: &key };
     /// let mut tree = Tree::with_transpositions(&mut pool, shared, GRIDWORLD.start_cell())?;
     /// let settings = Settings { budget: 2000, backup: Backup::Bellman, ..Settings::default() };
-    /// let result = Mcts::new(&GRIDWORLD, settings)?.search(&mut tree, &mut tinyrl::rng::seeded(0))?;
+    /// let mcts = Mcts::new(&GRIDWORLD, settings)?.with_model(GRIDWORLD);
+    /// let result = mcts.search(&mut tree, &mut tinyrl::rng::seeded(0))?;
     /// assert!(result.action == 1 || result.action == 2); // right or down, towards the goal
+    /// assert!(!result.pool_limited && result.nodes_used <= 22);
     /// # Ok::<(), tinyrl::mcts::MctsError>(())
     /// ```
     pub fn with_transpositions(
@@ -430,51 +543,50 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
         Ok(tree)
     }
 
-    /// The shared entry of `state`, if the tree has a table and the state a slot in it.
-    fn entry(&self, state: &S) -> Option<Entry> {
+    /// The table slot of `state`, if the tree is shared and the state has one.
+    fn slot(&self, state: &S) -> Option<usize> {
         let shared = self.shared.as_ref()?;
-        shared.table.get((shared.key)(state)?).copied()
+        (shared.key)(state).filter(|&k| k < shared.table.len())
     }
 
-    /// The value of a node: its state's shared value when there is one, else its own.
-    fn value_of(&self, node: &Node<S>) -> f64 {
-        match self.entry(&node.state) {
-            Some(e) if e.visits > 0 => e.value(),
-            _ => node.value(),
+    /// The node holding `state` in a shared tree ([`NONE`] when there is none).
+    fn lookup(&self, state: &S) -> u32 {
+        match (self.slot(state), self.shared.as_ref()) {
+            (Some(k), Some(shared)) => shared.table[k].node,
+            _ => NONE,
         }
     }
 
-    /// Writes `value` as the shared value of `state` (a running mean of returns, or the
-    /// latest Bellman value when `replace`).
-    fn share(&mut self, state: &S, value: f64, replace: bool) {
-        let Some(shared) = self.shared.as_mut() else {
-            return;
-        };
-        if let Some(e) = (shared.key)(state).and_then(|k| shared.table.get_mut(k)) {
-            e.visits = e.visits.saturating_add(1);
-            let v = f64::from(e.value);
-            e.value = if replace {
-                value as f32
-            } else {
-                (v + (value - v) / f64::from(e.visits)) as f32
-            };
+    /// Points the table slot of `state` at `node` (no-op for an unshared tree).
+    fn set_slot(&mut self, state: &S, node: u32) {
+        if let (Some(k), Some(shared)) = (self.slot(state), self.shared.as_mut()) {
+            shared.table[k].node = node;
         }
     }
 
     /// Drops the whole tree and starts again from `root`.
     pub fn reset(&mut self, root: S) {
         self.pool[0] = Node::vacant(root);
-        self.len = 1;
+        (self.root, self.len, self.high, self.free) = (0, 1, 1, NONE);
+        (self.newest, self.oldest) = (0, 0);
         if let Some(shared) = self.shared.as_mut() {
             shared.table.fill(Entry::VACANT);
         }
+        self.set_slot(&root, 0);
+        self.iterations = 0;
         self.bounds = (f64::INFINITY, f64::NEG_INFINITY);
         self.limited = false;
+        self.recycled = 0;
     }
 
     /// The root state.
     pub fn root(&self) -> &S {
-        &self.pool[0].state
+        &self.pool[self.root as usize].state
+    }
+
+    /// The slot of the root node.
+    pub fn root_index(&self) -> usize {
+        self.root as usize
     }
 
     /// Nodes in use.
@@ -487,17 +599,20 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
         self.len <= 1
     }
 
-    /// How many nodes the pool holds (at most 2³¹ − 1 are used).
+    /// How many nodes the pool holds (at most 2³² − 1 are used).
     pub fn capacity(&self) -> usize {
         self.pool.len().min(MAX_NODES)
     }
 
-    /// The nodes in use; index 0 is the root.
-    pub fn nodes(&self) -> &[Node<S>] {
-        &self.pool[..self.len as usize]
+    /// The node in slot `index`, if that slot is in use.
+    pub fn node(&self, index: usize) -> Option<&Node<S>> {
+        self.pool[..self.high as usize]
+            .get(index)
+            .filter(|n| n.flags & FREE == 0)
     }
 
-    /// The indices of the children of node `index` (empty for an index out of range).
+    /// The stored outcomes of node `index`, action by action in the order they were first
+    /// sampled (empty for a slot not in use, and in a shared tree, which keeps no links).
     ///
     /// ```
     /// use tinyrl::env::{Cell, GRIDWORLD};
@@ -506,25 +621,46 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
     /// let mut pool = [Node::vacant(Cell::new(0, 0)); 16];
     /// let mut tree = Tree::new(&mut pool, GRIDWORLD.start_cell())?;
     /// mcts.search(&mut tree, &mut tinyrl::rng::seeded(0))?;
-    /// assert!(tree.children(0).count() >= 4); // every action tried once
+    /// assert!(tree.children(tree.root_index()).count() >= 4); // every action tried once
     /// # Ok::<(), tinyrl::mcts::MctsError>(())
     /// ```
     pub fn children(&self, index: usize) -> impl Iterator<Item = usize> + '_ {
-        let first = self.nodes().get(index).map_or(NONE, |n| n.first_child);
-        core::iter::successors((first != NONE).then_some(first), move |&i| {
-            let next = self.pool[i as usize].next_sibling;
-            (next != NONE).then_some(next)
-        })
-        .map(|i| i as usize)
+        let node = self.node(index);
+        node.into_iter()
+            .flat_map(|n| n.edges.iter())
+            .flat_map(move |e| {
+                core::iter::successors((e.first != NONE).then_some(e.first), move |&i| {
+                    let next = self.pool[i as usize].next;
+                    (next != NONE).then_some(next)
+                })
+            })
+            .map(|i| i as usize)
     }
 
-    /// Re-roots the tree after `action` was taken at the root and `next` observed: the child
-    /// for that outcome becomes the root, its subtree is compacted to the front of the pool
-    /// with every statistic unchanged, and everything else is dropped. Returns whether a
-    /// subtree was kept; when the outcome was never expanded the tree restarts from `next`.
-    ///
-    /// Runs in one pass over the pool and needs no memory beyond the nodes (links are
-    /// rewritten by pointer threading, as in Jonkers' compacting collector).
+    /// The stored outcome `state` of `action` at `node` and the last outcome of that edge
+    /// (where a new one is linked); in a shared tree, the state's node and [`NONE`].
+    fn find(&self, node: u32, action: usize, state: &S) -> (u32, u32) {
+        if self.shared.is_some() {
+            return (self.lookup(state), NONE);
+        }
+        let mut tail = NONE;
+        let mut c = self.pool[node as usize].edges[action].first;
+        while c != NONE {
+            let child = &self.pool[c as usize];
+            if child.state == *state {
+                return (c, tail);
+            }
+            tail = c;
+            c = child.next;
+        }
+        (NONE, tail)
+    }
+
+    /// Re-roots the tree after `action` was taken at the root and `next` observed: the node
+    /// for that outcome becomes the root with its subtree and every statistic unchanged, and
+    /// every other node goes back to the free list (in a shared tree every node stays: its
+    /// statistics belong to its state, not to a path). Returns whether a node was kept; when
+    /// the outcome was never stored the tree restarts from `next`.
     ///
     /// ```
     /// use tinyrl::env::{Acrobot, Environment};
@@ -539,105 +675,239 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
     /// let next = env.step(&start, result.action, &mut rng)?.state;
     /// assert!(tree.advance(result.action, &next));
     /// assert_eq!(tree.root(), &next);
-    /// assert_eq!(tree.nodes()[0].visits(), result.visits[result.action]);
+    /// assert_eq!(tree.node(tree.root_index()).unwrap().visits(), result.visits[result.action]);
     /// # Ok::<(), Box<dyn core::error::Error>>(())
     /// ```
     pub fn advance(&mut self, action: usize, next: &S) -> bool {
-        let found = self
-            .children(0)
-            .find(|&i| self.pool[i].action() == action && self.pool[i].state == *next);
-        let Some(root) = found else {
+        let old = self.root;
+        let (found, before) = if action < MAX_ACTIONS {
+            self.find(old, action, next)
+        } else {
+            (NONE, NONE)
+        };
+        if found == NONE {
             self.reset(*next);
             return false;
-        };
-        self.compact(root as u32);
-        if let Some(shared) = self.shared.as_mut() {
-            shared.table.fill(Entry::VACANT);
         }
+        if self.shared.is_none() {
+            // Detach the kept node from its outcome list, then free the old root's tree.
+            let after = self.pool[found as usize].next;
+            if before == NONE {
+                self.pool[old as usize].edges[action].first = after;
+            } else {
+                self.pool[before as usize].next = after;
+            }
+            self.free_subtree(old);
+            let kept = &mut self.pool[found as usize];
+            (kept.parent, kept.next) = (NONE, NONE);
+        }
+        self.root = found;
+        self.iterations = self.pool[found as usize].visits;
         self.bounds = (f64::INFINITY, f64::NEG_INFINITY);
         self.limited = false;
+        self.recycled = 0;
         true
     }
 
-    /// Moves the subtree under `root` to `0..k`, keeping the nodes' order and statistics.
-    ///
-    /// Children are always stored after their parent and siblings in the order they were
-    /// added, so every link points forward. That makes three forward passes enough:
-    /// mark the subtree; thread each link through its target (the target's `first_child`
-    /// temporarily names the one node that points at it) and, on reaching a target, point
-    /// that link at the target's new index; then slide the kept nodes down.
-    fn compact(&mut self, root: u32) {
-        let len = self.len as usize;
-        let pool = &mut self.pool[..len];
-        pool[root as usize].next_sibling = NONE;
-        pool[root as usize].flags |= MARK;
-        for i in root as usize..len {
-            if pool[i].flags & MARK == 0 {
-                continue;
+    /// Frees `top` and every node under it, children before parents, without a stack: the
+    /// parent links and the outcome lists give the next node of a post-order walk.
+    fn free_subtree(&mut self, top: u32) {
+        let mut i = self.leftmost_leaf(top);
+        loop {
+            let done = i == top;
+            let (next, parent) = if done {
+                (NONE, NONE)
+            } else {
+                (self.next_outcome(i), self.pool[i as usize].parent)
+            };
+            self.release(i);
+            if done {
+                break;
             }
-            let mut c = pool[i].first_child;
-            while c != NONE {
-                pool[c as usize].flags |= MARK;
-                c = pool[c as usize].next_sibling;
-            }
+            i = if next == NONE {
+                parent
+            } else {
+                self.leftmost_leaf(next)
+            };
         }
-        let mut next = 0u32;
-        for i in root as usize..len {
-            if pool[i].flags & MARK == 0 {
-                continue;
-            }
-            if i != root as usize {
-                let code = pool[i].first_child;
-                let referrer = &mut pool[(code >> 1) as usize];
-                let link = if code & 1 == 0 {
-                    &mut referrer.first_child
-                } else {
-                    &mut referrer.next_sibling
-                };
-                let original = core::mem::replace(link, next);
-                pool[i].first_child = original;
-            }
-            let code = (i as u32) << 1;
-            let child = pool[i].first_child;
-            if child != NONE {
-                pool[i].first_child =
-                    core::mem::replace(&mut pool[child as usize].first_child, code);
-            }
-            let sibling = pool[i].next_sibling;
-            if sibling != NONE {
-                pool[i].next_sibling =
-                    core::mem::replace(&mut pool[sibling as usize].first_child, code | 1);
-            }
-            next += 1;
-        }
-        let mut k = 0;
-        for i in root as usize..len {
-            if pool[i].flags & MARK != 0 {
-                pool[k] = pool[i];
-                pool[k].flags &= !MARK;
-                k += 1;
-            }
-        }
-        self.len = next;
     }
 
-    /// Stores a new child of `parent` after `tail` (its last child, or `NONE`). Returns its
-    /// index, or `None` when the pool is full.
-    fn push(&mut self, parent: u32, tail: u32, node: Node<S>) -> Option<u32> {
-        if self.len as usize >= self.capacity() {
-            self.limited = true;
+    /// The first node without children on the way down the first outcomes from `i`.
+    fn leftmost_leaf(&self, mut i: u32) -> u32 {
+        loop {
+            let c = self.pool[i as usize].first_child();
+            if c == NONE {
+                return i;
+            }
+            i = c;
+        }
+    }
+
+    /// The outcome after `i` under its parent: the next in its list, else the first of the
+    /// parent's next action that has one.
+    fn next_outcome(&self, i: u32) -> u32 {
+        let node = &self.pool[i as usize];
+        if node.next != NONE || node.parent == NONE {
+            return node.next;
+        }
+        let parent = &self.pool[node.parent as usize];
+        parent.edges[usize::from(node.action) + 1..]
+            .iter()
+            .map(|e| e.first)
+            .find(|&f| f != NONE)
+            .unwrap_or(NONE)
+    }
+
+    /// Returns slot `i` to the free list.
+    fn release(&mut self, i: u32) {
+        self.unlist(i);
+        let node = &mut self.pool[i as usize];
+        node.flags = FREE;
+        node.next = self.free;
+        self.free = i;
+        self.len -= 1;
+    }
+
+    /// Takes `i` off the least-recently-visited list.
+    fn unlist(&mut self, i: u32) {
+        let (newer, older) = (self.pool[i as usize].newer, self.pool[i as usize].older);
+        match newer {
+            NONE => self.newest = older,
+            n => self.pool[n as usize].older = older,
+        }
+        match older {
+            NONE => self.oldest = newer,
+            o => self.pool[o as usize].newer = newer,
+        }
+    }
+
+    /// Marks `i` as the most recently visited node.
+    fn touch(&mut self, i: u32) {
+        if self.newest == i {
+            return;
+        }
+        self.unlist(i);
+        let newest = self.newest;
+        let node = &mut self.pool[i as usize];
+        (node.newer, node.older) = (NONE, newest);
+        match newest {
+            NONE => self.oldest = i,
+            n => self.pool[n as usize].newer = i,
+        }
+        self.newest = i;
+    }
+
+    /// A slot for a new node: a free one, a fresh one, or under [`WhenFull::Recycle`] the
+    /// least recently visited node, unless it is on `path` or still has children (then, as
+    /// under [`WhenFull::Keep`], `None`).
+    fn allocate(&mut self, recycle: bool, path: &[Hop]) -> Option<u32> {
+        if self.free != NONE {
+            let i = self.free;
+            self.free = self.pool[i as usize].next;
+            self.len += 1;
+            return Some(i);
+        }
+        if (self.high as usize) < self.capacity() {
+            self.high += 1;
+            self.len += 1;
+            return Some(self.high - 1);
+        }
+        self.limited = true;
+        let victim = self.oldest;
+        let node = self.pool[victim as usize];
+        if !recycle
+            || victim == self.root
+            || node.first_child() != NONE
+            || path.iter().any(|h| h.node == victim)
+        {
             return None;
         }
-        let index = self.len;
-        self.pool[index as usize] = node;
-        self.len += 1;
-        if tail == NONE {
-            self.pool[parent as usize].first_child = index;
+        self.unlist(victim);
+        if self.shared.is_some() {
+            let state = node.state;
+            self.set_slot(&state, NONE);
         } else {
-            self.pool[tail as usize].next_sibling = index;
+            let (parent, action, after) = (node.parent, usize::from(node.action), node.next);
+            let mut c = self.pool[parent as usize].edges[action].first;
+            if c == victim {
+                self.pool[parent as usize].edges[action].first = after;
+            } else {
+                while c != NONE && self.pool[c as usize].next != victim {
+                    c = self.pool[c as usize].next;
+                }
+                if c != NONE {
+                    self.pool[c as usize].next = after;
+                }
+            }
         }
-        Some(index)
+        self.recycled = self.recycled.saturating_add(1);
+        Some(victim)
     }
+
+    /// Stores `node` as the outcome of `action` at `parent` after `tail` (see
+    /// [`Tree::find`]), or as its state's node in a shared tree. Returns its slot, or
+    /// [`NONE`] when there is no room.
+    fn add(
+        &mut self,
+        parent: u32,
+        action: usize,
+        tail: u32,
+        mut node: Node<S>,
+        recycle: bool,
+        path: &[Hop],
+    ) -> u32 {
+        let shared = self.shared.is_some();
+        if shared && (node.is_terminal() || self.slot(&node.state).is_none()) {
+            return NONE;
+        }
+        let Some(i) = self.allocate(recycle, path) else {
+            return NONE;
+        };
+        if shared {
+            self.set_slot(&node.state, i);
+        } else {
+            node.parent = parent;
+            // A recycled slot may have been the tail itself.
+            let tail = if tail == i {
+                self.last_outcome(parent, action)
+            } else {
+                tail
+            };
+            match tail {
+                NONE => self.pool[parent as usize].edges[action].first = i,
+                t => self.pool[t as usize].next = i,
+            }
+        }
+        node.action = action as u8;
+        // The newest node on the least-recently-visited list.
+        (node.newer, node.older) = (NONE, self.newest);
+        self.pool[i as usize] = node;
+        match self.newest {
+            NONE => self.oldest = i,
+            n => self.pool[n as usize].newer = i,
+        }
+        self.newest = i;
+        i
+    }
+
+    /// The last stored outcome of `action` at `parent`.
+    fn last_outcome(&self, parent: u32, action: usize) -> u32 {
+        let mut last = NONE;
+        let mut c = self.pool[parent as usize].edges[action].first;
+        while c != NONE {
+            last = c;
+            c = self.pool[c as usize].next;
+        }
+        last
+    }
+}
+
+/// One step of an iteration's path: the node, the action taken there and the reward paid.
+#[derive(Clone, Copy, Debug)]
+struct Hop {
+    node: u32,
+    action: u32,
+    reward: f64,
 }
 
 /// A leaf evaluator: the value of a state just added to the tree (or where an iteration
@@ -754,11 +1024,24 @@ impl<S, F: Fn(&S, &mut [f64])> Prior<S> for PolicyPrior<F> {
     }
 }
 
+/// What [`OutcomeModel::outcomes`] calls once per outcome: `(probability, next, reward,
+/// terminal)`.
+pub type OutcomeFn<'a, S> = dyn FnMut(f64, &S, f64, bool) + 'a;
+
 /// Outcome probabilities for [`Backup::Bellman`]: the weight of the outcome `next` of
 /// `action` in `state` (its probability), or `None` to weight it by its visit frequency.
 pub trait OutcomeModel<S> {
     /// P(next | state, action), if known.
     fn probability(&self, state: &S, action: usize, next: &S) -> Option<f64>;
+
+    /// Calls `each(probability, next, reward, terminal)` once per outcome of `action` in
+    /// `state` and returns `true`, or returns `false` when the outcomes cannot be listed (the
+    /// default). A shared tree ([`Tree::with_transpositions`]) stores no outcome links, so its
+    /// Bellman backups need this list to take an expectation.
+    fn outcomes(&self, state: &S, action: usize, each: &mut OutcomeFn<'_, S>) -> bool {
+        let _ = (state, action, each);
+        false
+    }
 }
 
 /// No model: outcomes are weighted by how often they were sampled.
@@ -772,13 +1055,8 @@ impl<S> OutcomeModel<S> for Empirical {
 }
 
 /// A grid world's exact transition probabilities.
-impl OutcomeModel<crate::env::Cell> for GridWorld {
-    fn probability(
-        &self,
-        state: &crate::env::Cell,
-        action: usize,
-        next: &crate::env::Cell,
-    ) -> Option<f64> {
+impl OutcomeModel<Cell> for GridWorld {
+    fn probability(&self, state: &Cell, action: usize, next: &Cell) -> Option<f64> {
         let (s, n) = (self.index_of(*state)?, self.index_of(*next)?);
         let outcomes = self.transitions(s, action).ok()?;
         Some(
@@ -789,8 +1067,22 @@ impl OutcomeModel<crate::env::Cell> for GridWorld {
                 .sum(),
         )
     }
-}
 
+    fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
+        let Some(outcomes) = self
+            .index_of(*state)
+            .and_then(|s| self.transitions(s, action).ok())
+        else {
+            return false;
+        };
+        for t in &outcomes {
+            if let Some(next) = self.cell_of(t.next) {
+                each(t.probability, &next, t.reward, t.terminal);
+            }
+        }
+        true
+    }
+}
 /// What a search found at the root.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SearchResult {
@@ -798,7 +1090,7 @@ pub struct SearchResult {
     pub action: usize,
     /// Number of actions; entries of `visits` and `values` beyond it are 0.
     pub num_actions: usize,
-    /// Iterations through each root action (stored outcomes only).
+    /// Iterations that took each root action (stored outcome or not).
     pub visits: [u32; MAX_ACTIONS],
     /// Each root action's value: the mean discounted return through it (Monte Carlo) or its
     /// Bellman value; 0 for an action never tried.
@@ -811,14 +1103,8 @@ pub struct SearchResult {
     pub nodes_used: usize,
     /// Whether the pool was full when the search wanted to add a node.
     pub pool_limited: bool,
-}
-
-/// Per-action statistics of one node, gathered from its children.
-struct ActionStats {
-    visits: [u32; MAX_ACTIONS],
-    values: [f64; MAX_ACTIONS],
-    /// The last child, where a new one is linked.
-    tail: u32,
+    /// Nodes reclaimed for new ones under [`WhenFull::Recycle`] since the tree was (re)rooted.
+    pub recycled: u32,
 }
 
 /// The search: an environment, its [`Settings`], a leaf [`Evaluator`], a [`Prior`] and an
@@ -942,6 +1228,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 break;
             }
             self.iterate(tree, rng)?;
+            tree.iterations = tree.iterations.saturating_add(1);
         }
         Ok(self.result(tree))
     }
@@ -949,81 +1236,48 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     /// The root's statistics as they stand, without searching.
     pub fn result(&self, tree: &Tree<'_, E::State>) -> SearchResult {
         let n = self.env.num_actions().min(MAX_ACTIONS);
-        let stats = self.action_stats(tree, 0);
+        let root = &tree.pool[tree.root as usize];
+        let mut visits = [0; MAX_ACTIONS];
+        let mut values = [0.0; MAX_ACTIONS];
+        for (a, e) in root.edges.iter().enumerate().take(n) {
+            (visits[a], values[a]) = (e.visits, e.value());
+        }
         let mut best = 0;
         for a in 1..n {
-            let (va, vb) = (stats.visits[a], stats.visits[best]);
-            if va > vb || (va == vb && stats.values[a] > stats.values[best]) {
+            let (va, vb) = (visits[a], visits[best]);
+            if va > vb || (va == vb && values[a] > values[best]) {
                 best = a;
             }
         }
         SearchResult {
             action: best,
             num_actions: n,
-            visits: stats.visits,
-            values: stats.values,
-            root_value: stats.values[best],
-            iterations: tree.pool[0].visits,
+            visits,
+            values,
+            root_value: values[best],
+            iterations: tree.iterations,
             nodes_used: tree.len(),
             pool_limited: tree.limited,
+            recycled: tree.recycled,
         }
     }
 
-    /// Visits and values of each action of node `index`, from its children: an action's
-    /// value is `Σ w·(r + γ·V) / Σ w` over its outcomes, with `w` the visit count (which
-    /// makes it exactly the mean return under Monte Carlo backups) or, for Bellman backups
-    /// with a model, the outcome's probability.
-    fn action_stats(&self, tree: &Tree<'_, E::State>, index: u32) -> ActionStats {
-        let mut weights = [0.0f64; MAX_ACTIONS];
-        let mut stats = ActionStats {
-            visits: [0; MAX_ACTIONS],
-            values: [0.0; MAX_ACTIONS],
-            tail: NONE,
-        };
-        let bellman = self.settings.backup == Backup::Bellman;
-        let parent = &tree.pool[index as usize];
-        let mut c = parent.first_child;
-        while c != NONE {
-            let child = &tree.pool[c as usize];
-            let a = child.action as usize % MAX_ACTIONS;
-            let w = if bellman {
-                self.model
-                    .probability(&parent.state, a, &child.state)
-                    .unwrap_or(f64::from(child.visits))
-            } else {
-                f64::from(child.visits)
-            };
-            stats.visits[a] = stats.visits[a].saturating_add(child.visits);
-            weights[a] += w;
-            stats.values[a] += w * (child.reward() + self.settings.gamma * tree.value_of(child));
-            stats.tail = c;
-            c = child.next_sibling;
-        }
-        for (v, &w) in stats.values.iter_mut().zip(&weights) {
-            *v = if w > 0.0 { *v / w } else { 0.0 };
-        }
-        stats
-    }
-
-    /// The action to try at a node: an untried one first (UCT), else the best score.
-    fn select(
-        &self,
-        tree: &mut Tree<'_, E::State>,
-        state: &E::State,
-        stats: &ActionStats,
-        node_value: f64,
-    ) -> usize {
+    /// The action to try at node `index`: an untried one first (UCT), else the best score.
+    fn select(&self, tree: &mut Tree<'_, E::State>, index: u32) -> usize {
         let n = self.env.num_actions().min(MAX_ACTIONS);
+        let node = &tree.pool[index as usize];
+        let edges = &node.edges[..n];
         let mut prior = [0.0f64; MAX_ACTIONS];
-        let puct = self.prior.prior(state, &mut prior[..n]);
-        if let (false, Some(a)) = (puct, (0..n).find(|&a| stats.visits[a] == 0)) {
+        let puct = self.prior.prior(&node.state, &mut prior[..n]);
+        if let (false, Some(a)) = (puct, edges.iter().position(|e| e.visits == 0)) {
             return a;
         }
-        for a in (0..n).filter(|&a| stats.visits[a] > 0) {
-            let q = stats.values[a];
-            tree.bounds = (tree.bounds.0.min(q), tree.bounds.1.max(q));
+        let mut bounds = tree.bounds;
+        for e in edges.iter().filter(|e| e.visits > 0) {
+            let q = e.value();
+            bounds = (bounds.0.min(q), bounds.1.max(q));
         }
-        let (low, high) = tree.bounds;
+        let (low, high) = bounds;
         let scale = |q: f64| {
             if !self.settings.normalize {
                 q
@@ -1033,16 +1287,16 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 0.5
             }
         };
-        let total: u32 = stats.visits[..n].iter().sum();
+        let total: u32 = edges.iter().map(|e| e.visits).fold(0, u32::saturating_add);
         let total = f64::from(total.max(1));
         let log_total = libm::log(total);
         let (mut best, mut best_score) = (0, f64::NEG_INFINITY);
-        for (a, &p) in prior.iter().enumerate().take(n) {
-            let visits = f64::from(stats.visits[a]);
-            let q = if stats.visits[a] > 0 {
-                scale(stats.values[a])
+        for (a, (e, &p)) in edges.iter().zip(&prior).enumerate() {
+            let visits = f64::from(e.visits);
+            let q = if e.visits > 0 {
+                scale(e.value())
             } else {
-                scale(node_value)
+                scale(node.value())
             };
             let bonus = if puct {
                 self.settings.c * p * libm::sqrt(total) / (1.0 + visits)
@@ -1053,6 +1307,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 (best, best_score) = (a, q + bonus);
             }
         }
+        tree.bounds = bounds;
         best
     }
 
@@ -1063,110 +1318,171 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         rng: &mut R,
     ) -> Result<(), MctsError> {
         let s = &self.settings;
-        // The path from the root: node indices and the reward sampled on entering each.
-        let mut path = [(0u32, 0.0f64); MAX_TREE_DEPTH];
-        let mut len = 1;
-        let mut node = 0u32;
+        let recycle = s.when_full == WhenFull::Recycle;
+        let mut path = [Hop {
+            node: NONE,
+            action: 0,
+            reward: 0.0,
+        }; MAX_TREE_DEPTH];
+        let mut len = 0;
+        let mut node = tree.root;
         let mut depth = 0u32;
-        // The return from the end of the path, and, when the pool was full, the reward of an
-        // outcome that could not be stored (it still counts for the nodes above it).
-        let leaf;
-        loop {
-            let current = tree.pool[node as usize];
+        // The node the iteration ended in (NONE when its last outcome could not be stored)
+        // and the return from there.
+        let (end, leaf) = loop {
+            tree.touch(node);
+            let current = &tree.pool[node as usize];
             if current.is_terminal() {
-                leaf = 0.0;
-                break;
+                break (node, 0.0);
             }
+            let state = current.state;
             if depth >= s.depth || len == MAX_TREE_DEPTH {
-                leaf = self.evaluator.evaluate(
-                    self.env,
-                    &current.state,
-                    s.depth.saturating_sub(depth),
-                    s.gamma,
-                    rng,
-                )?;
-                break;
+                let rest = s.depth.saturating_sub(depth);
+                break (
+                    node,
+                    self.evaluator
+                        .evaluate(self.env, &state, rest, s.gamma, rng)?,
+                );
             }
-            let stats = self.action_stats(tree, node);
-            let action = self.select(tree, &current.state, &stats, current.value());
-            let step = self.env.step(&current.state, action, rng)?;
+            let action = self.select(tree, node);
+            let step = self.env.step(&state, action, rng)?;
             depth += 1;
-            let mut c = current.first_child;
-            let mut found = NONE;
-            while c != NONE {
-                let child = &tree.pool[c as usize];
-                if child.action as usize == action && child.state == step.state {
-                    found = c;
-                    break;
-                }
-                c = child.next_sibling;
-            }
+            path[len] = Hop {
+                node,
+                action: action as u32,
+                reward: step.reward,
+            };
+            len += 1;
+            let (found, tail) = tree.find(node, action, &step.state);
             if found != NONE {
-                path[len] = (found, step.reward);
-                len += 1;
                 node = found;
                 continue;
             }
             let rest = if step.terminated {
                 0.0
-            } else if let Some(e) = tree.entry(&step.state).filter(|e| e.visits > 0) {
-                e.value()
             } else {
-                let remaining = s.depth - depth;
                 self.evaluator
-                    .evaluate(self.env, &step.state, remaining, s.gamma, rng)?
+                    .evaluate(self.env, &step.state, s.depth - depth, s.gamma, rng)?
             };
             let mut child = Node::vacant(step.state);
-            child.action = action as u8;
             child.reward = step.reward as f32;
             if step.terminated {
                 child.flags = TERMINAL;
             }
-            match tree.push(node, stats.tail, child) {
-                Some(index) => {
-                    path[len] = (index, step.reward);
-                    len += 1;
-                    leaf = rest;
-                }
-                None => leaf = step.reward + s.gamma * rest,
-            }
-            break;
-        }
-        self.backup(tree, &path[..len], leaf);
+            break (
+                tree.add(node, action, tail, child, recycle, &path[..len]),
+                rest,
+            );
+        };
+        self.backup(tree, &path[..len], end, leaf);
         Ok(())
     }
 
-    /// Backpropagation along `path` of the return `g` from its last node.
-    fn backup(&self, tree: &mut Tree<'_, E::State>, path: &[(u32, f64)], mut g: f64) {
+    /// Backpropagation along `path` of the return `g` from its end node `end` (or from an
+    /// outcome that could not be stored, which still counts for the edge that sampled it).
+    fn backup(&self, tree: &mut Tree<'_, E::State>, path: &[Hop], end: u32, mut g: f64) {
         let bellman = self.settings.backup == Backup::Bellman;
-        for &(index, reward) in path.iter().rev() {
+        let shared = tree.shared.is_some();
+        let mut entered = path.last().map(|h| h.reward);
+        let update = |tree: &mut Tree<'_, E::State>, index: u32, g: f64, reward: Option<f64>| {
             let node = &mut tree.pool[index as usize];
-            let leafish = node.first_child == NONE || node.is_terminal();
             node.add_return(g);
-            let r = f64::from(node.reward);
-            node.reward = (r + (reward - r) / f64::from(node.visits)) as f32;
-            // A node shares its value only when it is a whole estimate: the Monte Carlo mean,
-            // a leaf's evaluation, or a Bellman max over every action (a max over the actions
-            // tried so far underestimates the state and would mislead every other node).
-            let mut share = true;
-            if bellman && !leafish {
-                let n = self.env.num_actions().min(MAX_ACTIONS);
-                let stats = self.action_stats(tree, index);
-                share = stats.visits[..n].iter().all(|&v| v > 0);
-                let best = (0..n)
-                    .filter(|&a| stats.visits[a] > 0)
-                    .map(|a| stats.values[a])
-                    .fold(f64::NEG_INFINITY, f64::max);
-                if best > f64::NEG_INFINITY {
-                    tree.pool[index as usize].value = best as f32;
-                    g = best;
-                }
+            if let (Some(r), false) = (reward, shared) {
+                let mean = f64::from(node.reward);
+                node.reward = (mean + (r - mean) / f64::from(node.visits)) as f32;
             }
-            if share {
-                let state = tree.pool[index as usize].state;
-                tree.share(&state, g, bellman);
+        };
+        if end != NONE {
+            update(tree, end, g, entered);
+            if bellman {
+                g = self.node_value(tree, end);
             }
-            g = reward + self.settings.gamma * g;
         }
+        for (i, hop) in path.iter().enumerate().rev() {
+            g = hop.reward + self.settings.gamma * g;
+            tree.pool[hop.node as usize].edges[hop.action as usize].add_return(g);
+            entered = i.checked_sub(1).map(|j| path[j].reward);
+            update(tree, hop.node, g, entered);
+            if bellman {
+                g = self.node_value(tree, hop.node);
+            }
+        }
+    }
+
+    /// A node's Bellman value, a full backup: every action's value is refreshed from its
+    /// outcomes (an edge not taken for a while would otherwise keep a value from when its
+    /// outcomes were worse known), and the node's value is the best of them once each action
+    /// has one (a max over some of them underestimates the state); its mean return before.
+    fn node_value(&self, tree: &mut Tree<'_, E::State>, index: u32) -> f64 {
+        let n = self.env.num_actions().min(MAX_ACTIONS);
+        if tree.pool[index as usize].is_terminal() {
+            return tree.pool[index as usize].value();
+        }
+        let mut best = f64::NEG_INFINITY;
+        let mut complete = true;
+        for a in 0..n {
+            let q = self.bellman_q(tree, index, a);
+            let edge = &mut tree.pool[index as usize].edges[a];
+            match q {
+                Some(q) => {
+                    if edge.visits > 0 {
+                        edge.value = q as f32;
+                    }
+                    best = best.max(q);
+                }
+                None if edge.visits > 0 => best = best.max(edge.value()),
+                None => complete = false,
+            }
+        }
+        let node = &mut tree.pool[index as usize];
+        if !complete {
+            return node.value();
+        }
+        node.value = best as f32;
+        best
+    }
+
+    /// The Bellman value of `action` at node `index`: `Σ w·(r + γ·V) / Σ w` over its known
+    /// outcomes, with `w` the model's probability (or, in an unshared tree without a model,
+    /// the outcome's visits). `None` while no outcome is known: the edge's mean return then
+    /// stands. A shared tree knows an outcome when its state has a node (or is terminal), and
+    /// needs a model that lists outcomes; without one its edges keep the mean of `r + γ·V`
+    /// over the sampled outcomes, a sampled Bellman backup.
+    fn bellman_q(&self, tree: &Tree<'_, E::State>, index: u32, action: usize) -> Option<f64> {
+        let gamma = self.settings.gamma;
+        let node = &tree.pool[index as usize];
+        let (mut total, mut weight) = (0.0, 0.0);
+        if tree.shared.is_some() {
+            let mut add = |p: f64, next: &E::State, reward: f64, terminal: bool| {
+                let value = if terminal {
+                    Some(0.0)
+                } else {
+                    match tree.lookup(next) {
+                        NONE => None,
+                        j => Some(tree.pool[j as usize].value()),
+                    }
+                };
+                if let Some(v) = value {
+                    total += p * (reward + gamma * v);
+                    weight += p;
+                }
+            };
+            if !self.model.outcomes(&node.state, action, &mut add) {
+                return None;
+            }
+        } else {
+            let mut c = node.edges[action].first;
+            while c != NONE {
+                let child = &tree.pool[c as usize];
+                let w = self
+                    .model
+                    .probability(&node.state, action, &child.state)
+                    .unwrap_or(f64::from(child.visits));
+                total += w * (child.reward() + gamma * child.value());
+                weight += w;
+                c = child.next;
+            }
+        }
+        (weight > 0.0).then(|| total / weight)
     }
 }

@@ -185,14 +185,14 @@ impl Size {
                 acrobot_steps: 100,
                 rng_draws: 256,
                 grid_search: SearchSize {
-                    nodes: 160,
+                    nodes: 48,
                     budget: 256,
                     depth: 30,
                     decisions: 2,
                     reuse_steps: 4,
                 },
                 acrobot_search: SearchSize {
-                    nodes: 32,
+                    nodes: 16,
                     budget: 48,
                     depth: 8,
                     decisions: 2,
@@ -214,14 +214,14 @@ impl Size {
                 acrobot_steps: 500,
                 rng_draws: 4096,
                 grid_search: SearchSize {
-                    nodes: 1024,
+                    nodes: 256,
                     budget: 1000,
                     depth: 30,
                     decisions: 2,
                     reuse_steps: 5,
                 },
                 acrobot_search: SearchSize {
-                    nodes: 256,
+                    nodes: 128,
                     budget: 200,
                     depth: 15,
                     decisions: 2,
@@ -335,9 +335,9 @@ pub struct Storage<
     values: [f64; MAX_CELLS],
     /// The transposition table of the grid-world MCTS with Bellman backups.
     table: [Entry; MAX_CELLS],
-    /// The grid-world MCTS pool (24 bytes a node).
+    /// The grid-world MCTS pool (80 bytes a node).
     grid_pool: [Node<Cell>; GRID_NODES],
-    /// The Acrobot MCTS pool (56 bytes a node).
+    /// The Acrobot MCTS pool (112 bytes a node).
     acrobot_pool: [Node<AcrobotState>; ACROBOT_NODES],
     /// The learners' θ followed by w.
     weights: [f32; WEIGHTS],
@@ -1086,7 +1086,7 @@ mod tests {
         core::fmt::Write::write_fmt(&mut text, format_args!("{error}")).unwrap();
         assert_eq!(
             text,
-            "self-test part mcts/gridworld needs a buffer of 1024 entries: the storage has 160"
+            "self-test part mcts/gridworld needs a buffer of 256 entries: the storage has 48"
         );
     }
 
@@ -1095,8 +1095,8 @@ mod tests {
         // The micro:bit has 16 KB of RAM for the storage, the firmware's other statics
         // (under 100 bytes) and the stack (the MCTS path buffer alone is 4 KB).
         assert!(core::mem::size_of::<SmallStorage>() <= 10 * 1024);
-        assert_eq!(core::mem::size_of::<Node<Cell>>(), 24);
-        assert_eq!(core::mem::size_of::<Node<AcrobotState>>(), 56);
+        assert_eq!(core::mem::size_of::<Node<Cell>>(), 80);
+        assert_eq!(core::mem::size_of::<Node<AcrobotState>>(), 112);
     }
 
     #[test]

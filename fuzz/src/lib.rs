@@ -320,7 +320,7 @@ fn edgy_parameter(u: &mut Unstructured, typical: f64) -> Result<f64> {
 }
 
 fn drive_search<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
-    use tinyrl::mcts::{Backup, Heuristic, Mcts, MctsError, Node, Settings, Tree};
+    use tinyrl::mcts::{Backup, Heuristic, Mcts, MctsError, Node, Settings, Tree, WhenFull};
     let mut rng = rng::seeded(u.arbitrary()?);
     let root = if u.arbitrary()? {
         env.initial_state(&mut rng)
@@ -346,6 +346,11 @@ fn drive_search<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
             Backup::Bellman
         } else {
             Backup::MonteCarlo
+        },
+        when_full: if u.arbitrary()? {
+            WhenFull::Recycle
+        } else {
+            WhenFull::Keep
         },
     };
     let valid = settings.budget > 0
@@ -400,7 +405,7 @@ fn drive_search<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
         };
         assert!(result.action < env.num_actions(), "{result:?}");
         assert!(result.nodes_used <= capacity && tree.len() <= capacity);
-        assert!(tree.children(0).count() < tree.len().max(1) + 1);
+        assert!(tree.children(tree.root_index()).count() < tree.len().max(1));
         if u.is_empty() {
             break;
         }

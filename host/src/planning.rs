@@ -7,8 +7,8 @@ use anyhow::Context;
 use serde::Serialize;
 use tinyrl::env::{Acrobot, AcrobotState, Cell, EnvId, Environment, Episode, GridWorld};
 use tinyrl::mcts::{
-    Backup, Entry, Evaluator, Mcts, Node, OutcomeModel, RandomRollout, SearchResult, Settings,
-    Transpositions, Tree,
+    Backup, Entry, Evaluator, Mcts, Node, OutcomeFn, OutcomeModel, RandomRollout, SearchResult,
+    Settings, Transpositions, Tree, WhenFull,
 };
 use tinyrl::model::{DeterministicPolicy, TabularModel, Tolerance, evaluate_policy};
 use tinyrl::rng::Xoshiro256PlusPlus;
@@ -47,6 +47,21 @@ pub enum BackupArg {
     Bellman,
 }
 
+/// What a full node pool does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WhenFullArg {
+    /// The tree stops growing; its frontier keeps counting.
+    Keep,
+    /// The least recently visited leaf gives its slot to the new node.
+    Recycle,
+}
+
+/// The default pool never holds more nodes than this (80 bytes each for a grid, 112 for
+/// Acrobot: at most 117 MB), so a huge `--budget` runs with a bounded pool instead of asking
+/// for memory the machine does not have; `--pool` sets any size explicitly.
+pub const DEFAULT_POOL_CAP: u32 = 1 << 20;
+
 /// The search options shared by `tinyrl mcts`, `sweep` and `policy`. Every option left out
 /// comes from the preset.
 #[derive(Debug, Clone, clap::Args)]
@@ -66,9 +81,14 @@ pub struct SearchArgs {
     /// Discount factor in (0, 1].
     #[arg(long, value_name = "G", value_parser = args::gamma)]
     pub gamma: Option<f64>,
-    /// Node pool capacity (≥ 1); default: enough never to fill.
+    /// Node pool capacity (≥ 1); default: enough never to fill (one node per iteration, or
+    /// per state with transpositions), at most 1048576.
     #[arg(long, value_name = "N", value_parser = args::count)]
     pub pool: Option<u32>,
+    /// What a full pool does: keep the tree as it is, or recycle its least recently visited
+    /// leaves.
+    #[arg(long, value_enum, value_name = "POLICY")]
+    pub when_full: Option<WhenFullArg>,
     /// Leaf value of new states.
     #[arg(long, value_enum)]
     pub leaf: Option<Leaf>,
@@ -101,6 +121,7 @@ pub struct Plan {
     pub c: f64,
     pub gamma: f64,
     pub pool: u32,
+    pub when_full: WhenFullArg,
     pub leaf: Leaf,
     pub backup: BackupArg,
     pub normalize: bool,
@@ -130,6 +151,7 @@ impl SearchArgs {
             c: None,
             gamma: None,
             pool: None,
+            when_full: None,
             leaf: None,
             backup: None,
             normalize: None,
@@ -155,6 +177,7 @@ impl SearchArgs {
             c,
             gamma,
             pool: 0,
+            when_full: WhenFullArg::Keep,
             leaf: Leaf::Rollout,
             backup: BackupArg::MonteCarlo,
             normalize: false,
@@ -180,6 +203,7 @@ impl SearchArgs {
         plan.depth = self.depth.unwrap_or(plan.depth);
         plan.c = self.c.unwrap_or(plan.c);
         plan.gamma = self.gamma.unwrap_or(plan.gamma);
+        plan.when_full = self.when_full.unwrap_or(plan.when_full);
         plan.leaf = self.leaf.unwrap_or(plan.leaf);
         plan.backup = self.backup.unwrap_or(plan.backup);
         plan.normalize = self.normalize.unwrap_or(plan.normalize);
@@ -197,11 +221,19 @@ impl SearchArgs {
         }
         plan.pool = match self.pool {
             Some(p) => p,
-            // One node per iteration, and room for the kept subtree under reuse.
-            None => plan
-                .budget
-                .saturating_mul(if plan.reuse { 2 } else { 1 })
-                .saturating_add(1),
+            // One node per iteration, and room for the kept subtree under reuse; with
+            // transpositions one node per state is enough.
+            None => {
+                let per_iteration = plan
+                    .budget
+                    .saturating_mul(if plan.reuse { 2 } else { 1 })
+                    .saturating_add(1);
+                let per_state = match env.grid() {
+                    Some(world) if plan.transpositions => world.num_states() as u32,
+                    _ => u32::MAX,
+                };
+                per_iteration.min(per_state).min(DEFAULT_POOL_CAP)
+            }
         };
         plan.settings()
             .validate()
@@ -223,13 +255,17 @@ impl Plan {
                 BackupArg::MonteCarlo => Backup::MonteCarlo,
                 BackupArg::Bellman => Backup::Bellman,
             },
+            when_full: match self.when_full {
+                WhenFullArg::Keep => WhenFull::Keep,
+                WhenFullArg::Recycle => WhenFull::Recycle,
+            },
         }
     }
 
     /// One line describing the settings, for text output.
     pub fn describe(&self) -> String {
         format!(
-            "preset {:?}: budget {}, depth {}, c {}, γ {}, leaf {:?}, {:?} backups{}{}{}{}, pool {}",
+            "preset {:?}: budget {}, depth {}, c {}, γ {}, leaf {:?}, {:?} backups{}{}{}{}, pool {} ({:?} when full)",
             self.preset,
             self.budget,
             self.depth,
@@ -241,7 +277,8 @@ impl Plan {
             if self.reuse { ", tree reuse" } else { "" },
             if self.transpositions { ", transpositions" } else { "" },
             if self.model { ", model weights" } else { "" },
-            self.pool
+            self.pool,
+            self.when_full
         )
         .to_lowercase()
     }
@@ -257,6 +294,14 @@ pub trait PlanEnv: Environment + Sync {
     fn leaf_value(&self, leaf: Leaf, state: &Self::State, gamma: f64) -> f64;
     /// P(next | state, action) from an exact model, if there is one.
     fn probability(&self, state: &Self::State, action: usize, next: &Self::State) -> Option<f64>;
+    /// Lists the outcomes of `action` in `state` from an exact model (see
+    /// [`OutcomeModel::outcomes`]).
+    fn outcomes(
+        &self,
+        state: &Self::State,
+        action: usize,
+        each: &mut OutcomeFn<'_, Self::State>,
+    ) -> bool;
 }
 
 impl PlanEnv for GridWorld {
@@ -284,6 +329,9 @@ impl PlanEnv for GridWorld {
     }
     fn probability(&self, state: &Cell, action: usize, next: &Cell) -> Option<f64> {
         OutcomeModel::probability(self, state, action, next)
+    }
+    fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
+        OutcomeModel::outcomes(self, state, action, each)
     }
 }
 
@@ -327,6 +375,9 @@ impl PlanEnv for Acrobot {
     fn probability(&self, _: &AcrobotState, _: usize, _: &AcrobotState) -> Option<f64> {
         None
     }
+    fn outcomes(&self, _: &AcrobotState, _: usize, _: &mut OutcomeFn<'_, AcrobotState>) -> bool {
+        false
+    }
 }
 
 /// The plan's leaf evaluator over a [`PlanEnv`].
@@ -362,6 +413,14 @@ impl<E: PlanEnv> OutcomeModel<E::State> for HostModel<'_, E> {
             None
         }
     }
+    fn outcomes(
+        &self,
+        state: &E::State,
+        action: usize,
+        each: &mut OutcomeFn<'_, E::State>,
+    ) -> bool {
+        self.on && self.env.outcomes(state, action, each)
+    }
 }
 
 /// Storage for one search: the node pool and the transposition table.
@@ -371,11 +430,29 @@ pub struct Workspace<S> {
 }
 
 impl<S: Copy + PartialEq> Workspace<S> {
-    pub fn new<E: PlanEnv<State = S>>(env: &E, plan: &Plan, placeholder: S) -> Self {
-        Self {
-            pool: vec![Node::vacant(placeholder); plan.pool as usize],
-            table: vec![Entry::VACANT; if plan.transpositions { env.keys() } else { 0 }],
+    /// A pool of `plan.pool` nodes and the table its transpositions need.
+    ///
+    /// # Errors
+    ///
+    /// A usage error naming `--pool` when the machine cannot give the pool's memory.
+    pub fn new<E: PlanEnv<State = S>>(
+        env: &E,
+        plan: &Plan,
+        placeholder: S,
+    ) -> anyhow::Result<Self> {
+        let nodes = plan.pool as usize;
+        let mut pool = Vec::new();
+        if pool.try_reserve_exact(nodes).is_err() {
+            let bytes = nodes as u128 * std::mem::size_of::<Node<S>>() as u128;
+            crate::usage!(
+                "--pool {nodes} is not allowed: its {bytes} bytes cannot be allocated; use a smaller pool"
+            )
         }
+        pool.resize(nodes, Node::vacant(placeholder));
+        Ok(Self {
+            pool,
+            table: vec![Entry::VACANT; if plan.transpositions { env.keys() } else { 0 }],
+        })
     }
 }
 
@@ -422,6 +499,50 @@ pub fn search_once<E: PlanEnv>(
     with_tree(env, plan, work, state, |tree, decide| decide(tree, rng))
 }
 
+/// How searches used their pools: whether any was full when it wanted a node, the most
+/// nodes any held, and how many nodes were recycled in all.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct PoolUse {
+    pub pool_limited: bool,
+    pub nodes_used: usize,
+    pub recycled: u64,
+}
+
+impl PoolUse {
+    /// The use of one search.
+    pub fn of(result: &SearchResult) -> Self {
+        Self {
+            pool_limited: result.pool_limited,
+            nodes_used: result.nodes_used,
+            recycled: u64::from(result.recycled),
+        }
+    }
+
+    /// The use of both `self` and `other`.
+    #[must_use]
+    pub fn and(self, other: Self) -> Self {
+        Self {
+            pool_limited: self.pool_limited || other.pool_limited,
+            nodes_used: self.nodes_used.max(other.nodes_used),
+            recycled: self.recycled + other.recycled,
+        }
+    }
+
+    /// One line for text output, e.g. "pool: 64 nodes used at most, limited, 12 recycled".
+    pub fn describe(&self) -> String {
+        format!(
+            "pool: {} nodes used at most, {}, {} recycled",
+            self.nodes_used,
+            if self.pool_limited {
+                "limited (it was full)"
+            } else {
+                "never full"
+            },
+            self.recycled
+        )
+    }
+}
+
 /// An episode played by MCTS.
 #[derive(Clone, Debug, Serialize)]
 pub struct EpisodeOutcome {
@@ -435,6 +556,9 @@ pub struct EpisodeOutcome {
     pub v_root_first: f64,
     /// Whether the episode ended in a terminal state (not truncated).
     pub terminated: bool,
+    /// How the episode's searches used the pool.
+    #[serde(flatten)]
+    pub pool: PoolUse,
 }
 
 /// Plays one episode from a start drawn with `rng`, acting by MCTS at every step.
@@ -444,7 +568,7 @@ pub fn play_episode<E: PlanEnv>(
     rng: &mut Xoshiro256PlusPlus,
 ) -> anyhow::Result<EpisodeOutcome> {
     let start = env.initial_state(rng);
-    let mut work = Workspace::new(env, plan, start);
+    let mut work = Workspace::new(env, plan, start)?;
     with_tree(env, plan, &mut work, start, |tree, decide| {
         let mut episode = Episode::new(env, start, env.time_limit());
         let mut outcome = EpisodeOutcome {
@@ -453,10 +577,12 @@ pub fn play_episode<E: PlanEnv>(
             steps: 0,
             v_root_first: f64::NAN,
             terminated: false,
+            pool: PoolUse::default(),
         };
         let mut discount = 1.0;
         while !episode.is_over() {
             let result = decide(tree, rng)?;
+            outcome.pool = outcome.pool.and(PoolUse::of(&result));
             if outcome.steps == 0 {
                 outcome.v_root_first = result.root_value;
             }
@@ -487,6 +613,8 @@ pub struct PolicyFinding {
     pub values: Vec<f64>,
     /// Whether the exact evaluation converged.
     pub converged: bool,
+    /// How the searches used their pools.
+    pub pool: PoolUse,
 }
 
 /// Searches from every non-terminal state, state `s` with stream `(seed, s)`, each in a
@@ -498,27 +626,29 @@ pub fn find_policy(
     parallel: bool,
 ) -> anyhow::Result<PolicyFinding> {
     let n = world.num_states();
-    let one = |s: usize| -> anyhow::Result<(u8, f64)> {
+    let one = |s: usize| -> anyhow::Result<(u8, f64, PoolUse)> {
         if world.is_terminal_index(s) {
-            return Ok((0, 0.0));
+            return Ok((0, 0.0, PoolUse::default()));
         }
         let cell = world.cell_of(s).context("state index out of range")?;
-        let mut work = Workspace::new(world, plan, cell);
+        let mut work = Workspace::new(world, plan, cell)?;
         let mut rng = tinyrl::rng::stream(seed, s as u64);
         let result = search_once(world, plan, &mut work, cell, &mut rng)?;
-        Ok((result.action as u8, result.root_value))
+        Ok((result.action as u8, result.root_value, PoolUse::of(&result)))
     };
-    let results: Vec<anyhow::Result<(u8, f64)>> = if parallel {
+    let results: Vec<anyhow::Result<(u8, f64, PoolUse)>> = if parallel {
         crate::runs::parallel_map(n, "states", one)
     } else {
         (0..n).map(one).collect()
     };
     let mut actions = Vec::with_capacity(n);
     let mut estimates = Vec::with_capacity(n);
+    let mut pool = PoolUse::default();
     for r in results {
-        let (a, v) = r?;
+        let (a, v, used) = r?;
         actions.push(a);
         estimates.push(v);
+        pool = pool.and(used);
     }
     let mut values = vec![0.0; n];
     let tolerance = Tolerance {
@@ -537,5 +667,6 @@ pub fn find_policy(
         estimates,
         values,
         converged: run.converged,
+        pool,
     })
 }

@@ -1,12 +1,13 @@
-//! MCTS: properties of the bounded-pool search, re-rooting, convergence to Q* on a small MDP
-//! solved by value iteration, the best preset's policy finding against value iteration, and
-//! the CLI's errors.
+//! MCTS: properties of the bounded-pool search (keep and recycle), re-rooting, UCB1 at a
+//! one-node pool against an independent implementation, convergence to Q* on a small MDP
+//! solved by value iteration, the best preset's policy finding against value iteration at
+//! small pools, and the CLI's errors.
 
 use proptest::prelude::*;
 use tinyrl::env::{Acrobot, AcrobotState, Cell, EnvId, Environment, GridWorld, Step, StepError};
 use tinyrl::mcts::{
-    Backup, Entry, Mcts, MctsError, Node, OutcomeModel, SearchResult, Settings, Transpositions,
-    Tree,
+    Backup, Entry, Evaluator, Mcts, MctsError, Node, OutcomeModel, RandomRollout, SearchResult,
+    Settings, Transpositions, Tree, WhenFull,
 };
 use tinyrl::model::{
     Outcomes, TabularModel, Tolerance, Transition, greedy_actions, q_value, value_iteration,
@@ -23,7 +24,7 @@ fn subtree<S: Copy + PartialEq>(
     depth: usize,
     out: &mut Vec<Record<S>>,
 ) {
-    let n = &tree.nodes()[index];
+    let n = tree.node(index).expect("a node in use");
     out.push((
         n.action(),
         *n.state(),
@@ -54,7 +55,7 @@ fn search<E: Environment>(
     let mut tree = Tree::new(&mut pool, root)?;
     let result = Mcts::new(env, settings)?.search(&mut tree, &mut tinyrl::rng::seeded(seed))?;
     let mut records = Vec::new();
-    subtree(&tree, 0, 0, &mut records);
+    subtree(&tree, tree.root_index(), 0, &mut records);
     assert_eq!(
         records.len(),
         tree.len(),
@@ -71,19 +72,27 @@ fn settings_strategy() -> impl Strategy<Value = Settings> {
         0.05f64..=1.0,
         any::<bool>(),
         any::<bool>(),
+        any::<bool>(),
     )
-        .prop_map(|(budget, depth, c, gamma, normalize, bellman)| Settings {
-            budget,
-            depth,
-            c,
-            gamma,
-            normalize,
-            backup: if bellman {
-                Backup::Bellman
-            } else {
-                Backup::MonteCarlo
+        .prop_map(
+            |(budget, depth, c, gamma, normalize, bellman, recycle)| Settings {
+                budget,
+                depth,
+                c,
+                gamma,
+                normalize,
+                backup: if bellman {
+                    Backup::Bellman
+                } else {
+                    Backup::MonteCarlo
+                },
+                when_full: if recycle {
+                    WhenFull::Recycle
+                } else {
+                    WhenFull::Keep
+                },
             },
-        })
+        )
 }
 
 fn check_search<E: Environment>(
@@ -108,6 +117,10 @@ fn check_search<E: Environment>(
             }
             if capacity > settings.budget as usize {
                 prop_assert!(!result.pool_limited);
+            }
+            // Only a full pool recycles, and only when asked to.
+            if result.recycled > 0 {
+                prop_assert!(result.pool_limited && settings.when_full == WhenFull::Recycle);
             }
             let (again, records_again) = search(env, settings, root, capacity, seed).unwrap();
             prop_assert_eq!(format!("{result:?}"), format!("{again:?}"));
@@ -150,17 +163,18 @@ proptest! {
     #[test]
     fn rerooting_keeps_exactly_the_subtree(
         env in 0usize..5, capacity in 1usize..300, budget in 1u32..300,
-        pick in any::<prop::sample::Index>(), seed in any::<u64>(),
+        pick in any::<prop::sample::Index>(), seed in any::<u64>(), recycle in any::<bool>(),
     ) {
         let world: &GridWorld = EnvId::ALL[env].grid().unwrap();
-        let settings = Settings { budget, depth: 30, gamma: 0.95, ..Settings::default() };
+        let when_full = if recycle { WhenFull::Recycle } else { WhenFull::Keep };
+        let settings = Settings { budget, depth: 30, gamma: 0.95, when_full, ..Settings::default() };
         let mcts = Mcts::new(world, settings).unwrap();
         let root = world.start_cell();
         let mut pool = vec![Node::vacant(root); capacity];
         let mut tree = Tree::new(&mut pool, root).unwrap();
         let mut rng = tinyrl::rng::seeded(seed);
         mcts.search(&mut tree, &mut rng).unwrap();
-        let children: Vec<usize> = tree.children(0).collect();
+        let children: Vec<usize> = tree.children(tree.root_index()).collect();
         if children.is_empty() {
             let next = Cell::new(0, 1);
             prop_assert!(!tree.advance(0, &next));
@@ -168,12 +182,13 @@ proptest! {
             return Ok(());
         }
         let chosen = children[pick.index(children.len())];
-        let (action, next) = (tree.nodes()[chosen].action(), *tree.nodes()[chosen].state());
+        let node = tree.node(chosen).unwrap();
+        let (action, next) = (node.action(), *node.state());
         let mut before = Vec::new();
         subtree(&tree, chosen, 0, &mut before);
         prop_assert!(tree.advance(action, &next));
         let mut after = Vec::new();
-        subtree(&tree, 0, 0, &mut after);
+        subtree(&tree, tree.root_index(), 0, &mut after);
         // The root keeps its incoming action and reward as recorded; compare the rest.
         prop_assert!(before == after, "subtree statistics unchanged");
         prop_assert_eq!(tree.len(), before.len(), "nothing outside the subtree survives");
@@ -352,6 +367,7 @@ fn root_values_approach_q_star_as_the_budget_grows() {
                 gamma,
                 normalize: false,
                 backup,
+                when_full: WhenFull::Keep,
             };
             let mut error = 0.0;
             let mut chosen_best = true;
@@ -385,54 +401,148 @@ fn root_values_approach_q_star_as_the_budget_grows() {
 }
 
 #[test]
-fn transpositions_share_values_between_nodes_of_a_state() {
+fn a_shared_tree_holds_one_node_per_state_and_finds_the_optimal_action() {
     let world = &tinyrl::env::GRIDWORLD;
+    let mut v = vec![0.0; world.num_states()];
+    value_iteration(world, 0.99, Tolerance::default(), &mut v).unwrap();
+    let optimal = greedy_actions(world, 0.99, &v, world.start_index(), 1e-9).unwrap();
     let key = |c: &Cell| world.index_of(*c);
-    let mut table = vec![Entry::VACANT; world.num_states()];
-    let mut pool = vec![Node::vacant(Cell::new(0, 0)); 3000];
-    let settings = Settings {
-        budget: 3000,
-        backup: Backup::Bellman,
-        ..Settings::default()
-    };
-    let mut tree = Tree::with_transpositions(
-        &mut pool,
-        Transpositions {
+    for seed in 0..10 {
+        let mut table = vec![Entry::VACANT; world.num_states()];
+        let mut pool = vec![Node::vacant(Cell::new(0, 0)); 3000];
+        let settings = Settings {
+            budget: 3000,
+            backup: Backup::Bellman,
+            ..Settings::default()
+        };
+        let shared = Transpositions {
             table: &mut table,
             key: &key,
-        },
-        world.start_cell(),
-    )
-    .unwrap();
-    Mcts::new(world, settings)
-        .unwrap()
-        .search(&mut tree, &mut tinyrl::rng::seeded(5))
-        .unwrap();
-    let (root_state, root_value) = (*tree.root(), tree.nodes()[0].value());
-    // The root is fully expanded, so its Bellman value is the one every node of it reads.
-    let root = &table[world.index_of(root_state).unwrap()];
-    assert!(root.visits() > 0);
-    assert_eq!(root.value().to_bits(), root_value.to_bits());
-    assert!(table.iter().filter(|e| e.visits() > 0).count() >= 5);
+        };
+        let mut tree = Tree::with_transpositions(&mut pool, shared, world.start_cell()).unwrap();
+        let mcts = Mcts::new(world, settings).unwrap().with_model(*world);
+        let result = mcts
+            .search(&mut tree, &mut tinyrl::rng::seeded(seed))
+            .unwrap();
+        // Every live state at most once: 22 non-terminal cells, however many paths.
+        let states: Vec<Cell> = (0..3000)
+            .filter_map(|i| tree.node(i).map(|n| *n.state()))
+            .collect();
+        assert_eq!(states.len(), result.nodes_used);
+        assert!(
+            result.nodes_used <= 22 && !result.pool_limited,
+            "{result:?}"
+        );
+        for (i, s) in states.iter().enumerate() {
+            assert!(!states[..i].contains(s), "{s:?} stored twice");
+            assert!(!world.is_terminal(s));
+        }
+        assert!(optimal.contains(result.action), "seed {seed}: {result:?}");
+    }
 }
 
-/// The acceptance thresholds of `--preset best`: at budget 10 000 per state, policy finding
-/// picks an optimal action in ≥ 90% of the states and its exact value at the start is
-/// ≥ 0.95·V*(start) (on Cliff Walking, where V* < 0, it must reach the goal: above −10).
+/// UCB1 over the root's actions, written out here from its definition: untried actions
+/// first (lowest index), then the largest `Q + c·sqrt(ln N / n)`, each return `r + γ·G` with
+/// G from the same random rollout the search uses, means kept in `f32` as the search keeps
+/// them; the most visited action wins (ties: higher value, then lower index).
+fn ucb1(world: &GridWorld, settings: Settings, seed: u64) -> ([u32; 4], [f32; 4], usize) {
+    let root = world.start_cell();
+    let mut rng = tinyrl::rng::seeded(seed);
+    let (mut n, mut q) = ([0u32; 4], [0f32; 4]);
+    for _ in 0..settings.budget {
+        let a = match (0..4).find(|&a| n[a] == 0) {
+            Some(a) => a,
+            None => {
+                let total = f64::from(n.iter().sum::<u32>()).ln();
+                let score =
+                    |a: usize| f64::from(q[a]) + settings.c * (total / f64::from(n[a])).sqrt();
+                (1..4).fold(0, |best, a| if score(a) > score(best) { a } else { best })
+            }
+        };
+        let step = world.step(&root, a, &mut rng).unwrap();
+        let rest = if step.terminated {
+            0.0
+        } else {
+            RandomRollout
+                .evaluate(
+                    world,
+                    &step.state,
+                    settings.depth - 1,
+                    settings.gamma,
+                    &mut rng,
+                )
+                .unwrap()
+        };
+        let g = step.reward + settings.gamma * rest;
+        n[a] += 1;
+        q[a] = (f64::from(q[a]) + (g - f64::from(q[a])) / f64::from(n[a])) as f32;
+    }
+    let best = (1..4).fold(0, |b, a| {
+        if n[a] > n[b] || (n[a] == n[b] && q[a] > q[b]) {
+            a
+        } else {
+            b
+        }
+    });
+    (n, q, best)
+}
+
 #[test]
-fn best_preset_policy_finding_meets_the_thresholds() {
+fn a_one_node_pool_is_exactly_ucb1_over_the_root_actions() {
+    for (seed, when_full) in (0..10).zip([WhenFull::Keep, WhenFull::Recycle].into_iter().cycle()) {
+        let world = EnvId::ALL[seed as usize % 3].grid().unwrap();
+        let settings = Settings {
+            budget: 400,
+            depth: 30,
+            c: 3.0,
+            when_full,
+            ..Settings::default()
+        };
+        let mut pool = [Node::vacant(world.start_cell())];
+        let mut tree = Tree::new(&mut pool, world.start_cell()).unwrap();
+        let result = Mcts::new(world, settings)
+            .unwrap()
+            .search(&mut tree, &mut tinyrl::rng::seeded(seed))
+            .unwrap();
+        let (n, q, best) = ucb1(world, settings, seed);
+        assert_eq!(result.visits, n, "seed {seed}");
+        let values: Vec<f32> = result.values.iter().map(|&v| v as f32).collect();
+        assert_eq!(values, q, "seed {seed}");
+        assert_eq!(result.action, best, "seed {seed}");
+        assert!(result.pool_limited && result.nodes_used == 1 && result.recycled == 0);
+        // Every action was tried, though no outcome was ever stored.
+        assert!(n.iter().all(|&k| k > 0));
+    }
+}
+
+/// The acceptance thresholds of `--preset best` with a 64-node pool (5 KB: 80 bytes a node), kept or recycled
+/// when full: at budget 10 000 per state, policy finding picks an optimal action in ≥ 90% of
+/// the states and its exact value at the start is ≥ 0.95·V*(start) (on Cliff Walking, where
+/// V* < 0, it must reach the goal: above −10), on ten base seeds.
+#[test]
+fn best_preset_policy_finding_with_64_nodes_meets_the_thresholds() {
     use clap::Parser as _;
     #[derive(clap::Parser)]
     struct Cli {
         #[command(flatten)]
         search: tinyrl_host::planning::SearchArgs,
     }
-    for env in [EnvId::Gridworld, EnvId::CliffWalking, EnvId::CatMonsters] {
-        let cli = Cli::parse_from(["test", "--preset", "best"]);
-        let plan = cli.search.resolve(env).unwrap();
+    let envs = [EnvId::Gridworld, EnvId::CliffWalking, EnvId::CatMonsters];
+    for (seed, env) in (0..10).flat_map(|seed| envs.map(|env| (seed, env))) {
+        let when_full = ["keep", "recycle"][seed as usize % 2];
+        let args = [
+            "test",
+            "--preset",
+            "best",
+            "--pool",
+            "64",
+            "--when-full",
+            when_full,
+        ];
+        let plan = Cli::parse_from(args).search.resolve(env).unwrap();
         assert_eq!(plan.budget, 10_000);
         let world = env.grid().unwrap();
-        let found = tinyrl_host::planning::find_policy(world, &plan, 0, true).unwrap();
+        let found = tinyrl_host::planning::find_policy(world, &plan, seed, true).unwrap();
         let mut v = vec![0.0; world.num_states()];
         value_iteration(world, plan.gamma, Tolerance::default(), &mut v).unwrap();
         let live: Vec<usize> = (0..world.num_states())
@@ -450,7 +560,7 @@ fn best_preset_policy_finding_meets_the_thresholds() {
         let (mine, best) = (found.values[start], v[start]);
         assert!(
             agree * 10 >= live.len() * 9,
-            "{env}: {agree}/{}",
+            "{env} seed {seed}: {agree}/{}",
             live.len()
         );
         let good_enough = if best >= 0.0 {
@@ -458,7 +568,10 @@ fn best_preset_policy_finding_meets_the_thresholds() {
         } else {
             mine >= best / 0.95
         };
-        assert!(good_enough, "{env}: V_mcts(start) {mine} vs V* {best}");
+        assert!(
+            good_enough,
+            "{env} seed {seed}: V_mcts(start) {mine} vs V* {best}"
+        );
         if env == EnvId::CliffWalking {
             assert!(
                 mine > -1.0 / (1.0 - plan.gamma),
@@ -477,6 +590,8 @@ fn bad_mcts_options_are_one_line_errors_with_exit_code_2() {
         &["mcts", "--env", "gridworld", "--c", "NaN"],
         &["mcts", "--env", "gridworld", "--gamma", "1.5"],
         &["mcts", "--env", "gridworld", "--pool", "0"],
+        &["mcts", "--env", "gridworld", "--pool", "4294967295"],
+        &["mcts", "--env", "gridworld", "--when-full", "sometimes"],
         &["mcts", "--env", "gridworld", "--leaf", "magic"],
         &["mcts", "--env", "gridworld", "--leaf", "energy"],
         &["policy", "--env", "acrobot"],
@@ -553,7 +668,7 @@ fn policy_json_counts_agreement_against_value_iteration() {
     assert_eq!(v["states"], 22);
     assert_eq!(v["policy"].as_array().unwrap().len(), 5);
     assert!(v["policy"][2][2].is_null(), "an obstacle has no action");
-    assert!(v["agree"].as_u64().unwrap() <= 22);
+    // The reported agreement is the count of states whose printed action is optimal.
     let mut vstar = [0.0; 23];
     value_iteration(
         &tinyrl::env::GRIDWORLD,
@@ -562,13 +677,30 @@ fn policy_json_counts_agreement_against_value_iteration() {
         &mut vstar,
     )
     .unwrap();
-    let start = tinyrl::env::GRIDWORLD.start_index();
+    let world = &tinyrl::env::GRIDWORLD;
+    let start = world.start_index();
     assert!((v["v_star_start"].as_f64().unwrap() - vstar[start]).abs() < 1e-8);
+    let mut agree = 0;
+    for s in (0..world.num_states()).filter(|&s| !world.is_terminal_index(s)) {
+        let cell = world.cell_of(s).unwrap();
+        let name = v["policy"][cell.row as usize][cell.col as usize]
+            .as_str()
+            .unwrap();
+        let action = ["up", "right", "down", "left"]
+            .iter()
+            .position(|&a| a == name)
+            .unwrap_or_else(|| panic!("action {name}"));
+        let optimal = greedy_actions(world, 0.99, &vstar, s, 1e-9).unwrap();
+        agree += usize::from(optimal.contains(action));
+    }
+    assert_eq!(v["agree"].as_u64().unwrap(), agree as u64);
+    assert_eq!(v["pool_limited"], false);
+    assert!(v["nodes_used"].as_u64().unwrap() <= 22);
 }
 
 #[test]
-fn nodes_are_24_bytes_for_grids_and_56_for_acrobot() {
-    assert_eq!(core::mem::size_of::<Node<Cell>>(), 24);
-    assert_eq!(core::mem::size_of::<Node<AcrobotState>>(), 56);
-    assert_eq!(core::mem::size_of::<Entry>(), 8);
+fn nodes_are_80_bytes_for_grids_and_112_for_acrobot() {
+    assert_eq!(core::mem::size_of::<Node<Cell>>(), 80);
+    assert_eq!(core::mem::size_of::<Node<AcrobotState>>(), 112);
+    assert_eq!(core::mem::size_of::<Entry>(), 4);
 }

@@ -1,6 +1,6 @@
 //! `tinyrl mcts`: play episodes acting by MCTS at every step.
 
-use crate::planning::{EpisodeOutcome, Plan, PlanEnv, SearchArgs, play_episode};
+use crate::planning::{EpisodeOutcome, Plan, PlanEnv, PoolUse, SearchArgs, play_episode};
 use crate::{args, output, runs};
 use serde::Serialize;
 use std::io::Write;
@@ -37,6 +37,9 @@ struct Report {
     mean_return: f64,
     min_return: f64,
     max_return: f64,
+    /// Over every search of every episode.
+    #[serde(flatten)]
+    pool: PoolUse,
 }
 
 /// Plays `episodes` episodes of `plan` in parallel, episode i with stream (seed, i).
@@ -62,6 +65,9 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let mean = returns.iter().sum::<f64>() / returns.len() as f64;
     let min = returns.iter().copied().fold(f64::INFINITY, f64::min);
     let max = returns.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let pool = outcomes
+        .iter()
+        .fold(PoolUse::default(), |p, o| p.and(o.pool));
     if args.json {
         let episodes = outcomes
             .into_iter()
@@ -81,6 +87,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
                 mean_return: mean,
                 min_return: min,
                 max_return: max,
+                pool,
             },
         );
     }
@@ -106,5 +113,6 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         "mean return {mean:.3} (min {min:.3}, max {max:.3}) over {} episodes",
         returns.len()
     )?;
+    writeln!(out, "{}", pool.describe())?;
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! `tinyrl policy`: the study's Algorithm 4 — MCTS from every state, against value iteration.
 
 use crate::commands::solve::solve;
-use crate::planning::{Plan, SearchArgs, find_policy};
+use crate::planning::{Plan, PoolUse, SearchArgs, find_policy};
 use crate::plot::{PolicyPanel, policy_svg};
 use crate::{args, grid_view, output};
 use serde::Serialize;
@@ -36,6 +36,9 @@ struct Report {
     v_policy_start: f64,
     v_star_start: f64,
     evaluation_converged: bool,
+    /// Over the searches from every state.
+    #[serde(flatten)]
+    pool: PoolUse,
 }
 
 pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
@@ -102,6 +105,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
                 v_policy_start: v_policy,
                 v_star_start: v_star,
                 evaluation_converged: found.converged,
+                pool: found.pool,
             },
         );
     }
@@ -149,5 +153,6 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         "V*(start)     = {v_star:.6} (ratio {:.4})",
         v_policy / v_star
     )?;
+    writeln!(out, "{}", found.pool.describe())?;
     Ok(())
 }

@@ -9,7 +9,9 @@
 //!   finding (one search per state) produces at that setting, by exact policy evaluation;
 //!   for Acrobot, the return of one episode acting by MCTS at every step.
 
-use crate::planning::{Plan, SearchArgs, Workspace, find_policy, play_episode, search_once};
+use crate::planning::{
+    Plan, PoolUse, SearchArgs, Workspace, find_policy, play_episode, search_once,
+};
 use crate::plot::{Band, BandChart, write_band_chart};
 use crate::{args, output, runs};
 use serde::Serialize;
@@ -59,8 +61,18 @@ pub struct Args {
 struct Row {
     value: u32,
     run: u32,
-    v_root: f64,
-    v_policy: f64,
+    #[serde(flatten)]
+    unit: Unit,
+}
+
+/// One run of a sweep: the estimated V(S0), the true value of the policy followed, and how
+/// the run's searches used their pools.
+#[derive(Serialize, Clone, Copy, Debug)]
+pub struct Unit {
+    pub v_root: f64,
+    pub v_policy: f64,
+    #[serde(flatten)]
+    pub pool: PoolUse,
 }
 
 #[derive(Serialize)]
@@ -72,6 +84,8 @@ struct Summary {
     v_policy_mean: f64,
     v_policy_min: f64,
     v_policy_max: f64,
+    #[serde(flatten)]
+    pool: PoolUse,
 }
 
 #[derive(Serialize)]
@@ -81,7 +95,7 @@ struct Report<'a> {
     runs: u32,
     settings: Plan,
     true_value: &'static str,
-    summary: Vec<Summary>,
+    summary: &'a [Summary],
     rows: &'a [Row],
 }
 
@@ -96,20 +110,28 @@ fn stats(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64, f64) {
 
 /// One run of a sweep, unit `index` (value index · runs + run): the estimated V(S0) and the
 /// true value of the policy followed, as the module documentation says.
-pub fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<(f64, f64)> {
+pub fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<Unit> {
     let mut rng = tinyrl::rng::stream(plan.seed, index);
     match env.grid() {
         Some(world) => {
             let start = world.start_cell();
-            let mut work = Workspace::new(world, plan, start);
+            let mut work = Workspace::new(world, plan, start)?;
             let first = search_once(world, plan, &mut work, start, &mut rng)?;
             // Each run's policy finding gets its own base seed.
             let found = find_policy(world, plan, plan.seed ^ ((index + 1) << 32), false)?;
-            Ok((first.root_value, found.values[world.start_index()]))
+            Ok(Unit {
+                v_root: first.root_value,
+                v_policy: found.values[world.start_index()],
+                pool: PoolUse::of(&first).and(found.pool),
+            })
         }
         None => {
             let episode = play_episode(&Acrobot::default(), plan, &mut rng)?;
-            Ok((episode.v_root_first, episode.total))
+            Ok(Unit {
+                v_root: episode.v_root_first,
+                v_policy: episode.total,
+                pool: episode.pool,
+            })
         }
     }
 }
@@ -132,12 +154,10 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let runs_per = args.runs as usize;
     let units = plans.len() * runs_per;
     let unit = |i: usize| -> anyhow::Result<Row> {
-        let (v_root, v_policy) = sweep_unit(args.env, &plans[i / runs_per], i as u64)?;
         Ok(Row {
             value: args.values.0[i / runs_per],
             run: (i % runs_per) as u32,
-            v_root,
-            v_policy,
+            unit: sweep_unit(args.env, &plans[i / runs_per], i as u64)?,
         })
     };
     let rows: Vec<Row> = runs::parallel_map(units, "runs", unit)
@@ -155,8 +175,11 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         .enumerate()
         .map(|(k, &value)| {
             let chunk = &rows[k * runs_per..(k + 1) * runs_per];
-            let (rm, rl, rh) = stats(chunk.iter().map(|r| r.v_root));
-            let (pm, pl, ph) = stats(chunk.iter().map(|r| r.v_policy));
+            let (rm, rl, rh) = stats(chunk.iter().map(|r| r.unit.v_root));
+            let (pm, pl, ph) = stats(chunk.iter().map(|r| r.unit.v_policy));
+            let pool = chunk
+                .iter()
+                .fold(PoolUse::default(), |p, r| p.and(r.unit.pool));
             Summary {
                 value,
                 v_root_mean: rm,
@@ -165,6 +188,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
                 v_policy_mean: pm,
                 v_policy_min: pl,
                 v_policy_max: ph,
+                pool,
             }
         })
         .collect();
@@ -174,13 +198,24 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     };
     let stem = format!("sweep-{}-{vary}", args.env);
     let csv = output::csv_bytes(
-        &["value", "run", "v_root", "v_policy"],
+        &[
+            "value",
+            "run",
+            "v_root",
+            "v_policy",
+            "pool_limited",
+            "nodes_used",
+            "recycled",
+        ],
         rows.iter().map(|r| {
             [
                 r.value.to_string(),
                 r.run.to_string(),
-                r.v_root.to_string(),
-                r.v_policy.to_string(),
+                r.unit.v_root.to_string(),
+                r.unit.v_policy.to_string(),
+                r.unit.pool.pool_limited.to_string(),
+                r.unit.pool.nodes_used.to_string(),
+                r.unit.pool.recycled.to_string(),
             ]
         }),
     )?;
@@ -193,16 +228,16 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             runs: args.runs,
             settings: base,
             true_value,
-            summary,
+            summary: &summary,
             rows: &rows,
         },
     )?;
     let x: Vec<f64> = args.values.0.iter().map(|&v| f64::from(v)).collect();
-    let per_run = |f: fn(&Row) -> f64| -> Vec<Vec<f64>> {
+    let per_run = |f: fn(&Unit) -> f64| -> Vec<Vec<f64>> {
         (0..runs_per)
             .map(|r| {
                 (0..plans.len())
-                    .map(|k| f(&rows[k * runs_per + r]))
+                    .map(|k| f(&rows[k * runs_per + r].unit))
                     .collect()
             })
             .collect()
@@ -246,16 +281,22 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     )?;
     writeln!(
         out,
-        "{vary:>8}  estimated V(S0) mean [min, max]   true value mean [min, max]"
+        "{vary:>8}  estimated V(S0) mean [min, max]   true value mean [min, max]   pool limited  nodes used  recycled"
     )?;
-    for k in 0..plans.len() {
-        let chunk = &rows[k * runs_per..(k + 1) * runs_per];
-        let (rm, rl, rh) = stats(chunk.iter().map(|r| r.v_root));
-        let (pm, pl, ph) = stats(chunk.iter().map(|r| r.v_policy));
+    for s in &summary {
         writeln!(
             out,
-            "{:>8}  {rm:>9.3} [{rl:>8.3}, {rh:>8.3}]   {pm:>9.3} [{pl:>8.3}, {ph:>8.3}]",
-            args.values.0[k]
+            "{:>8}  {:>9.3} [{:>8.3}, {:>8.3}]   {:>9.3} [{:>8.3}, {:>8.3}]   {:>12}  {:>10}  {:>8}",
+            s.value,
+            s.v_root_mean,
+            s.v_root_min,
+            s.v_root_max,
+            s.v_policy_mean,
+            s.v_policy_min,
+            s.v_policy_max,
+            if s.pool.pool_limited { "yes" } else { "no" },
+            s.pool.nodes_used,
+            s.pool.recycled
         )?;
     }
     writeln!(out, "true value: {true_value}")?;

@@ -9,7 +9,9 @@ use crate::reproduce::{Report, Results, Settings, result};
 use serde_json::{Value, json};
 use tinyrl::env::{Acrobot, AcrobotState, EnvId, Environment, Episode};
 use tinyrl::features::Features;
-use tinyrl::mcts::{Backup, Heuristic, Mcts, Node, PolicyPrior, Settings as SearchSettings, Tree};
+use tinyrl::mcts::{
+    Backup, Heuristic, Mcts, Node, PolicyPrior, Settings as SearchSettings, Tree, WhenFull,
+};
 use tinyrl::policy::{LinearValue, SoftmaxPolicy};
 
 pub struct Guided;
@@ -25,6 +27,7 @@ pub const SEARCH: SearchSettings = SearchSettings {
     gamma: 1.0,
     normalize: true,
     backup: Backup::Bellman,
+    when_full: WhenFull::Keep,
 };
 
 /// Episodes each trained run plays with the guided search.

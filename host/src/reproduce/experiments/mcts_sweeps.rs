@@ -116,8 +116,8 @@ impl Experiment for MctsSweeps {
         let value = values(settings, env, vary)[index];
         let plan = search(settings, env, preset, vary, value).resolve(env)?;
         // The unit index of `tinyrl sweep`, so the same command line gives the same numbers.
-        let (v_root, v_policy) = sweep_unit(env, &plan, (index * runs(settings) + run) as u64)?;
-        Ok(json!({ "value": value, "v_root": v_root, "v_policy": v_policy }))
+        let unit = sweep_unit(env, &plan, (index * runs(settings) + run) as u64)?;
+        Ok(json!({ "value": value, "v_root": unit.v_root, "v_policy": unit.v_policy }))
     }
 
     fn render(
