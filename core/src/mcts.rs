@@ -78,7 +78,6 @@
 
 use crate::env::{Cell, Environment, GridWorld, StepError};
 use crate::model::TabularModel;
-use crate::rng;
 use core::fmt;
 use rand_core::RngCore;
 
@@ -942,13 +941,12 @@ impl<E: Environment + ?Sized> Evaluator<E> for RandomRollout {
         gamma: f64,
         rng: &mut R,
     ) -> Result<f64, StepError> {
-        let actions = env.num_actions() as u32;
         let (mut state, mut total, mut discount) = (*state, 0.0, 1.0);
         if env.is_terminal(&state) {
             return Ok(0.0);
         }
         for _ in 0..remaining {
-            let step = env.step(&state, rng::below(rng, actions) as usize, rng)?;
+            let step = env.random_step(&state, rng)?;
             total += discount * step.reward;
             if step.terminated {
                 break;
@@ -1069,20 +1067,16 @@ impl OutcomeModel<Cell> for GridWorld {
     }
 
     fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
-        let Some(outcomes) = self
-            .index_of(*state)
-            .and_then(|s| self.transitions(s, action).ok())
-        else {
+        if self.index_of(*state).is_none() || action >= 4 {
             return false;
-        };
-        for t in &outcomes {
-            if let Some(next) = self.cell_of(t.next) {
-                each(t.probability, &next, t.reward, t.terminal);
-            }
         }
+        self.each_slip(*state, action, |p, step| {
+            each(p, &step.state, step.reward, step.terminated)
+        });
         true
     }
 }
+
 /// What a search found at the root.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SearchResult {
@@ -1223,11 +1217,17 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             return Err(MctsError::TerminalRoot);
         }
         tree.limited = false;
+        // One path buffer for the whole search: every entry is written before it is read.
+        let mut path = [Hop {
+            node: NONE,
+            action: 0,
+            reward: 0.0,
+        }; MAX_TREE_DEPTH];
         for done in 0..self.settings.budget {
             if stop(done) {
                 break;
             }
-            self.iterate(tree, rng)?;
+            self.iterate(tree, &mut path, rng)?;
             tree.iterations = tree.iterations.saturating_add(1);
         }
         Ok(self.result(tree))
@@ -1315,22 +1315,22 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     fn iterate<R: RngCore + ?Sized>(
         &self,
         tree: &mut Tree<'_, E::State>,
+        path: &mut [Hop; MAX_TREE_DEPTH],
         rng: &mut R,
     ) -> Result<(), MctsError> {
         let s = &self.settings;
         let recycle = s.when_full == WhenFull::Recycle;
-        let mut path = [Hop {
-            node: NONE,
-            action: 0,
-            reward: 0.0,
-        }; MAX_TREE_DEPTH];
         let mut len = 0;
         let mut node = tree.root;
         let mut depth = 0u32;
         // The node the iteration ended in (NONE when its last outcome could not be stored)
         // and the return from there.
         let (end, leaf) = loop {
-            tree.touch(node);
+            // Only recycling reads the order (a tree searched with both policies may pick a
+            // victim that is not the least recent; it is still a leaf off the path).
+            if recycle {
+                tree.touch(node);
+            }
             let current = &tree.pool[node as usize];
             if current.is_terminal() {
                 break (node, 0.0);

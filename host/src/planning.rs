@@ -501,7 +501,7 @@ pub fn search_once<E: PlanEnv>(
 
 /// How searches used their pools: whether any was full when it wanted a node, the most
 /// nodes any held, and how many nodes were recycled in all.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct PoolUse {
     pub pool_limited: bool,
     pub nodes_used: usize,

@@ -704,3 +704,57 @@ fn nodes_are_80_bytes_for_grids_and_112_for_acrobot() {
     assert_eq!(core::mem::size_of::<Node<AcrobotState>>(), 112);
     assert_eq!(core::mem::size_of::<Entry>(), 4);
 }
+
+/// A rollout's step draws the action and the slip from one 64-bit number on the grids; the
+/// joint outcome must still be the model's mixture over uniformly random actions. A
+/// chi-square test at a fixed seed, from every live state of every grid, with the critical
+/// value of p = 0.001 for its degrees of freedom (at most 5 outcomes per state: 4 dof,
+/// 18.47), so a correct sampler fails it about once in a thousand states.
+#[test]
+fn a_random_rollout_step_follows_the_uniform_action_mixture_of_the_model() {
+    const CRITICAL: [f64; 5] = [0.0, 10.83, 13.82, 16.27, 18.47];
+    let draws = 40_000u32;
+    let mut rng = tinyrl::rng::seeded(11);
+    let (mut tested, mut failed) = (0, 0);
+    for id in EnvId::ALL {
+        let Some(world) = id.grid() else { continue };
+        for s in (0..world.num_states()).filter(|&s| !world.is_terminal_index(s)) {
+            let cell = world.cell_of(s).unwrap();
+            // The mixture over actions of the model's outcomes, by (next, reward).
+            let mut expected: Vec<((Cell, u64), f64)> = Vec::new();
+            for a in 0..4 {
+                for t in &world.transitions(s, a).unwrap() {
+                    let key = (world.cell_of(t.next).unwrap(), t.reward.to_bits());
+                    match expected.iter_mut().find(|(k, _)| *k == key) {
+                        Some((_, p)) => *p += t.probability / 4.0,
+                        None => expected.push((key, t.probability / 4.0)),
+                    }
+                }
+            }
+            let mut counts = vec![0u32; expected.len()];
+            for _ in 0..draws {
+                let step = world.random_step(&cell, &mut rng).unwrap();
+                let key = (step.state, step.reward.to_bits());
+                let i = expected.iter().position(|(k, _)| *k == key);
+                counts[i.unwrap_or_else(|| {
+                    panic!("{id} {cell:?}: outcome {step:?} not in the model")
+                })] += 1;
+            }
+            let chi2: f64 = expected
+                .iter()
+                .zip(&counts)
+                .map(|((_, p), &n)| {
+                    let e = p * f64::from(draws);
+                    (f64::from(n) - e).powi(2) / e
+                })
+                .sum();
+            tested += 1;
+            failed += usize::from(chi2 > CRITICAL[(expected.len() - 1).min(4)]);
+        }
+    }
+    // ~150 live states: more than 2 failures at p = 0.001 would be a broken sampler.
+    assert!(
+        tested > 100 && failed <= 2,
+        "{failed} of {tested} states fail"
+    );
+}

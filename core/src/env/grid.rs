@@ -581,6 +581,30 @@ impl GridWorld {
         below.min(usize::from(self.last_slip))
     }
 
+    /// Calls `each(probability, step)` for every slip outcome of `action` in `cell` with a
+    /// positive probability (two slips may reach the same step: each is reported). Nothing
+    /// for a terminal or invalid cell. The search's Bellman backups call this in their inner
+    /// loop, so it builds no [`Outcomes`] list.
+    pub(crate) fn each_slip(
+        &self,
+        cell: Cell,
+        action: usize,
+        mut each: impl FnMut(f64, Step<Cell>),
+    ) {
+        let (Ok(offset), Some(action)) = (self.steppable(cell), Action::from_index(action)) else {
+            return;
+        };
+        let s = self.layout.slip;
+        for (slip, p) in [s.intended, s.veer_right, s.veer_left, s.stay]
+            .into_iter()
+            .enumerate()
+        {
+            if p > 0.0 {
+                each(p, self.arrive(self.target(offset, action, slip)));
+            }
+        }
+    }
+
     fn state_is_terminal(&self, cell: Cell) -> bool {
         matches!(self.kind(cell), Some(CellKind::Goal | CellKind::Cliff))
     }
@@ -631,6 +655,26 @@ impl Environment for GridWorld {
 
     fn time_limit(&self) -> u32 {
         self.layout.time_limit
+    }
+
+    /// One 64-bit draw for both the action and the slip: its lowest 2 bits are the action
+    /// (uniform over the 4, exactly) and its highest 53 the slip's uniform draw, as in
+    /// [`Environment::step`]. The two bit ranges are disjoint, so action and slip are
+    /// independent and each has exactly the distribution it has when drawn alone.
+    fn random_step<R: RngCore + ?Sized>(
+        &self,
+        state: &Cell,
+        rng: &mut R,
+    ) -> Result<Step<Cell>, StepError> {
+        let offset = self.steppable(*state)?;
+        let x = rng.next_u64();
+        let action = Action::ALL[(x & 3) as usize];
+        let slip = if self.layout.slip.intended < 1.0 {
+            self.slip(x >> 11)
+        } else {
+            0
+        };
+        Ok(self.arrive(self.target(offset, action, slip)))
     }
 }
 

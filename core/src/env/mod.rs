@@ -109,6 +109,23 @@ pub trait Environment {
 
     /// The default episode length after which [`Episode`] truncates.
     fn time_limit(&self) -> u32;
+
+    /// Samples the successor of `state` under a uniformly random action, as a random rollout
+    /// steps. The default draws the action with [`rng::below`](crate::rng::below) and then
+    /// calls [`Environment::step`]; an environment may draw both from fewer random bits if
+    /// the joint distribution stays the same.
+    ///
+    /// # Errors
+    ///
+    /// As [`Environment::step`].
+    fn random_step<R: RngCore + ?Sized>(
+        &self,
+        state: &Self::State,
+        rng: &mut R,
+    ) -> Result<Step<Self::State>, StepError> {
+        let action = crate::rng::below(rng, self.num_actions() as u32) as usize;
+        self.step(state, action, rng)
+    }
 }
 
 /// What one step of an [`Episode`] produced.

@@ -2,6 +2,7 @@
 
 mod guided;
 mod learning;
+mod mcts_pool;
 mod mcts_sweeps;
 mod policies;
 mod value_iteration;
@@ -33,6 +34,7 @@ pub fn all() -> Vec<Box<dyn Experiment>> {
     vec![
         Box::new(value_iteration::ValueIteration),
         Box::new(mcts_sweeps::MctsSweeps),
+        Box::new(mcts_pool::MctsPool),
         Box::new(learning::Learning),
         Box::new(policies::Policies),
         Box::new(guided::Guided),

@@ -1,0 +1,319 @@
+//! What a search reaches per kilobyte: MCTS quality against the node pool's size, for the
+//! study and best presets, with a full pool kept as it is or recycled. On the grids the
+//! quality is the exact start value of the policy found from every state; on Acrobot the mean
+//! episode return with its 95 % interval.
+
+use super::Experiment;
+use crate::output;
+use crate::planning::{Plan, PoolUse, Preset, SearchArgs, WhenFullArg, find_policy, play_episode};
+use crate::plot::{Band, BandChart, band_chart_svg};
+use crate::reproduce::{Report, Results, Settings, result};
+use serde_json::{Value, json};
+use tinyrl::env::{Acrobot, AcrobotState, Cell, EnvId};
+use tinyrl::mcts::Node;
+use tinyrl::model::TabularModel;
+
+pub struct MctsPool;
+
+const ENVS: [EnvId; 4] = [
+    EnvId::Gridworld,
+    EnvId::CatMonsters,
+    EnvId::CliffWalking,
+    EnvId::Acrobot,
+];
+const MODES: [(WhenFullArg, &str); 2] = [
+    (WhenFullArg::Keep, "keep"),
+    (WhenFullArg::Recycle, "recycle"),
+];
+
+/// Pool sizes; `None` is the default pool, which never fills.
+fn pools(settings: &Settings) -> Vec<Option<u32>> {
+    let sizes: &[u32] = if settings.quick {
+        &[1, 16, 256]
+    } else {
+        &[1, 4, 16, 64, 256, 1024, 4096]
+    };
+    sizes.iter().map(|&p| Some(p)).chain([None]).collect()
+}
+
+/// Presets drawn for `env`. Acrobot's study preset is left out: every one of its episodes is
+/// truncated at −500 whatever the pool (see the README), and 100 episodes of it per point
+/// would take hours.
+fn presets(env: EnvId) -> &'static [(Preset, &'static str)] {
+    if env == EnvId::Acrobot {
+        &[(Preset::Best, "best")]
+    } else {
+        &[(Preset::Study, "study"), (Preset::Best, "best")]
+    }
+}
+
+/// Acrobot episodes per point (each a unit of `CHUNK` episodes).
+fn episodes(settings: &Settings) -> usize {
+    if settings.quick { 10 } else { 100 }
+}
+const CHUNK: usize = 10;
+
+fn plan(
+    settings: &Settings,
+    env: EnvId,
+    preset: Preset,
+    mode: WhenFullArg,
+    pool: Option<u32>,
+) -> anyhow::Result<Plan> {
+    let mut search = SearchArgs::preset(preset, settings.seed);
+    if settings.quick {
+        search.budget = Some(if env == EnvId::Acrobot { 30 } else { 1000 });
+    }
+    search.pool = pool;
+    search.when_full = Some(mode);
+    search.resolve(env)
+}
+
+/// Bytes of one node of `env`'s pool.
+fn node_bytes(env: EnvId) -> usize {
+    if env == EnvId::Acrobot {
+        size_of::<Node<AcrobotState>>()
+    } else {
+        size_of::<Node<Cell>>()
+    }
+}
+
+fn key(env: EnvId, preset: &str, mode: &str, pool: usize, chunk: usize) -> String {
+    format!("{env}/{preset}/{mode}/p{pool}/chunk-{chunk}")
+}
+
+impl Experiment for MctsPool {
+    fn name(&self) -> &'static str {
+        "mcts-pool"
+    }
+
+    fn units(&self, settings: &Settings) -> Vec<String> {
+        let mut keys = Vec::new();
+        for env in ENVS {
+            let chunks = if env == EnvId::Acrobot {
+                episodes(settings) / CHUNK
+            } else {
+                1
+            };
+            for (_, preset) in presets(env) {
+                for (_, mode) in MODES {
+                    for p in 0..pools(settings).len() {
+                        for c in 0..chunks {
+                            keys.push(key(env, preset, mode, p, c));
+                        }
+                    }
+                }
+            }
+        }
+        keys
+    }
+
+    fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value> {
+        let parts: Vec<&str> = key.split('/').collect();
+        let [env, preset, mode, pool, chunk] = parts[..] else {
+            anyhow::bail!("malformed key {key}")
+        };
+        let env =
+            EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment in {key}"))?;
+        let preset = if preset == "best" {
+            Preset::Best
+        } else {
+            Preset::Study
+        };
+        let mode = if mode == "recycle" {
+            WhenFullArg::Recycle
+        } else {
+            WhenFullArg::Keep
+        };
+        let pool = pools(settings)[pool.trim_start_matches('p').parse::<usize>()?];
+        let chunk: usize = chunk.trim_start_matches("chunk-").parse()?;
+        let plan = plan(settings, env, preset, mode, pool)?;
+        match env.grid() {
+            Some(world) => {
+                let found = find_policy(world, &plan, settings.seed, false)?;
+                Ok(
+                    json!({ "pool": plan.pool, "value": found.values[world.start_index()], "use": found.pool }),
+                )
+            }
+            None => {
+                // Episodes chunk·CHUNK.. of the point, on streams (seed, episode).
+                let mut returns = Vec::new();
+                let mut used = PoolUse::default();
+                for i in chunk * CHUNK..(chunk + 1) * CHUNK {
+                    let mut rng = tinyrl::rng::stream(plan.seed, i as u64);
+                    let o = play_episode(&Acrobot::default(), &plan, &mut rng)?;
+                    returns.push(o.total);
+                    used = used.and(o.pool);
+                }
+                Ok(json!({ "pool": plan.pool, "returns": returns, "use": used }))
+            }
+        }
+    }
+
+    fn render(
+        &self,
+        settings: &Settings,
+        results: &Results,
+        report: &mut Report,
+    ) -> anyhow::Result<()> {
+        report.section("MCTS: quality per kilobyte of node pool");
+        report.text(
+            "The same searches with node pools from 1 node to one that never fills, the full pool kept as it is \
+             (`--when-full keep`: the frontier keeps counting) or recycled (`--when-full recycle`: the least recently \
+             visited leaf gives its slot). Grids: the exact start value of the policy found by MCTS from every state. \
+             Acrobot: mean episode return with its 95 % interval (normal approximation).",
+        );
+        let sizes = pools(settings);
+        let largest = sizes.iter().flatten().copied().max().unwrap_or(1);
+        for env in ENVS {
+            let bytes = node_bytes(env);
+            let mut series = Vec::new();
+            let mut rows = Vec::new();
+            let mut last_pool = 1.0f64;
+            for (preset, name) in presets(env) {
+                for (_, mode) in MODES {
+                    let (mut x, mut mean, mut lo, mut hi) =
+                        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+                    for (p, size) in sizes.iter().enumerate() {
+                        let chunks = if env == EnvId::Acrobot {
+                            episodes(settings) / CHUNK
+                        } else {
+                            1
+                        };
+                        let units: Vec<&Value> = (0..chunks)
+                            .filter_map(|c| {
+                                result(results, self.name(), &key(env, name, mode, p, c))
+                            })
+                            .collect();
+                        let Some(first) = units.first() else { continue };
+                        let pool = first["pool"].as_f64().unwrap_or(f64::NAN);
+                        let used: Vec<PoolUse> = units
+                            .iter()
+                            .filter_map(|u| serde_json::from_value(u["use"].clone()).ok())
+                            .collect();
+                        let use_all = used.iter().fold(PoolUse::default(), |a, &b| a.and(b));
+                        let (m, l, h) = if env == EnvId::Acrobot {
+                            let r: Vec<f64> = units
+                                .iter()
+                                .flat_map(|u| {
+                                    u["returns"]
+                                        .as_array()
+                                        .into_iter()
+                                        .flatten()
+                                        .filter_map(Value::as_f64)
+                                })
+                                .collect();
+                            let n = r.len() as f64;
+                            let m = r.iter().sum::<f64>() / n;
+                            let var =
+                                r.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+                            let half = 1.96 * (var / n).sqrt();
+                            (m, m - half, m + half)
+                        } else {
+                            let v = first["value"].as_f64().unwrap_or(f64::NAN);
+                            (v, v, v)
+                        };
+                        last_pool = last_pool.max(pool);
+                        // The default pool is drawn right of the largest explicit one.
+                        x.push(size.map_or(4.0 * f64::from(largest), f64::from));
+                        mean.push(m);
+                        lo.push(l);
+                        hi.push(h);
+                        rows.push(vec![
+                            preset_label(*preset).to_string(),
+                            mode.to_string(),
+                            if size.is_some() {
+                                pool.to_string()
+                            } else {
+                                format!("{pool} (default)")
+                            },
+                            format!("{:.1}", pool * bytes as f64 / 1024.0),
+                            m.to_string(),
+                            l.to_string(),
+                            h.to_string(),
+                            use_all.pool_limited.to_string(),
+                            use_all.nodes_used.to_string(),
+                            use_all.recycled.to_string(),
+                        ]);
+                    }
+                    series.push(Band {
+                        label: format!("{name}, {mode}"),
+                        x,
+                        mean,
+                        min: lo,
+                        max: hi,
+                    });
+                }
+            }
+            let stem = format!("mcts-{env}-pool");
+            let csv = output::csv_bytes(
+                &[
+                    "preset",
+                    "when_full",
+                    "pool_nodes",
+                    "pool_kb",
+                    "value",
+                    "low",
+                    "high",
+                    "pool_limited",
+                    "nodes_used",
+                    "recycled",
+                ],
+                &rows,
+            )?;
+            let chart = BandChart {
+                title: format!("{env}: MCTS quality vs node pool"),
+                x_label: format!(
+                    "pool size in nodes ({bytes} B a node: 64 nodes = {:.1} KB, 1024 = {:.0} KB)",
+                    64.0 * bytes as f64 / 1024.0,
+                    1024.0 * bytes as f64 / 1024.0
+                ),
+                y_label: if env == EnvId::Acrobot {
+                    "mean episode return (95 % interval)".into()
+                } else {
+                    "exact value at the start of the policy found".into()
+                },
+                log_x: true,
+                series,
+            };
+            let what = if env == EnvId::Acrobot {
+                format!(
+                    "mean return of {} episodes per point with its 95 % interval shaded",
+                    episodes(settings)
+                )
+            } else {
+                "exact start value of the policy found by MCTS from every state".to_string()
+            };
+            let caption = format!(
+                "{env}: {what}, against the node pool ({bytes} bytes a node); the rightmost point of each curve, drawn at \
+                 {}, is the default pool, which never fills (up to {last_pool} nodes; its size is in the data). Seed {}; one point: `tinyrl {} --env {env} --preset best --pool 64 --when-full recycle{}`.",
+                4 * largest,
+                settings.seed,
+                if env == EnvId::Acrobot {
+                    "mcts"
+                } else {
+                    "policy"
+                },
+                if env == EnvId::Acrobot {
+                    format!(" --episodes {}", episodes(settings))
+                } else {
+                    String::new()
+                },
+            );
+            report.figure(
+                &stem,
+                &band_chart_svg(&chart)?,
+                &caption,
+                &[(format!("{stem}.csv"), csv)],
+            )?;
+        }
+        Ok(())
+    }
+}
+
+fn preset_label(preset: Preset) -> &'static str {
+    match preset {
+        Preset::Study => "study",
+        Preset::Best => "best",
+    }
+}
