@@ -418,12 +418,14 @@ impl<S: Copy> Node<S> {
 /// [`Tree::with_transpositions`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Entry {
+    /// The node's index + 1; 0 for none, so a `static` table of vacant entries is all zero
+    /// and lands in `.bss`.
     node: u32,
 }
 
 impl Entry {
     /// An unused entry, for filling tables (usable in `const` context).
-    pub const VACANT: Entry = Entry { node: NONE };
+    pub const VACANT: Entry = Entry { node: 0 };
 }
 
 impl Default for Entry {
@@ -551,7 +553,7 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
     /// The node holding `state` in a shared tree ([`NONE`] when there is none).
     fn lookup(&self, state: &S) -> u32 {
         match (self.slot(state), self.shared.as_ref()) {
-            (Some(k), Some(shared)) => shared.table[k].node,
+            (Some(k), Some(shared)) => shared.table[k].node.wrapping_sub(1),
             _ => NONE,
         }
     }
@@ -559,7 +561,7 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
     /// Points the table slot of `state` at `node` (no-op for an unshared tree).
     fn set_slot(&mut self, state: &S, node: u32) {
         if let (Some(k), Some(shared)) = (self.slot(state), self.shared.as_mut()) {
-            shared.table[k].node = node;
+            shared.table[k].node = node.wrapping_add(1);
         }
     }
 
@@ -812,10 +814,24 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
             return Some(self.high - 1);
         }
         self.limited = true;
-        let victim = self.oldest;
+        if !recycle {
+            return None;
+        }
+        // The least recently visited leaf off the path: the oldest node, unless it ends the
+        // path (then the next oldest few are tried).
+        let mut victim = self.oldest;
+        for _ in 0..4 {
+            let node = &self.pool[victim as usize];
+            let usable = victim != self.root
+                && node.first_child() == NONE
+                && !path.iter().any(|h| h.node == victim);
+            if usable || node.newer == NONE {
+                break;
+            }
+            victim = node.newer;
+        }
         let node = self.pool[victim as usize];
-        if !recycle
-            || victim == self.root
+        if victim == self.root
             || node.first_child() != NONE
             || path.iter().any(|h| h.node == victim)
         {
@@ -1326,11 +1342,6 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         // The node the iteration ended in (NONE when its last outcome could not be stored)
         // and the return from there.
         let (end, leaf) = loop {
-            // Only recycling reads the order (a tree searched with both policies may pick a
-            // victim that is not the least recent; it is still a leaf off the path).
-            if recycle {
-                tree.touch(node);
-            }
             let current = &tree.pool[node as usize];
             if current.is_terminal() {
                 break (node, 0.0);
@@ -1375,6 +1386,18 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             );
         };
         self.backup(tree, &path[..len], end, leaf);
+        // Leaf first, root last: a parent is then always more recently visited than its
+        // children, and the least recently visited node is a leaf. Only recycling reads the
+        // order (a tree searched with both policies may offer a stale victim: one with
+        // children is refused).
+        if recycle {
+            if end != NONE {
+                tree.touch(end);
+            }
+            for hop in path[..len].iter().rev() {
+                tree.touch(hop.node);
+            }
+        }
         Ok(())
     }
 

@@ -62,6 +62,13 @@ pub enum WhenFullArg {
 /// for memory the machine does not have; `--pool` sets any size explicitly.
 pub const DEFAULT_POOL_CAP: u32 = 1 << 20;
 
+/// The best preset's pool on Acrobot. With tree reuse a larger pool keeps more of the old
+/// tree, and the search decides worse: at budget 500, 100 episodes each on seeds 100 and 101,
+/// 512 nodes gave a mean return of −76.1 ± 1.7 (95 %), 4096 and 262 144 nodes (never full)
+/// −84.4 ± 4.2 with 5 % of episodes below −150; on seeds 0 and 1 (not tuned on) 512 nodes
+/// gave −74.4 ± 1.5 against −79.0 ± 3.7 for the pool of 1001 nodes this replaced.
+pub const ACROBOT_BEST_POOL: u32 = 512;
+
 /// The search options shared by `tinyrl mcts`, `sweep` and `policy`. Every option left out
 /// comes from the preset.
 #[derive(Debug, Clone, clap::Args)]
@@ -82,7 +89,7 @@ pub struct SearchArgs {
     #[arg(long, value_name = "G", value_parser = args::gamma)]
     pub gamma: Option<f64>,
     /// Node pool capacity (≥ 1); default: enough never to fill (one node per iteration, or
-    /// per state with transpositions), at most 1048576.
+    /// per state with transpositions), at most 1048576; 512 for Acrobot's best preset.
     #[arg(long, value_name = "N", value_parser = args::count)]
     pub pool: Option<u32>,
     /// What a full pool does: keep the tree as it is, or recycle its least recently visited
@@ -223,6 +230,7 @@ impl SearchArgs {
             Some(p) => p,
             // One node per iteration, and room for the kept subtree under reuse; with
             // transpositions one node per state is enough.
+            None if self.preset == Preset::Best && !grid => ACROBOT_BEST_POOL,
             None => {
                 let per_iteration = plan
                     .budget
