@@ -5,6 +5,7 @@
 use super::Experiment;
 use super::learning;
 use crate::commands::train::{Algo, run_one};
+use crate::planning::{Plan, Preset, SearchArgs, play_episode};
 use crate::reproduce::{Report, Results, Settings, result};
 use serde_json::{Value, json};
 use tinyrl::env::{Acrobot, AcrobotState, EnvId, Environment, Episode};
@@ -30,9 +31,33 @@ pub const SEARCH: SearchSettings = SearchSettings {
     when_full: WhenFull::Keep,
 };
 
-/// Episodes each trained run plays with the guided search.
+/// Episodes each trained run plays with the guided search: at least 100 in all in a full run.
 pub fn episodes(settings: &Settings) -> u32 {
-    if settings.quick { 1 } else { 4 }
+    if settings.quick {
+        1
+    } else {
+        100u32.div_ceil(learning::runs(settings))
+    }
+}
+
+/// Base seeds (offsets from the report's) and episodes per seed of the plain MCTS rows:
+/// 2 × 100 in a full run, so each mean carries a 95 % interval.
+const MCTS_SEEDS: u64 = 2;
+fn mcts_episodes(settings: &Settings) -> usize {
+    if settings.quick { 4 } else { 100 }
+}
+/// Episodes per unit of the plain MCTS rows.
+const CHUNK: usize = 4;
+const PRESETS: [(Preset, &str); 2] = [(Preset::Study, "study"), (Preset::Best, "best")];
+
+/// The plain MCTS search of `preset` on Acrobot for base seed offset `k`: the study's budget
+/// of 500 (30 in a quick run).
+fn mcts_plan(settings: &Settings, preset: Preset, k: u64) -> anyhow::Result<Plan> {
+    let mut search = SearchArgs::preset(preset, settings.seed + k);
+    if settings.quick {
+        search.budget = Some(30);
+    }
+    search.resolve(EnvId::Acrobot)
 }
 
 /// Trains run `run` of AC(λ) with the report's settings, then plays `episodes` episodes on
@@ -87,12 +112,43 @@ impl Experiment for Guided {
     }
 
     fn units(&self, settings: &Settings) -> Vec<String> {
-        (0..learning::runs(settings))
+        let mut keys: Vec<String> = (0..learning::runs(settings))
             .map(|r| format!("acrobot/run-{r}"))
-            .collect()
+            .collect();
+        for (_, preset) in PRESETS {
+            for k in 0..MCTS_SEEDS {
+                for c in 0..mcts_episodes(settings).div_ceil(CHUNK) {
+                    keys.push(format!("acrobot-mcts/{preset}/seed-{k}/chunk-{c}"));
+                }
+            }
+        }
+        keys
     }
 
     fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value> {
+        if let Some(rest) = key.strip_prefix("acrobot-mcts/") {
+            // Episodes chunk·CHUNK.. of `tinyrl mcts --env acrobot --preset P --seed S+k`.
+            let parts: Vec<&str> = rest.split('/').collect();
+            let [preset, k, chunk] = parts[..] else {
+                anyhow::bail!("malformed key {key}")
+            };
+            let preset = if preset == "best" {
+                Preset::Best
+            } else {
+                Preset::Study
+            };
+            let k: u64 = k.trim_start_matches("seed-").parse()?;
+            let chunk: usize = chunk.trim_start_matches("chunk-").parse()?;
+            let plan = mcts_plan(settings, preset, k)?;
+            let end = ((chunk + 1) * CHUNK).min(mcts_episodes(settings));
+            let returns = (chunk * CHUNK..end)
+                .map(|i| {
+                    let mut rng = tinyrl::rng::stream(plan.seed, i as u64);
+                    Ok(play_episode(&Acrobot::default(), &plan, &mut rng)?.total)
+                })
+                .collect::<anyhow::Result<Vec<f64>>>()?;
+            return Ok(json!({ "returns": returns }));
+        }
         let run: u32 = key.trim_start_matches("acrobot/run-").parse()?;
         let returns = play(settings, run)?;
         let mean = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
@@ -115,11 +171,15 @@ impl Experiment for Guided {
         let rows = acrobot_rows(settings, results);
         report.table(
             "acrobot-methods",
-            "Mean return per episode on Acrobot-v1 (500-step limit) against published references: Gymnasium's \
-             threshold for solving it, and Stable-Baselines3's trained agents (RL Zoo).",
+            "Mean return per episode on Acrobot-v1 (500-step limit) with its 95 % interval (normal approximation) \
+             against published references: Gymnasium's threshold for solving it, and Stable-Baselines3's trained \
+             agents (RL Zoo). \"yes\" only when the interval's lower end is above the reference, \"no\" when its upper \
+             end is below, \"inside\" otherwise. Plain MCTS: 100 episodes on each of two base seeds \
+             (`tinyrl mcts --env acrobot --preset study|best --episodes 100 --seed S`).",
             &[
                 "method",
                 "mean return",
+                "95 % interval",
                 "episodes",
                 "≥ −100 (Gymnasium threshold)",
                 "≥ −83.4 (SB3 A2C)",
@@ -141,26 +201,41 @@ pub const ACROBOT_REFERENCES: [(&str, f64); 4] = [
     ("SB3 PPO", -73.5),
 ];
 
-/// The mean of `values`, if any.
-fn mean(values: &[f64]) -> Option<f64> {
-    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+/// The mean of `values` and the half-width of its 95 % interval (normal approximation; 0 for
+/// fewer than two values), if there are any.
+fn mean_interval(values: &[f64]) -> Option<(f64, f64)> {
+    let n = values.len() as f64;
+    let mean = (!values.is_empty()).then(|| values.iter().sum::<f64>() / n)?;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    Some((
+        mean,
+        if n > 1.0 {
+            1.96 * (var / n).sqrt()
+        } else {
+            0.0
+        },
+    ))
 }
 
-/// Every Acrobot method's mean return and episode count: MCTS with random rollouts and with the
-/// energy leaf (the sweeps' budget-500 points), AC(λ)'s greedy policy alone, and the guided search.
-pub fn acrobot_methods(
-    settings: &Settings,
-    results: &Results,
-) -> Vec<(String, Option<f64>, usize)> {
+/// Every Acrobot method's returns: plain MCTS with random rollouts and with the energy leaf
+/// (2 × 100 episodes), AC(λ)'s greedy policy alone (one evaluation per run), and the guided
+/// search.
+pub fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(String, Vec<f64>)> {
     let runs = learning::runs(settings);
-    // The largest budget of the Acrobot budget sweep: 500, the study's, in a full run.
-    let (index, budget) = super::mcts_sweeps::largest_budget(settings, EnvId::Acrobot);
+    let budget = if settings.quick { 30 } else { 500 };
     let sweep = |preset: &str| -> Vec<f64> {
-        (0..super::mcts_sweeps::runs(settings))
-            .filter_map(|r| {
-                let key = format!("acrobot/budget/{preset}/v{index}/run-{r}");
-                result(results, "mcts-sweeps", &key)?["v_policy"].as_f64()
+        (0..MCTS_SEEDS)
+            .flat_map(|k| {
+                (0..mcts_episodes(settings).div_ceil(CHUNK)).filter_map(move |c| {
+                    result(
+                        results,
+                        NAME,
+                        &format!("acrobot-mcts/{preset}/seed-{k}/chunk-{c}"),
+                    )
+                })
             })
+            .flat_map(|v| v["returns"].as_array().cloned().unwrap_or_default())
+            .filter_map(|x| x.as_f64())
             .collect()
     };
     let learned: Vec<f64> = (0..runs)
@@ -178,26 +253,22 @@ pub fn acrobot_methods(
     vec![
         (
             format!("MCTS, random rollouts (study, budget {budget})"),
-            mean(&study),
-            study.len(),
+            study,
         ),
         (
-            format!("MCTS, energy leaf and tree reuse (best, budget {budget})"),
-            mean(&best),
-            best.len(),
+            format!("MCTS, energy leaf, tree reuse, 512 nodes (best, budget {budget})"),
+            best,
         ),
         (
             "AC(λ) greedy policy alone (mean of the runs' evaluations)".into(),
-            mean(&learned),
-            learned.len(),
+            learned,
         ),
         (
             format!(
                 "MCTS guided by AC(λ): critic leaf, actor prior (budget {})",
                 SEARCH.budget
             ),
-            mean(&guided),
-            guided.len(),
+            guided,
         ),
     ]
 }
@@ -205,15 +276,20 @@ pub fn acrobot_methods(
 fn acrobot_rows(settings: &Settings, results: &Results) -> Vec<Vec<String>> {
     acrobot_methods(settings, results)
         .into_iter()
-        .map(|(method, value, n)| {
+        .map(|(method, values)| {
+            let stats = mean_interval(&values);
             let mut row = vec![
                 method,
-                value.map_or("–".into(), |v| format!("{v:.1}")),
-                n.to_string(),
+                stats.map_or("–".into(), |(m, _)| format!("{m:.1}")),
+                stats.map_or("–".into(), |(m, h)| {
+                    format!("{:.1} to {:.1}", m - h, m + h)
+                }),
+                values.len().to_string(),
             ];
-            row.extend(ACROBOT_REFERENCES.iter().map(|&(_, target)| match value {
-                Some(v) if v >= target => "yes".to_string(),
-                Some(_) => "no".to_string(),
+            row.extend(ACROBOT_REFERENCES.iter().map(|&(_, target)| match stats {
+                Some((m, h)) if m - h > target => "yes".to_string(),
+                Some((m, h)) if m + h < target => "no".to_string(),
+                Some(_) => "inside".to_string(),
                 None => "–".to_string(),
             }));
             row

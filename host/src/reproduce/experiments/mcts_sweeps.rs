@@ -50,12 +50,6 @@ fn values(settings: &Settings, env: EnvId, vary: &str) -> Vec<u32> {
     }
 }
 
-/// The index and value of the largest budget `env`'s budget sweep runs.
-pub fn largest_budget(settings: &Settings, env: EnvId) -> (usize, u32) {
-    let budgets = values(settings, env, "budget");
-    (budgets.len() - 1, budgets[budgets.len() - 1])
-}
-
 /// The search options of one sweep point: the preset, the swept value, and in quick mode a
 /// budget a tenth of the study's for the depth sweeps.
 fn search(settings: &Settings, env: EnvId, preset: Preset, vary: &str, value: u32) -> SearchArgs {
