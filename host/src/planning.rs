@@ -23,6 +23,25 @@ pub enum Preset {
     Best,
 }
 
+impl Preset {
+    /// The preset's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Study => "study",
+            Preset::Best => "best",
+        }
+    }
+
+    /// The preset named `name` (anything but "best" is the study's).
+    pub fn from_name(name: &str) -> Preset {
+        if name == "best" {
+            Preset::Best
+        } else {
+            Preset::Study
+        }
+    }
+}
+
 /// The leaf value of a newly added state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -609,6 +628,11 @@ pub fn play_episode<E: PlanEnv>(
         }
         Ok(outcome)
     })
+}
+
+/// Episode `i` of `tinyrl mcts` with `plan`: played on stream (seed, i).
+pub fn episode<E: PlanEnv>(env: &E, plan: &Plan, i: u64) -> anyhow::Result<EpisodeOutcome> {
+    play_episode(env, plan, &mut tinyrl::rng::stream(plan.seed, i))
 }
 
 /// Algorithm 4 of the study: MCTS from every non-terminal state of `world`.

@@ -1,6 +1,6 @@
 //! `tinyrl mcts`: play episodes acting by MCTS at every step.
 
-use crate::planning::{EpisodeOutcome, Plan, PlanEnv, PoolUse, SearchArgs, play_episode};
+use crate::planning::{EpisodeOutcome, Plan, PlanEnv, PoolUse, SearchArgs, episode};
 use crate::{args, output, runs};
 use serde::Serialize;
 use std::io::Write;
@@ -49,7 +49,7 @@ pub fn play<E: PlanEnv>(
     episodes: u32,
 ) -> anyhow::Result<Vec<EpisodeOutcome>> {
     runs::parallel_map(episodes as usize, "episodes", |i| {
-        play_episode(env, plan, &mut tinyrl::rng::stream(plan.seed, i as u64))
+        episode(env, plan, i as u64)
     })
     .into_iter()
     .collect()

@@ -5,7 +5,7 @@
 use super::Experiment;
 use super::learning;
 use crate::commands::train::{Algo, run_one};
-use crate::planning::{Plan, Preset, SearchArgs, play_episode};
+use crate::planning::{Plan, Preset, SearchArgs, episode};
 use crate::reproduce::{Report, Results, Settings, result};
 use serde_json::{Value, json};
 use tinyrl::env::{Acrobot, AcrobotState, EnvId, Environment, Episode};
@@ -132,20 +132,13 @@ impl Experiment for Guided {
             let [preset, k, chunk] = parts[..] else {
                 anyhow::bail!("malformed key {key}")
             };
-            let preset = if preset == "best" {
-                Preset::Best
-            } else {
-                Preset::Study
-            };
+            let preset = Preset::from_name(preset);
             let k: u64 = k.trim_start_matches("seed-").parse()?;
             let chunk: usize = chunk.trim_start_matches("chunk-").parse()?;
             let plan = mcts_plan(settings, preset, k)?;
             let end = ((chunk + 1) * CHUNK).min(mcts_episodes(settings));
             let returns = (chunk * CHUNK..end)
-                .map(|i| {
-                    let mut rng = tinyrl::rng::stream(plan.seed, i as u64);
-                    Ok(play_episode(&Acrobot::default(), &plan, &mut rng)?.total)
-                })
+                .map(|i| Ok(episode(&Acrobot::default(), &plan, i as u64)?.total))
                 .collect::<anyhow::Result<Vec<f64>>>()?;
             return Ok(json!({ "returns": returns }));
         }

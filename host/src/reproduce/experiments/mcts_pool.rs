@@ -5,7 +5,7 @@
 
 use super::Experiment;
 use crate::output;
-use crate::planning::{Plan, PoolUse, Preset, SearchArgs, WhenFullArg, find_policy, play_episode};
+use crate::planning::{Plan, PoolUse, Preset, SearchArgs, WhenFullArg, episode, find_policy};
 use crate::plot::{Band, BandChart, band_chart_svg};
 use crate::reproduce::{Report, Results, Settings, result};
 use serde_json::{Value, json};
@@ -115,11 +115,7 @@ impl Experiment for MctsPool {
         };
         let env =
             EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment in {key}"))?;
-        let preset = if preset == "best" {
-            Preset::Best
-        } else {
-            Preset::Study
-        };
+        let preset = Preset::from_name(preset);
         let mode = if mode == "recycle" {
             WhenFullArg::Recycle
         } else {
@@ -140,8 +136,7 @@ impl Experiment for MctsPool {
                 let mut returns = Vec::new();
                 let mut used = PoolUse::default();
                 for i in chunk * CHUNK..(chunk + 1) * CHUNK {
-                    let mut rng = tinyrl::rng::stream(plan.seed, i as u64);
-                    let o = play_episode(&Acrobot::default(), &plan, &mut rng)?;
+                    let o = episode(&Acrobot::default(), &plan, i as u64)?;
                     returns.push(o.total);
                     used = used.and(o.pool);
                 }
@@ -220,7 +215,7 @@ impl Experiment for MctsPool {
                         lo.push(l);
                         hi.push(h);
                         rows.push(vec![
-                            preset_label(*preset).to_string(),
+                            preset.name().to_string(),
                             mode.to_string(),
                             if size.is_some() {
                                 pool.to_string()
@@ -308,12 +303,5 @@ impl Experiment for MctsPool {
             )?;
         }
         Ok(())
-    }
-}
-
-fn preset_label(preset: Preset) -> &'static str {
-    match preset {
-        Preset::Study => "study",
-        Preset::Best => "best",
     }
 }

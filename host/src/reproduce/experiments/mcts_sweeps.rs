@@ -22,13 +22,6 @@ const ENVS: [EnvId; 4] = [
 const PRESETS: [Preset; 2] = [Preset::Study, Preset::Best];
 const VARY: [&str; 2] = ["budget", "depth"];
 
-fn preset_name(preset: Preset) -> &'static str {
-    match preset {
-        Preset::Study => "study",
-        Preset::Best => "best",
-    }
-}
-
 /// Runs per setting: the study averaged 5.
 pub fn runs(settings: &Settings) -> usize {
     if settings.quick { 2 } else { 5 }
@@ -71,11 +64,7 @@ fn parse_key(key: &str) -> anyhow::Result<(EnvId, Preset, &str, usize, usize)> {
     };
     let env =
         EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment in {key}"))?;
-    let preset = if preset == "best" {
-        Preset::Best
-    } else {
-        Preset::Study
-    };
+    let preset = Preset::from_name(preset);
     let index = index.trim_start_matches('v').parse()?;
     let run = run.trim_start_matches("run-").parse()?;
     Ok((env, preset, vary, index, run))
@@ -93,10 +82,7 @@ impl Experiment for MctsSweeps {
                 for preset in PRESETS {
                     for index in 0..values(settings, env, vary).len() {
                         for run in 0..runs(settings) {
-                            keys.push(format!(
-                                "{env}/{vary}/{}/v{index}/run-{run}",
-                                preset_name(preset)
-                            ));
+                            keys.push(format!("{env}/{vary}/{}/v{index}/run-{run}", preset.name()));
                         }
                     }
                 }
@@ -143,7 +129,7 @@ impl Experiment for MctsSweeps {
                                     .filter_map(|i| {
                                         let key = format!(
                                             "{env}/{vary}/{}/v{i}/run-{run}",
-                                            preset_name(preset)
+                                            preset.name()
                                         );
                                         result(results, self.name(), &key)?[field].as_f64()
                                     })
@@ -152,7 +138,7 @@ impl Experiment for MctsSweeps {
                             .collect()
                     };
                     let (root, policy) = (get("v_root"), get("v_policy"));
-                    let name = preset_name(preset);
+                    let name = preset.name();
                     series.push(Band::from_runs(
                         format!("{name}: estimated V(S0)"),
                         x.clone(),
