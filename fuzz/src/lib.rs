@@ -44,9 +44,18 @@ pub trait Fuzzable: Environment {
 
     /// Checks what can be said about a successor beyond its validity.
     fn check_successor(&self, from: &Self::State, step: &Step<Self::State>);
+
+    /// A state's slot in an MCTS transposition table, for environments that share states.
+    fn key(&self, _state: &Self::State) -> Option<usize> {
+        None
+    }
 }
 
 impl Fuzzable for GridWorld {
+    fn key(&self, cell: &Cell) -> Option<usize> {
+        self.index_of(*cell)
+    }
+
     fn arbitrary_state(&self, u: &mut Unstructured) -> Result<Cell> {
         if u.ratio(1, 8)? {
             return Ok(Cell::new(u.arbitrary()?, u.arbitrary()?));
@@ -319,8 +328,10 @@ fn edgy_parameter(u: &mut Unstructured, typical: f64) -> Result<f64> {
     })
 }
 
-fn drive_search<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
-    use tinyrl::mcts::{Backup, Heuristic, Mcts, MctsError, Node, Settings, Tree, WhenFull};
+fn drive_search<E: Fuzzable + Sync>(env: &E, u: &mut Unstructured) -> Result<()> {
+    use tinyrl::mcts::{
+        Backup, Entry, Heuristic, Mcts, MctsError, Node, Settings, Transpositions, Tree, WhenFull,
+    };
     let mut rng = rng::seeded(u.arbitrary()?);
     let root = if u.arbitrary()? {
         env.initial_state(&mut rng)
@@ -371,7 +382,21 @@ fn drive_search<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
     let mcts = mcts.with_evaluator(Heuristic(move |_: &E::State| leaf_value));
     let rollouts = Mcts::new(env, settings).expect("accepted above");
     let mut pool = vec![Node::vacant(root); capacity];
-    let mut tree = match Tree::new(&mut pool, root) {
+    // Half the time a shared tree, one node per state, over a table that may be too small
+    // for some keys (those states are then never stored).
+    let mut table = vec![Entry::VACANT; u.int_in_range(0..=64)?];
+    let key = |s: &E::State| env.key(s);
+    let shared = u.arbitrary::<bool>()?;
+    let tree = if shared {
+        let table = Transpositions {
+            table: &mut table,
+            key: &key,
+        };
+        Tree::with_transpositions(&mut pool, table, root)
+    } else {
+        Tree::new(&mut pool, root)
+    };
+    let mut tree = match tree {
         Ok(tree) => tree,
         Err(e) => {
             assert_eq!(e, MctsError::EmptyPool);
@@ -418,6 +443,16 @@ fn drive_search<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
         assert!(tree.root() == &next);
         if !kept {
             assert_eq!(tree.len(), 1);
+        }
+        if shared {
+            // One node per state: no state is stored twice.
+            let states: Vec<E::State> = (0..capacity)
+                .filter_map(|i| tree.node(i).map(|n| *n.state()))
+                .collect();
+            assert_eq!(states.len(), tree.len());
+            for (i, s) in states.iter().enumerate() {
+                assert!(!states[..i].contains(s), "{s:?} stored twice");
+            }
         }
     }
     Ok(())
