@@ -22,13 +22,6 @@ const ENVS: [EnvId; 4] = [
 const PRESETS: [Preset; 2] = [Preset::Study, Preset::Best];
 const VARY: [&str; 2] = ["budget", "depth"];
 
-fn preset_name(preset: Preset) -> &'static str {
-    match preset {
-        Preset::Study => "study",
-        Preset::Best => "best",
-    }
-}
-
 /// Runs per setting: the study averaged 5.
 pub fn runs(settings: &Settings) -> usize {
     if settings.quick { 2 } else { 5 }
@@ -48,12 +41,6 @@ fn values(settings: &Settings, env: EnvId, vary: &str) -> Vec<u32> {
         (_, true, false) => vec![10, 50],
         (_, true, true) => vec![10, 25],
     }
-}
-
-/// The index and value of the largest budget `env`'s budget sweep runs.
-pub fn largest_budget(settings: &Settings, env: EnvId) -> (usize, u32) {
-    let budgets = values(settings, env, "budget");
-    (budgets.len() - 1, budgets[budgets.len() - 1])
 }
 
 /// The search options of one sweep point: the preset, the swept value, and in quick mode a
@@ -77,11 +64,7 @@ fn parse_key(key: &str) -> anyhow::Result<(EnvId, Preset, &str, usize, usize)> {
     };
     let env =
         EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment in {key}"))?;
-    let preset = if preset == "best" {
-        Preset::Best
-    } else {
-        Preset::Study
-    };
+    let preset = Preset::from_name(preset);
     let index = index.trim_start_matches('v').parse()?;
     let run = run.trim_start_matches("run-").parse()?;
     Ok((env, preset, vary, index, run))
@@ -99,10 +82,7 @@ impl Experiment for MctsSweeps {
                 for preset in PRESETS {
                     for index in 0..values(settings, env, vary).len() {
                         for run in 0..runs(settings) {
-                            keys.push(format!(
-                                "{env}/{vary}/{}/v{index}/run-{run}",
-                                preset_name(preset)
-                            ));
+                            keys.push(format!("{env}/{vary}/{}/v{index}/run-{run}", preset.name()));
                         }
                     }
                 }
@@ -116,8 +96,8 @@ impl Experiment for MctsSweeps {
         let value = values(settings, env, vary)[index];
         let plan = search(settings, env, preset, vary, value).resolve(env)?;
         // The unit index of `tinyrl sweep`, so the same command line gives the same numbers.
-        let (v_root, v_policy) = sweep_unit(env, &plan, (index * runs(settings) + run) as u64)?;
-        Ok(json!({ "value": value, "v_root": v_root, "v_policy": v_policy }))
+        let unit = sweep_unit(env, &plan, (index * runs(settings) + run) as u64)?;
+        Ok(json!({ "value": value, "v_root": unit.v_root, "v_policy": unit.v_policy }))
     }
 
     fn render(
@@ -149,7 +129,7 @@ impl Experiment for MctsSweeps {
                                     .filter_map(|i| {
                                         let key = format!(
                                             "{env}/{vary}/{}/v{i}/run-{run}",
-                                            preset_name(preset)
+                                            preset.name()
                                         );
                                         result(results, self.name(), &key)?[field].as_f64()
                                     })
@@ -158,7 +138,7 @@ impl Experiment for MctsSweeps {
                             .collect()
                     };
                     let (root, policy) = (get("v_root"), get("v_policy"));
-                    let name = preset_name(preset);
+                    let name = preset.name();
                     series.push(Band::from_runs(
                         format!("{name}: estimated V(S0)"),
                         x.clone(),
