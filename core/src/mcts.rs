@@ -76,7 +76,7 @@
 //! # Ok::<(), Box<dyn core::error::Error>>(())
 //! ```
 
-use crate::env::{Cell, Environment, GridWorld, StepError};
+use crate::env::{Cell, Environment, GridWorld, Step, StepError};
 use crate::model::TabularModel;
 use core::fmt;
 use rand_core::RngCore;
@@ -859,29 +859,29 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
         Some(victim)
     }
 
-    /// Stores `node` as the outcome of `action` at `parent` after `tail` (see
-    /// [`Tree::find`]), or as its state's node in a shared tree. Returns its slot, or
-    /// [`NONE`] when there is no room.
+    /// Stores the outcome `step` of `action` at `parent` after `tail` (see [`Tree::find`]),
+    /// or as its state's node in a shared tree. Returns its slot, or [`NONE`] when there is
+    /// no room. The node is written in its slot, field by field: copying a whole node passed
+    /// in would link a `memmove` (1.6 KB of flash on a Cortex-M3).
     fn add(
         &mut self,
         parent: u32,
         action: usize,
         tail: u32,
-        mut node: Node<S>,
+        step: &Step<S>,
         recycle: bool,
         path: &[Hop],
     ) -> u32 {
         let shared = self.shared.is_some();
-        if shared && (node.is_terminal() || self.slot(&node.state).is_none()) {
+        if shared && (step.terminated || self.slot(&step.state).is_none()) {
             return NONE;
         }
         let Some(i) = self.allocate(recycle, path) else {
             return NONE;
         };
         if shared {
-            self.set_slot(&node.state, i);
+            self.set_slot(&step.state, i);
         } else {
-            node.parent = parent;
             // A recycled slot may have been the tail itself.
             let tail = if tail == i {
                 self.last_outcome(parent, action)
@@ -893,10 +893,18 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
                 t => self.pool[t as usize].next = i,
             }
         }
-        node.action = action as u8;
+        let slot = &mut self.pool[i as usize];
+        *slot = Node::vacant(step.state);
+        slot.reward = step.reward as f32;
+        if step.terminated {
+            slot.flags = TERMINAL;
+        }
+        if !shared {
+            slot.parent = parent;
+        }
+        slot.action = action as u8;
         // The newest node on the least-recently-visited list.
-        (node.newer, node.older) = (NONE, self.newest);
-        self.pool[i as usize] = node;
+        slot.older = self.newest;
         match self.newest {
             NONE => self.oldest = i,
             n => self.pool[n as usize].newer = i,
@@ -1375,13 +1383,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 self.evaluator
                     .evaluate(self.env, &step.state, s.depth - depth, s.gamma, rng)?
             };
-            let mut child = Node::vacant(step.state);
-            child.reward = step.reward as f32;
-            if step.terminated {
-                child.flags = TERMINAL;
-            }
             break (
-                tree.add(node, action, tail, child, recycle, &path[..len]),
+                tree.add(node, action, tail, &step, recycle, &path[..len]),
                 rest,
             );
         };

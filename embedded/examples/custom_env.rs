@@ -82,7 +82,7 @@ fn play() -> Result<(f64, u32), MctsError> {
         ..Settings::default()
     };
     let mcts = Mcts::new(&Corridor, settings)?;
-    let mut pool = [Node::zeroed(0u8); 256]; // 24 bytes a node; more nodes never hurt
+    let mut pool = [Node::zeroed(0u8); 64]; // 76 bytes a node; more nodes never hurt
     let mut rng = tinyrl::rng::seeded(7);
     let mut episode = Episode::start(&Corridor, &mut rng);
     let mut total = 0.0;

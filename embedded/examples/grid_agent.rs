@@ -1,8 +1,8 @@
 //! The 687-Gridworld played for whole episodes: MCTS chooses every action from a node pool in
 //! a `static`, and the firmware prints each episode's return and number of decisions.
 //!
-//! It prints with [`Line`], not `println!`: `core::fmt` would cost 1.5 KB of its 12 KB of flash.
-//! The pool is the firmware's only large buffer (`NODES` × 24 bytes in `.bss`, no flash). A
+//! It prints with [`Line`], not `println!`: `core::fmt` would cost 1.5 KB of its 13 KB of flash.
+//! The pool is the firmware's only large buffer (`NODES` × 80 bytes in `.bss`, no flash). A
 //! full pool is not an error: the search goes on with the tree it has. Episode `i` draws from
 //! random stream (`SEED`, `i`), so the host (`cargo run --example grid-agent` in `embedded/`)
 //! prints the same lines.
@@ -16,8 +16,9 @@ use tinyrl_firmware::{Line, exit};
 
 const EPISODES: u32 = 5;
 const SEED: u64 = 687;
-/// 6 KB of RAM: enough for one search of `BUDGET` iterations, which adds a node each.
-const NODES: usize = 256;
+/// 5 KB of RAM (80 bytes a node). A search of `BUDGET` iterations would add a node each; once
+/// the pool is full the tree stops growing and its frontier keeps counting.
+const NODES: usize = 64;
 const BUDGET: u32 = 200;
 
 static POOL: Mutex<RefCell<[Node<Cell>; NODES]>> =
