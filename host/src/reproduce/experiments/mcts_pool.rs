@@ -4,8 +4,9 @@
 //! episode return with its 95 % interval.
 
 use super::Experiment;
+use super::mcts_sweeps::preset_search;
 use crate::output;
-use crate::planning::{Plan, PoolUse, Preset, SearchArgs, WhenFullArg, episode, find_policy};
+use crate::planning::{Plan, PoolUse, Preset, WhenFullArg, episode, find_policy};
 use crate::plot::{Band, BandChart, band_chart_svg};
 use crate::reproduce::{Report, Results, Settings, result};
 use serde_json::{Value, json};
@@ -60,10 +61,7 @@ fn plan(
     mode: WhenFullArg,
     pool: Option<u32>,
 ) -> anyhow::Result<Plan> {
-    let mut search = SearchArgs::preset(preset, settings.seed);
-    if settings.quick {
-        search.budget = Some(if env == EnvId::Acrobot { 30 } else { 1000 });
-    }
+    let mut search = preset_search(settings, env, preset);
     search.pool = pool;
     search.when_full = Some(mode);
     search.resolve(env)

@@ -43,13 +43,20 @@ fn values(settings: &Settings, env: EnvId, vary: &str) -> Vec<u32> {
     }
 }
 
-/// The search options of one sweep point: the preset, the swept value, and in quick mode a
-/// budget a tenth of the study's for the depth sweeps.
-fn search(settings: &Settings, env: EnvId, preset: Preset, vary: &str, value: u32) -> SearchArgs {
+/// A preset's search options for the report, in quick mode with a budget a tenth of the
+/// study's (30 on Acrobot, 1000 on the grids).
+pub(super) fn preset_search(settings: &Settings, env: EnvId, preset: Preset) -> SearchArgs {
     let mut search = SearchArgs::preset(preset, settings.seed);
     if settings.quick {
         search.budget = Some(if env == EnvId::Acrobot { 30 } else { 1000 });
     }
+    search
+}
+
+/// The search options of one sweep point: the preset (see [`preset_search`]) and the swept
+/// value.
+fn search(settings: &Settings, env: EnvId, preset: Preset, vary: &str, value: u32) -> SearchArgs {
+    let mut search = preset_search(settings, env, preset);
     match vary {
         "budget" => search.budget = Some(value),
         _ => search.depth = Some(value),
