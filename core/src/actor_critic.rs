@@ -31,9 +31,9 @@
 use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::{Active, Features, MAX_ACTIVE};
 use crate::policy::{
-    ActionValues, EpisodeStats, HALVE_EVERY_250, HALVE_EVERY_400, LearnError, Learner, Linear,
-    LinearValue, MAX_ACTIONS, Schedule, SoftmaxPolicy, check_common, finite_scale, learning_gamma,
-    linear_pair, nudge, policy_loss,
+    ActionValues, EpisodeStats, HALVE_EVERY_250, HALVE_EVERY_400, LearnError, Learner,
+    LearnerConfig, Linear, LinearValue, MAX_ACTIONS, Schedule, SoftmaxPolicy, finite_scale,
+    learning_gamma, linear_pair, nudge, policy_loss,
 };
 use rand_core::RngCore;
 
@@ -51,22 +51,8 @@ pub enum Ending {
 /// Hyperparameters of the one-step [`ActorCritic`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ActorCriticConfig {
-    /// Discount γ in (0, 1].
-    pub gamma: f64,
-    /// Actor step size α_θ (divided by the number of active features), ≥ 0.
-    pub alpha_policy: f64,
-    /// Critic step size α_w (divided by the number of active features), ≥ 0.
-    pub alpha_value: f64,
-    /// Entropy regularisation β ≥ 0 (CleanRL's `ent_coef`): the policy step also climbs
-    /// β·∇H(π(·|S)), which keeps the policy from turning deterministic before it has found
-    /// the goal. 0 is the plain algorithm.
-    pub entropy: f64,
-    /// How both step sizes change over episodes.
-    pub schedule: Schedule,
-    /// How β changes over episodes, on top of `schedule`: a step decay lets the policy
-    /// explore early and then settle on its greedy choice (a fixed β keeps it soft where two
-    /// actions are close, and a soft policy's values can prefer the wrong one).
-    pub entropy_schedule: Schedule,
+    /// What every learner has: γ, step sizes (α_w for the critic), entropy, schedules.
+    pub common: LearnerConfig,
 }
 
 impl ActorCriticConfig {
@@ -95,12 +81,14 @@ impl ActorCriticConfig {
             EnvId::Acrobot => (0.03, 0.3, 0.0, Schedule::Constant),
         };
         Self {
-            gamma: learning_gamma(id),
-            alpha_policy,
-            alpha_value,
-            entropy,
-            schedule: Schedule::Constant,
-            entropy_schedule,
+            common: LearnerConfig {
+                gamma: learning_gamma(id),
+                alpha_policy,
+                alpha_value,
+                entropy,
+                schedule: Schedule::Constant,
+                entropy_schedule,
+            },
         }
     }
 
@@ -110,41 +98,20 @@ impl ActorCriticConfig {
     ///
     /// [`LearnError`] naming the first bad field.
     pub fn check(&self) -> Result<(), LearnError> {
-        check_common(
-            self.gamma,
-            self.alpha_policy,
-            self.alpha_value,
-            self.entropy,
-            self.schedule,
-        )?;
-        self.entropy_schedule.check()
+        self.common.check()
     }
 }
 
 /// Hyperparameters of [`ActorCriticLambda`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ActorCriticLambdaConfig {
-    /// Discount γ in (0, 1].
-    pub gamma: f64,
-    /// Actor step size α_θ (divided by the number of active features), ≥ 0.
-    pub alpha_policy: f64,
-    /// Critic step size α_w (divided by the number of active features), ≥ 0.
-    pub alpha_value: f64,
+    /// What every learner has: γ, step sizes (α_w for the critic), entropy, schedules.
+    pub common: LearnerConfig,
     /// Trace decay λ in [0, 1], for actor and critic alike.
     pub lambda: f64,
     /// A trace entry whose largest magnitude falls below this is dropped (≥ 0). It bounds the
     /// list at about `tilings · ln(threshold)/ln(γλ)` entries.
     pub trace_threshold: f64,
-    /// Entropy regularisation β ≥ 0 (CleanRL's `ent_coef`): the policy step also climbs
-    /// β·∇H(π(·|S)), which keeps the policy from turning deterministic before it has found
-    /// the goal. 0 is the plain algorithm.
-    pub entropy: f64,
-    /// How both step sizes change over episodes.
-    pub schedule: Schedule,
-    /// How β changes over episodes, on top of `schedule`: a step decay lets the policy
-    /// explore early and then settle on its greedy choice (a fixed β keeps it soft where two
-    /// actions are close, and a soft policy's values can prefer the wrong one).
-    pub entropy_schedule: Schedule,
 }
 
 impl ActorCriticLambdaConfig {
@@ -176,14 +143,16 @@ impl ActorCriticLambdaConfig {
             EnvId::Acrobot => (0.1, 0.4, 0.8, 0.0, Schedule::Constant),
         };
         Self {
-            gamma: learning_gamma(id),
-            alpha_policy,
-            alpha_value,
+            common: LearnerConfig {
+                gamma: learning_gamma(id),
+                alpha_policy,
+                alpha_value,
+                entropy,
+                schedule: Schedule::Constant,
+                entropy_schedule,
+            },
             lambda,
             trace_threshold: 0.01,
-            entropy,
-            schedule: Schedule::Constant,
-            entropy_schedule,
         }
     }
 
@@ -193,14 +162,7 @@ impl ActorCriticLambdaConfig {
     ///
     /// [`LearnError`] naming the first bad field.
     pub fn check(&self) -> Result<(), LearnError> {
-        check_common(
-            self.gamma,
-            self.alpha_policy,
-            self.alpha_value,
-            self.entropy,
-            self.schedule,
-        )?;
-        self.entropy_schedule.check()?;
+        self.common.check()?;
         if !(0.0..=1.0).contains(&self.lambda) {
             return Err(LearnError::Lambda(self.lambda));
         }
@@ -287,8 +249,8 @@ where
 /// use tinyrl::actor_critic::{ActorCritic, ActorCriticConfig};
 /// use tinyrl::env::GRIDWORLD;
 /// use tinyrl::features::OneHot;
-/// use tinyrl::policy::{Learner, Linear, Schedule};
-/// let config = ActorCriticConfig { gamma: 0.95, alpha_policy: 0.5, alpha_value: 0.5, entropy: 0.0, schedule: Schedule::Constant, entropy_schedule: Schedule::Constant };
+/// use tinyrl::policy::{Learner, LearnerConfig, Linear};
+/// let config = ActorCriticConfig { common: LearnerConfig::plain(0.95, 0.5, 0.5) };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = ActorCritic::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
 /// let mut rng = tinyrl::rng::seeded(0);
@@ -339,16 +301,21 @@ impl<'w, F> ActorCritic<'w, F> {
             value,
             episodes: 0,
             discount: 1.0,
-            multiplier: config.schedule.multiplier(0),
-            entropy: config.entropy * config.entropy_schedule.multiplier(0),
+            multiplier: config.common.schedule.multiplier(0),
+            entropy: config.common.entropy * config.common.entropy_schedule.multiplier(0),
         })
     }
 
     /// Starts an episode: I ← 1, and the step sizes of the schedule for this episode.
     pub fn begin_episode(&mut self) {
         self.discount = 1.0;
-        self.multiplier = self.config.schedule.multiplier(self.episodes);
-        self.entropy = self.config.entropy * self.config.entropy_schedule.multiplier(self.episodes);
+        self.multiplier = self.config.common.schedule.multiplier(self.episodes);
+        self.entropy = self.config.common.entropy
+            * self
+                .config
+                .common
+                .entropy_schedule
+                .multiplier(self.episodes);
     }
 
     /// One update from the transition `state`, `action`, `reward`, `next`, and returns its
@@ -401,7 +368,7 @@ impl<S, F: Features<S>> Online<S> for ActorCritic<'_, F> {
         x_next: &Active,
         ending: Ending,
     ) -> (f64, f64, u32) {
-        let gamma = self.config.gamma;
+        let gamma = self.config.common.gamma;
         let future = match ending {
             Ending::Terminated => 0.0,
             Ending::Continues | Ending::Truncated => self.value.value(x_next),
@@ -409,8 +376,8 @@ impl<S, F: Features<S>> Online<S> for ActorCritic<'_, F> {
         let delta = reward + gamma * future - self.value.value(x);
         if !x.is_empty() {
             let n = x.len() as f64;
-            let alpha_w = self.config.alpha_value * self.multiplier / n;
-            let alpha_theta = self.config.alpha_policy * self.multiplier / n;
+            let alpha_w = self.config.common.alpha_value * self.multiplier / n;
+            let alpha_theta = self.config.common.alpha_policy * self.multiplier / n;
             self.value.step(x, alpha_w * delta);
             self.policy
                 .step(x, action, p, alpha_theta * self.discount * delta);
@@ -739,11 +706,9 @@ impl Weights<'_> {
 /// use tinyrl::actor_critic::{ActorCriticLambda, ActorCriticLambdaConfig};
 /// use tinyrl::env::GRIDWORLD;
 /// use tinyrl::features::OneHot;
-/// use tinyrl::policy::{Learner, Linear, Schedule};
+/// use tinyrl::policy::{Learner, LearnerConfig, Linear};
 /// let config = ActorCriticLambdaConfig {
-///     gamma: 0.95, alpha_policy: 0.5, alpha_value: 0.5, lambda: 0.8,
-///     trace_threshold: 1e-3, entropy: 0.0, schedule: Schedule::Constant,
-///     entropy_schedule: Schedule::Constant,
+///     common: LearnerConfig::plain(0.95, 0.5, 0.5), lambda: 0.8, trace_threshold: 1e-3,
 /// };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = ActorCriticLambda::<_, 64>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
@@ -798,8 +763,8 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
             slots: [None; MAX_ACTIVE],
             episodes: 0,
             discount: 1.0,
-            multiplier: config.schedule.multiplier(0),
-            entropy: config.entropy * config.entropy_schedule.multiplier(0),
+            multiplier: config.common.schedule.multiplier(0),
+            entropy: config.common.entropy * config.common.entropy_schedule.multiplier(0),
         })
     }
 
@@ -809,8 +774,13 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
         self.flush();
         self.discount = 1.0;
         self.traces.clear();
-        self.multiplier = self.config.schedule.multiplier(self.episodes);
-        self.entropy = self.config.entropy * self.config.entropy_schedule.multiplier(self.episodes);
+        self.multiplier = self.config.common.schedule.multiplier(self.episodes);
+        self.entropy = self.config.common.entropy
+            * self
+                .config
+                .common
+                .entropy_schedule
+                .multiplier(self.episodes);
     }
 
     /// The current traces.
@@ -851,8 +821,8 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
             theta: self.policy.weights_mut(),
             features,
             actions,
-            alpha_w: self.config.alpha_value,
-            alpha_theta: self.config.alpha_policy,
+            alpha_w: self.config.common.alpha_value,
+            alpha_theta: self.config.common.alpha_policy,
         };
         (&mut self.traces, weights)
     }
@@ -865,7 +835,7 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
 
     /// v(x) including the updates the traces still owe.
     fn pending_value(&self, x: &[u32]) -> f64 {
-        let alpha = self.config.alpha_value;
+        let alpha = self.config.common.alpha_value;
         let t = &self.traces;
         self.value.value(x)
             + x.iter()
@@ -914,7 +884,7 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
         x_next: &Active,
         ending: Ending,
     ) -> (f64, f64, u32) {
-        let gamma = self.config.gamma;
+        let gamma = self.config.common.gamma;
         let actions = self.policy.num_actions();
         let future = match ending {
             Ending::Terminated => 0.0,
@@ -924,8 +894,9 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
         let delta = reward + gamma * future - self.value.value(x);
         let n = x.len().max(1) as f64;
         if self.entropy > 0.0 {
-            let scale =
-                self.config.alpha_policy * self.multiplier / n * self.discount * self.entropy;
+            let scale = self.config.common.alpha_policy * self.multiplier / n
+                * self.discount
+                * self.entropy;
             self.policy.entropy_step(x, p, scale);
         }
 
@@ -1010,14 +981,9 @@ mod tests {
 
     fn lambda_config(lambda: f64) -> ActorCriticLambdaConfig {
         ActorCriticLambdaConfig {
-            gamma: 0.9,
-            alpha_policy: 0.3,
-            alpha_value: 0.3,
+            common: LearnerConfig::plain(0.9, 0.3, 0.3),
             lambda,
             trace_threshold: 0.0,
-            entropy: 0.0,
-            schedule: Schedule::Constant,
-            entropy_schedule: Schedule::Constant,
         }
     }
 
@@ -1026,14 +992,7 @@ mod tests {
         let (mut t1, mut w1) = ([0.0f32; 92], [0.0f32; 23]);
         let (mut t2, mut w2) = ([0.0f32; 92], [0.0f32; 23]);
         let one = lambda_config(0.0);
-        let config = ActorCriticConfig {
-            gamma: one.gamma,
-            alpha_policy: one.alpha_policy,
-            alpha_value: one.alpha_value,
-            entropy: 0.0,
-            schedule: one.schedule,
-            entropy_schedule: Schedule::Constant,
-        };
+        let config = ActorCriticConfig { common: one.common };
         let features = OneHot::new(&GRIDWORLD);
         let mut a = ActorCritic::new(config, features, 4, &mut t1, &mut w1).unwrap();
         let mut b = ActorCriticLambda::<_, 8>::new(one, features, 4, &mut t2, &mut w2).unwrap();
@@ -1074,20 +1033,20 @@ mod tests {
                 let step = episode.step(a, &mut r2).unwrap();
                 let next = GRIDWORLD.index_of(step.state).unwrap();
                 let future = if step.terminated { 0.0 } else { dense_w[next] };
-                let delta = step.reward + config.gamma * future - dense_w[s];
+                let delta = step.reward + config.common.gamma * future - dense_w[s];
                 zw[s] += 1.0;
                 for b in 0..4 {
                     zt[b * 23 + s] += discount * (f64::from(u8::from(b == a)) - p[b]);
                 }
                 for (x, z) in dense_w.iter_mut().zip(&mut zw) {
-                    *x += config.alpha_value * delta * *z;
-                    *z *= config.gamma * config.lambda;
+                    *x += config.common.alpha_value * delta * *z;
+                    *z *= config.common.gamma * config.lambda;
                 }
                 for (x, z) in dense_theta.iter_mut().zip(&mut zt) {
-                    *x += config.alpha_policy * delta * *z;
-                    *z *= config.gamma * config.lambda;
+                    *x += config.common.alpha_policy * delta * *z;
+                    *z *= config.common.gamma * config.lambda;
                 }
-                discount *= config.gamma;
+                discount *= config.common.gamma;
             }
         }
         let (policy, value) = (lazy.policy(), lazy.value());
@@ -1102,12 +1061,7 @@ mod tests {
     fn termination_does_not_bootstrap_but_truncation_does() {
         let (mut theta, mut w) = ([0.0f32; 92], [0.0f32; 23]);
         let config = ActorCriticConfig {
-            gamma: 0.5,
-            alpha_policy: 0.0,
-            alpha_value: 1.0,
-            entropy: 0.0,
-            schedule: Schedule::Constant,
-            entropy_schedule: Schedule::Constant,
+            common: LearnerConfig::plain(0.5, 0.0, 1.0),
         };
         let mut ac =
             ActorCritic::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w).unwrap();
@@ -1144,12 +1098,11 @@ mod tests {
     #[test]
     fn the_entropy_schedule_scales_beta_per_episode() {
         let config = |entropy, entropy_schedule| ActorCriticConfig {
-            gamma: 0.9,
-            alpha_policy: 0.3,
-            alpha_value: 0.3,
-            entropy,
-            schedule: Schedule::Constant,
-            entropy_schedule,
+            common: LearnerConfig {
+                entropy,
+                entropy_schedule,
+                ..LearnerConfig::plain(0.9, 0.3, 0.3)
+            },
         };
         let features = OneHot::new(&GRIDWORLD);
         let halving = Schedule::StepDecay {

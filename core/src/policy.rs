@@ -180,26 +180,73 @@ pub const fn learning_gamma(id: EnvId) -> f64 {
     }
 }
 
-/// Checks the hyperparameters every learner shares.
-pub(crate) fn check_common(
-    gamma: f64,
-    alpha_policy: f64,
-    alpha_value: f64,
-    entropy: f64,
-    schedule: Schedule,
-) -> Result<(), LearnError> {
-    if !(gamma > 0.0 && gamma <= 1.0) {
-        return Err(LearnError::Gamma(gamma));
-    }
-    if !(entropy >= 0.0 && entropy.is_finite()) {
-        return Err(LearnError::Entropy(entropy));
-    }
-    for (name, value) in [("alpha_policy", alpha_policy), ("alpha_value", alpha_value)] {
-        if !(value >= 0.0 && value.is_finite()) {
-            return Err(LearnError::StepSize { name, value });
+/// The hyperparameters every learner shares: discount, the two step sizes, the entropy bonus
+/// and their schedules. Each learner's config holds one as `common`, beside what is its own.
+///
+/// ```
+/// use tinyrl::policy::{LearnerConfig, Schedule};
+/// let common = LearnerConfig::plain(0.95, 0.1, 0.1);
+/// assert_eq!(common.entropy_schedule, Schedule::Constant);
+/// assert!(common.check().is_ok());
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LearnerConfig {
+    /// Discount γ in (0, 1].
+    pub gamma: f64,
+    /// Policy (actor) step size α_θ (divided by the number of active features), ≥ 0.
+    pub alpha_policy: f64,
+    /// Value (baseline or critic) step size α_w (divided by the number of active features),
+    /// ≥ 0.
+    pub alpha_value: f64,
+    /// Entropy regularisation β ≥ 0 (CleanRL's `ent_coef`): the policy step also climbs
+    /// β·∇H(π(·|S)), which keeps the policy from turning deterministic before it has found
+    /// the goal. 0 is the plain algorithm.
+    pub entropy: f64,
+    /// How both step sizes change over episodes.
+    pub schedule: Schedule,
+    /// How β changes over episodes, on top of `schedule`: a step decay lets the policy
+    /// explore early and then settle on its greedy choice (a fixed β keeps it soft where two
+    /// actions are close, and a soft policy's values can prefer the wrong one).
+    pub entropy_schedule: Schedule,
+}
+
+impl LearnerConfig {
+    /// The plain algorithm: discount γ, step sizes α_θ and α_w, held constant, no entropy
+    /// bonus.
+    pub const fn plain(gamma: f64, alpha_policy: f64, alpha_value: f64) -> Self {
+        Self {
+            gamma,
+            alpha_policy,
+            alpha_value,
+            entropy: 0.0,
+            schedule: Schedule::Constant,
+            entropy_schedule: Schedule::Constant,
         }
     }
-    schedule.check()
+
+    /// Checks every field.
+    ///
+    /// # Errors
+    ///
+    /// [`LearnError`] naming the first bad field.
+    pub fn check(&self) -> Result<(), LearnError> {
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return Err(LearnError::Gamma(self.gamma));
+        }
+        if !(self.entropy >= 0.0 && self.entropy.is_finite()) {
+            return Err(LearnError::Entropy(self.entropy));
+        }
+        for (name, value) in [
+            ("alpha_policy", self.alpha_policy),
+            ("alpha_value", self.alpha_value),
+        ] {
+            if !(value >= 0.0 && value.is_finite()) {
+                return Err(LearnError::StepSize { name, value });
+            }
+        }
+        self.schedule.check()?;
+        self.entropy_schedule.check()
+    }
 }
 
 /// `base^exponent` by repeated squaring: a whole power needs no `libm::pow`, which would cost a

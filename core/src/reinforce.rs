@@ -25,30 +25,16 @@
 use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::Features;
 use crate::policy::{
-    EpisodeStats, HALVE_EVERY_250, LearnError, Learner, Linear, LinearValue, Schedule,
-    SoftmaxPolicy, check_common, learning_gamma, linear_pair, policy_loss,
+    EpisodeStats, HALVE_EVERY_250, LearnError, Learner, LearnerConfig, Linear, LinearValue,
+    Schedule, SoftmaxPolicy, learning_gamma, linear_pair, policy_loss,
 };
 use rand_core::RngCore;
 
 /// Hyperparameters of [`Reinforce`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReinforceConfig {
-    /// Discount γ in (0, 1].
-    pub gamma: f64,
-    /// Policy step size α_θ (divided by the number of active features), ≥ 0.
-    pub alpha_policy: f64,
-    /// Baseline step size α_w (divided by the number of active features), ≥ 0.
-    pub alpha_value: f64,
-    /// Entropy regularisation β ≥ 0 (CleanRL's `ent_coef`): the policy step also climbs
-    /// β·∇H(π(·|S)), which keeps the policy from turning deterministic before it has found
-    /// the goal. 0 is the plain algorithm.
-    pub entropy: f64,
-    /// How both step sizes change over episodes.
-    pub schedule: Schedule,
-    /// How β changes over episodes, on top of `schedule`: a step decay lets the policy
-    /// explore early and then settle on its greedy choice (a fixed β keeps it soft where two
-    /// actions are close, and a soft policy's values can prefer the wrong one).
-    pub entropy_schedule: Schedule,
+    /// What every learner has: γ, step sizes (α_w for the baseline), entropy, schedules.
+    pub common: LearnerConfig,
     /// Rate r in [0, 1] of the running mean square of δ by whose root the policy step divides
     /// δ (module docs); 0 is the plain algorithm.
     pub normalise: f64,
@@ -84,12 +70,14 @@ impl ReinforceConfig {
             _ => (0.2, 0.05, 0.3, HALVE_EVERY_250, 0.03),
         };
         Self {
-            gamma: learning_gamma(id),
-            alpha_policy,
-            alpha_value,
-            entropy,
-            schedule: Schedule::Constant,
-            entropy_schedule,
+            common: LearnerConfig {
+                gamma: learning_gamma(id),
+                alpha_policy,
+                alpha_value,
+                entropy,
+                schedule: Schedule::Constant,
+                entropy_schedule,
+            },
             normalise,
         }
     }
@@ -100,14 +88,7 @@ impl ReinforceConfig {
     ///
     /// [`LearnError`] naming the first bad field.
     pub fn check(&self) -> Result<(), LearnError> {
-        check_common(
-            self.gamma,
-            self.alpha_policy,
-            self.alpha_value,
-            self.entropy,
-            self.schedule,
-        )?;
-        self.entropy_schedule.check()?;
+        self.common.check()?;
         if !(0.0..=1.0).contains(&self.normalise) {
             return Err(LearnError::NormaliseRate(self.normalise));
         }
@@ -129,9 +110,9 @@ struct Stored<S> {
 /// ```
 /// use tinyrl::env::GRIDWORLD;
 /// use tinyrl::features::OneHot;
-/// use tinyrl::policy::{Learner, Schedule};
+/// use tinyrl::policy::{Learner, LearnerConfig};
 /// use tinyrl::reinforce::{Reinforce, ReinforceConfig};
-/// let config = ReinforceConfig { gamma: 0.95, alpha_policy: 0.1, alpha_value: 0.1, entropy: 0.0, schedule: Schedule::Constant, entropy_schedule: Schedule::Constant, normalise: 0.0 };
+/// let config = ReinforceConfig { common: LearnerConfig::plain(0.95, 0.1, 0.1), normalise: 0.0 };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = Reinforce::<_, _, 1000>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
 /// let mut rng = tinyrl::rng::seeded(0);
@@ -231,7 +212,7 @@ where
         env: &E,
         rng: &mut R,
     ) -> Result<EpisodeStats, StepError> {
-        let gamma = self.config.gamma;
+        let gamma = self.config.common.gamma;
         let mut stats = EpisodeStats::default();
 
         // 1. Roll out one episode into the buffer.
@@ -270,12 +251,17 @@ where
         }
 
         // 3. Updates, forwards, with γ^t on the policy step.
-        let multiplier = self.config.schedule.multiplier(self.episodes);
+        let multiplier = self.config.common.schedule.multiplier(self.episodes);
         let (alpha_theta, alpha_w) = (
-            self.config.alpha_policy * multiplier,
-            self.config.alpha_value * multiplier,
+            self.config.common.alpha_policy * multiplier,
+            self.config.common.alpha_value * multiplier,
         );
-        let entropy = self.config.entropy * self.config.entropy_schedule.multiplier(self.episodes);
+        let entropy = self.config.common.entropy
+            * self
+                .config
+                .common
+                .entropy_schedule
+                .multiplier(self.episodes);
         let mut discount = 1.0;
         for stored in &self.buffer {
             let x = self.features.active(&stored.state);
@@ -314,12 +300,7 @@ mod tests {
 
     fn config() -> ReinforceConfig {
         ReinforceConfig {
-            gamma: 0.9,
-            alpha_policy: 0.1,
-            alpha_value: 0.1,
-            entropy: 0.0,
-            schedule: Schedule::Constant,
-            entropy_schedule: Schedule::Constant,
+            common: LearnerConfig::plain(0.9, 0.1, 0.1),
             normalise: 0.0,
         }
     }
@@ -340,10 +321,8 @@ mod tests {
     #[test]
     fn bad_settings_are_refused() {
         let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
-        let bad = ReinforceConfig {
-            alpha_value: -1.0,
-            ..config()
-        };
+        let mut bad = config();
+        bad.common.alpha_value = -1.0;
         let err = Reinforce::<_, _, 5>::new(bad, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w);
         assert!(matches!(err, Err(LearnError::StepSize { .. })));
         let err = Reinforce::<_, _, 5>::new(

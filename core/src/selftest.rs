@@ -75,7 +75,7 @@ use crate::model::{
     SolveError, TabularModel, Tolerance, UniformPolicy, evaluate_policy, greedy_actions,
     value_iteration,
 };
-use crate::policy::{EpisodeStats, LearnError, Learner, Schedule};
+use crate::policy::{EpisodeStats, LearnError, Learner, LearnerConfig};
 use crate::reinforce::{Reinforce, ReinforceConfig};
 use crate::rng::{self, Xoshiro256PlusPlus};
 use core::fmt;
@@ -879,22 +879,18 @@ fn acrobot_search(config: &Config, pool: &mut [Node<AcrobotState>]) -> Result<Di
 /// One-step Actor-Critic on the 687-Gridworld (explicit settings, so tuning the defaults
 /// never changes a digest).
 const GRID_ACTOR_CRITIC: ActorCriticConfig = ActorCriticConfig {
-    gamma: 0.95,
-    alpha_policy: 0.3,
-    alpha_value: 0.2,
-    entropy: 0.01,
-    schedule: Schedule::Constant,
-    entropy_schedule: Schedule::Constant,
+    common: LearnerConfig {
+        entropy: 0.01,
+        ..LearnerConfig::plain(0.95, 0.3, 0.2)
+    },
 };
 
 /// REINFORCE with baseline on the 687-Gridworld.
 const GRID_REINFORCE: ReinforceConfig = ReinforceConfig {
-    gamma: 0.95,
-    alpha_policy: 0.1,
-    alpha_value: 0.3,
-    entropy: 0.01,
-    schedule: Schedule::Constant,
-    entropy_schedule: Schedule::Constant,
+    common: LearnerConfig {
+        entropy: 0.01,
+        ..LearnerConfig::plain(0.95, 0.1, 0.3)
+    },
     normalise: 0.0,
 };
 
@@ -903,14 +899,9 @@ const REINFORCE_STEPS: usize = 128;
 
 /// AC(λ) on Acrobot; the high trace threshold keeps the trace list short.
 const ACROBOT_ACTOR_CRITIC: ActorCriticLambdaConfig = ActorCriticLambdaConfig {
-    gamma: 1.0,
-    alpha_policy: 0.06,
-    alpha_value: 0.2,
+    common: LearnerConfig::plain(1.0, 0.06, 0.2),
     lambda: 0.8,
     trace_threshold: 0.05,
-    entropy: 0.0,
-    schedule: Schedule::Constant,
-    entropy_schedule: Schedule::Constant,
 };
 
 /// AC(λ)'s trace entries: 32 of 40 bytes on the stack (a full list evicts, which is counted).

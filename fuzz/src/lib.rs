@@ -27,7 +27,7 @@ use tinyrl::env::{
     StepError,
 };
 use tinyrl::features::{Features, MAX_ACTIVE, OneHot, TileCoder, TileError, TileShape};
-use tinyrl::policy::{LearnError, Linear, MAX_ACTIONS, Schedule};
+use tinyrl::policy::{LearnError, LearnerConfig, Linear, MAX_ACTIONS, Schedule};
 use tinyrl::rng::{self, Xoshiro256PlusPlus};
 
 /// The most steps one input drives; enough to walk into goals, cliffs and time limits.
@@ -700,7 +700,7 @@ where
     let mut theta = arbitrary_weights(u, theta_len, finite)?;
     let mut w = arbitrary_weights(u, w_len, finite)?;
     let accepted = hyper_ok(&h, traces) && (1..=MAX_ACTIONS).contains(&actions) && lengths_ok;
-    let one_step = ActorCriticConfig {
+    let common = LearnerConfig {
         gamma: h.gamma,
         alpha_policy: h.alpha_policy,
         alpha_value: h.alpha_value,
@@ -708,15 +708,11 @@ where
         schedule: h.schedule,
         entropy_schedule: h.schedule,
     };
+    let one_step = ActorCriticConfig { common };
     let lambda = ActorCriticLambdaConfig {
-        gamma: h.gamma,
-        alpha_policy: h.alpha_policy,
-        alpha_value: h.alpha_value,
+        common,
         lambda: h.lambda,
         trace_threshold: h.trace_threshold,
-        entropy: h.entropy,
-        schedule: h.schedule,
-        entropy_schedule: h.schedule,
     };
     // Capacity 8 so that tile-coded traces overflow and evict.
     let mut learner: Box<dyn Update<S>> = match if traces {

@@ -20,7 +20,7 @@ use tinyrl::actor_critic::{
 };
 use tinyrl::env::{Environment, Step, StepError};
 use tinyrl::features::{Active, Features};
-use tinyrl::policy::{EpisodeStats, Learner, Linear, Schedule};
+use tinyrl::policy::{EpisodeStats, Learner, LearnerConfig, Linear};
 use tinyrl::reinforce::{Reinforce, ReinforceConfig};
 
 const S0: u8 = 0;
@@ -29,6 +29,8 @@ const T: u8 = 2;
 const GAMMA: f64 = 0.5;
 const ALPHA_POLICY: f64 = 0.4;
 const ALPHA_VALUE: f64 = 0.3;
+/// The plain algorithm with these constants, for all three learners.
+const COMMON: LearnerConfig = LearnerConfig::plain(GAMMA, ALPHA_POLICY, ALPHA_VALUE);
 const W0: [f32; 4] = [1.0, 0.5, 0.25, 4.0];
 
 /// The chain, cut after `limit` steps.
@@ -151,12 +153,7 @@ fn episode(learner: &mut impl Learner<Chain>, limit: u32) -> EpisodeStats {
 
 fn reinforce<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> Reinforce<'w, u8, ChainFeatures, 8> {
     let config = ReinforceConfig {
-        gamma: GAMMA,
-        alpha_policy: ALPHA_POLICY,
-        alpha_value: ALPHA_VALUE,
-        entropy: 0.0,
-        schedule: Schedule::Constant,
-        entropy_schedule: Schedule::Constant,
+        common: COMMON,
         normalise: 0.0,
     };
     Reinforce::new(config, ChainFeatures, 2, theta, w).unwrap()
@@ -200,14 +197,7 @@ fn reinforce_bootstraps_on_truncation() {
 }
 
 fn actor_critic<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> ActorCritic<'w, ChainFeatures> {
-    let config = ActorCriticConfig {
-        gamma: GAMMA,
-        alpha_policy: ALPHA_POLICY,
-        alpha_value: ALPHA_VALUE,
-        entropy: 0.0,
-        schedule: Schedule::Constant,
-        entropy_schedule: Schedule::Constant,
-    };
+    let config = ActorCriticConfig { common: COMMON };
     ActorCritic::new::<u8>(config, ChainFeatures, 2, theta, w).unwrap()
 }
 
@@ -250,14 +240,9 @@ fn one_step_actor_critic_episodes_by_hand() {
 
 fn lambda<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> ActorCriticLambda<'w, ChainFeatures, 8> {
     let config = ActorCriticLambdaConfig {
-        gamma: GAMMA,
-        alpha_policy: ALPHA_POLICY,
-        alpha_value: ALPHA_VALUE,
+        common: COMMON,
         lambda: 0.5,
         trace_threshold: 0.0,
-        entropy: 0.0,
-        schedule: Schedule::Constant,
-        entropy_schedule: Schedule::Constant,
     };
     ActorCriticLambda::new::<u8>(config, ChainFeatures, 2, theta, w).unwrap()
 }

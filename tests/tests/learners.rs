@@ -20,7 +20,8 @@ use tinyrl::env::{
 use tinyrl::features::{Features, OneHot, TileCoder, TileShape};
 use tinyrl::model::{TabularModel, Tolerance, evaluate_policy};
 use tinyrl::policy::{
-    GridPolicy, Learner, Linear, MAX_ACTIONS, Mode, SoftmaxPolicy, learning_gamma, softmax,
+    GridPolicy, Learner, LearnerConfig, Linear, MAX_ACTIONS, Mode, SoftmaxPolicy, learning_gamma,
+    softmax,
 };
 use tinyrl::reinforce::{Reinforce, ReinforceConfig};
 use tinyrl_tests::v_star;
@@ -351,8 +352,8 @@ proptest! {
     ) {
         let (mut theta, mut w) = (theta, w);
         let config = ActorCriticLambdaConfig {
-            gamma: 0.9, alpha_policy: alpha, alpha_value: alpha, lambda,
-            trace_threshold: 0.0, entropy: 0.5, schedule: tinyrl::policy::Schedule::Constant, entropy_schedule: tinyrl::policy::Schedule::Constant,
+            common: LearnerConfig { entropy: 0.5, ..LearnerConfig::plain(0.9, alpha, alpha) },
+            lambda, trace_threshold: 0.0,
         };
         let features = OneHot::new(&GRIDWORLD);
         let mut learner = ActorCriticLambda::<_, 8>::new(config, features, 4, &mut theta, &mut w).unwrap();

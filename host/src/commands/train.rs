@@ -24,7 +24,8 @@ use tinyrl::env::{Acrobot, Action, EnvId, Environment, GridWorld, StartRule, Ste
 use tinyrl::features::{Features, NARROW_VELOCITY_SPAN, OneHot, TileCoder, TileError, TileShape};
 use tinyrl::model::{ActionSet, TabularModel, Tolerance, evaluate_policy, reaches_terminal};
 use tinyrl::policy::{
-    EpisodeStats, GridPolicy, LearnError, Learner, Mode, Schedule, SoftmaxPolicy, episode_return,
+    EpisodeStats, GridPolicy, LearnError, Learner, LearnerConfig, Mode, Schedule, SoftmaxPolicy,
+    episode_return,
 };
 use tinyrl::reinforce::{Reinforce, ReinforceConfig};
 use tinyrl::rng::Xoshiro256PlusPlus;
@@ -216,13 +217,13 @@ impl Settings {
         macro_rules! shared {
             ($c:expr, $lambda:expr) => {
                 (
-                    $c.gamma,
-                    $c.alpha_policy,
-                    $c.alpha_value,
+                    $c.common.gamma,
+                    $c.common.alpha_policy,
+                    $c.common.alpha_value,
                     $lambda,
-                    $c.entropy,
-                    $c.schedule,
-                    $c.entropy_schedule,
+                    $c.common.entropy,
+                    $c.common.schedule,
+                    $c.common.entropy_schedule,
                 )
             };
         }
@@ -370,42 +371,25 @@ impl Settings {
     }
 
     fn config(&self) -> Result<Config, UsageError> {
-        let (gamma, alpha_policy, alpha_value, entropy, schedule, entropy_schedule) = (
-            self.gamma,
-            self.alpha_policy,
-            self.alpha_value,
-            self.entropy,
-            self.schedule,
-            self.entropy_schedule,
-        );
+        let common = LearnerConfig {
+            gamma: self.gamma,
+            alpha_policy: self.alpha_policy,
+            alpha_value: self.alpha_value,
+            entropy: self.entropy,
+            schedule: self.schedule,
+            entropy_schedule: self.entropy_schedule,
+        };
         let config = match self.algo {
             Algo::Reinforce => Config::Reinforce(ReinforceConfig {
-                gamma,
-                alpha_policy,
-                alpha_value,
-                entropy,
-                schedule,
-                entropy_schedule,
+                common,
                 normalise: self.normalise.unwrap_or(0.0),
             }),
-            Algo::ActorCritic => Config::ActorCritic(ActorCriticConfig {
-                gamma,
-                alpha_policy,
-                alpha_value,
-                entropy,
-                schedule,
-                entropy_schedule,
-            }),
+            Algo::ActorCritic => Config::ActorCritic(ActorCriticConfig { common }),
             Algo::ActorCriticLambda => {
                 let defaults = ActorCriticLambdaConfig::for_env(self.env);
                 Config::Lambda(ActorCriticLambdaConfig {
-                    gamma,
-                    alpha_policy,
-                    alpha_value,
+                    common,
                     lambda: self.lambda.unwrap_or(defaults.lambda),
-                    entropy,
-                    schedule,
-                    entropy_schedule,
                     ..defaults
                 })
             }
