@@ -176,7 +176,11 @@ pub(crate) const HALVE_EVERY_400: Schedule = Schedule::StepDecay {
 pub const fn learning_gamma(id: EnvId) -> f64 {
     match id {
         EnvId::Gridworld => 0.95,
-        _ => id.default_gamma(),
+        EnvId::CatMonsters
+        | EnvId::CatMonstersCs687
+        | EnvId::CliffWalking
+        | EnvId::CliffWalkingTerminal
+        | EnvId::Acrobot => id.default_gamma(),
     }
 }
 

@@ -67,7 +67,9 @@ impl ReinforceConfig {
         let (alpha_policy, alpha_value, entropy, entropy_schedule, normalise) = match id {
             EnvId::Acrobot => (0.05, 0.05, 0.0, Schedule::Constant, 0.03),
             EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.2, 0.05, 1.0, HALVE_EVERY_250, 0.1),
-            _ => (0.2, 0.05, 0.3, HALVE_EVERY_250, 0.03),
+            EnvId::Gridworld | EnvId::CliffWalking | EnvId::CliffWalkingTerminal => {
+                (0.2, 0.05, 0.3, HALVE_EVERY_250, 0.03)
+            }
         };
         Self {
             common: LearnerConfig {
