@@ -8,6 +8,7 @@
 pub mod args;
 mod cli;
 pub mod commands;
+mod dispatch;
 pub mod grid_view;
 pub mod output;
 pub mod planning;

@@ -3,6 +3,7 @@
 //! episode, find a policy for every state of a grid world.
 
 use crate::args;
+use crate::dispatch::AnyEnv;
 use anyhow::Context;
 use serde::Serialize;
 use tinyrl::env::{Acrobot, AcrobotState, Cell, EnvId, Environment, Episode, GridWorld};
@@ -195,7 +196,11 @@ impl SearchArgs {
     /// A usage error for an option the environment cannot take.
     pub fn resolve(&self, env: EnvId) -> anyhow::Result<Plan> {
         let (c, gamma, depth, budget) = study(env);
-        let grid = env.grid().is_some();
+        let world = match AnyEnv::of(env) {
+            AnyEnv::Grid(world) => Some(world),
+            AnyEnv::Acrobot(_) => None,
+        };
+        let grid = world.is_some();
         let mut plan = Plan {
             preset: self.preset,
             budget,
@@ -255,7 +260,7 @@ impl SearchArgs {
                     .budget
                     .saturating_mul(if plan.reuse { 2 } else { 1 })
                     .saturating_add(1);
-                let per_state = match env.grid() {
+                let per_state = match world {
                     Some(world) if plan.transpositions => world.num_states() as u32,
                     _ => u32::MAX,
                 };

@@ -1,5 +1,6 @@
 //! `tinyrl envs`: the environments, their default γ and layouts.
 
+use crate::dispatch::with_env;
 use crate::{grid_view, output};
 use serde::Serialize;
 use std::io::Write;
@@ -24,13 +25,7 @@ struct EnvInfo {
 }
 
 fn info(id: EnvId) -> EnvInfo {
-    let (actions, time_limit) = match id.grid() {
-        Some(world) => (world.num_actions(), world.time_limit()),
-        None => {
-            let acrobot = tinyrl::env::Acrobot::default();
-            (acrobot.num_actions(), acrobot.time_limit())
-        }
-    };
+    let (actions, time_limit) = with_env!(id, |env| (env.num_actions(), env.time_limit()));
     EnvInfo {
         id: id.name(),
         description: id.description(),

@@ -1,10 +1,11 @@
 //! `tinyrl mcts`: play episodes acting by MCTS at every step.
 
+use crate::dispatch::with_env;
 use crate::planning::{EpisodeOutcome, Plan, PlanEnv, PoolUse, SearchArgs, episode};
 use crate::{args, output, runs};
 use serde::Serialize;
 use std::io::Write;
-use tinyrl::env::{Acrobot, EnvId};
+use tinyrl::env::EnvId;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -57,10 +58,7 @@ pub fn play<E: PlanEnv>(
 
 pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let plan = args.search.resolve(args.env)?;
-    let outcomes = match args.env.grid() {
-        Some(world) => play(world, &plan, args.episodes)?,
-        None => play(&Acrobot::default(), &plan, args.episodes)?,
-    };
+    let outcomes = with_env!(args.env, |env| play(env, &plan, args.episodes))?;
     let returns: Vec<f64> = outcomes.iter().map(|o| o.total).collect();
     let mean = returns.iter().sum::<f64>() / returns.len() as f64;
     let min = returns.iter().copied().fold(f64::INFINITY, f64::min);

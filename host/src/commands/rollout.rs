@@ -1,10 +1,11 @@
 //! `tinyrl rollout`: step an environment through given actions.
 
+use crate::dispatch::AnyEnv;
 use crate::{args, output};
 use serde::Serialize;
 use serde_json::{Value, json};
 use std::io::Write;
-use tinyrl::env::{Acrobot, AcrobotState, Action, Cell, EnvId, Environment, Episode, GridWorld};
+use tinyrl::env::{AcrobotState, Action, Cell, EnvId, Environment, Episode, GridWorld};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -130,8 +131,8 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let parse_actions = |item: fn(&str) -> Result<usize, String>| {
         args::list(&args.actions, item).map_err(|e| args::UsageError(format!("--actions: {e}")))
     };
-    let (start, (steps, left)) = match args.env.grid() {
-        Some(world) => {
+    let (start, (steps, left)) = match AnyEnv::of(args.env) {
+        AnyEnv::Grid(world) => {
             let actions = parse_actions(grid_action)?;
             let start = match &args.from {
                 Some(text) => parse_cell(world, text)?,
@@ -147,8 +148,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
                 roll(world, start, limit, &actions, args.seed, show)?,
             )
         }
-        None => {
-            let acrobot = Acrobot::default();
+        AnyEnv::Acrobot(acrobot) => {
             let actions = parse_actions(acrobot_action)?;
             let start = match &args.from {
                 Some(text) => parse_acrobot(text)?,

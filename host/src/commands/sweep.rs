@@ -9,6 +9,7 @@
 //!   finding (one search per state) produces at that setting, by exact policy evaluation;
 //!   for Acrobot, the return of one episode acting by MCTS at every step.
 
+use crate::dispatch::AnyEnv;
 use crate::planning::{
     Plan, PoolUse, SearchArgs, Workspace, find_policy, play_episode, search_once,
 };
@@ -17,7 +18,7 @@ use crate::{args, output, runs};
 use serde::Serialize;
 use std::io::Write;
 use std::path::PathBuf;
-use tinyrl::env::{Acrobot, EnvId};
+use tinyrl::env::EnvId;
 use tinyrl::model::TabularModel;
 
 /// The parameter a sweep varies.
@@ -112,8 +113,8 @@ fn stats(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64, f64) {
 /// true value of the policy followed, as the module documentation says.
 pub fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<Unit> {
     let mut rng = tinyrl::rng::stream(plan.seed, index);
-    match env.grid() {
-        Some(world) => {
+    match AnyEnv::of(env) {
+        AnyEnv::Grid(world) => {
             let start = world.start_cell();
             let mut work = Workspace::new(world, plan, start)?;
             let first = search_once(world, plan, &mut work, start, &mut rng)?;
@@ -125,8 +126,8 @@ pub fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<Unit> {
                 pool: PoolUse::of(&first).and(found.pool),
             })
         }
-        None => {
-            let episode = play_episode(&Acrobot::default(), plan, &mut rng)?;
+        AnyEnv::Acrobot(acrobot) => {
+            let episode = play_episode(&acrobot, plan, &mut rng)?;
             Ok(Unit {
                 v_root: episode.v_root_first,
                 v_policy: episode.total,
@@ -163,10 +164,15 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let rows: Vec<Row> = runs::parallel_map(units, "runs", unit)
         .into_iter()
         .collect::<anyhow::Result<_>>()?;
-    let true_value = if args.env.grid().is_some() {
-        "exact value at the start of the policy found by MCTS from every state"
-    } else {
-        "return of an episode acting by MCTS at every step"
+    let (true_value, policy_label) = match AnyEnv::of(args.env) {
+        AnyEnv::Grid(_) => (
+            "exact value at the start of the policy found by MCTS from every state",
+            "true value of the MCTS policy (exact)",
+        ),
+        AnyEnv::Acrobot(_) => (
+            "return of an episode acting by MCTS at every step",
+            "episode return of the MCTS policy",
+        ),
     };
     let summary: Vec<Summary> = args
         .values
@@ -241,11 +247,6 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
                     .collect()
             })
             .collect()
-    };
-    let policy_label = if args.env.grid().is_some() {
-        "true value of the MCTS policy (exact)"
-    } else {
-        "episode return of the MCTS policy"
     };
     let chart = BandChart {
         title: format!(

@@ -9,6 +9,7 @@
 
 use crate::args::UsageError;
 use crate::commands::solve::{self, Solution};
+use crate::dispatch::AnyEnv;
 use crate::plot::{Band, BandChart, PolicyPanel};
 use crate::{args, grid_view, output, plot, runs};
 use clap::ValueEnum;
@@ -20,7 +21,7 @@ use std::path::{Path, PathBuf};
 use tinyrl::actor_critic::{
     ActorCritic, ActorCriticConfig, ActorCriticLambda, ActorCriticLambdaConfig, TRACE_CAPACITY,
 };
-use tinyrl::env::{Acrobot, Action, EnvId, Environment, GridWorld, StartRule, StepError};
+use tinyrl::env::{Action, EnvId, Environment, GridWorld, StartRule, StepError};
 use tinyrl::features::{Features, NARROW_VELOCITY_SPAN, OneHot, TileCoder, TileError, TileShape};
 use tinyrl::model::{ActionSet, TabularModel, Tolerance, evaluate_policy, reaches_terminal};
 use tinyrl::policy::{
@@ -243,10 +244,10 @@ impl Settings {
                     shared!(c, Some(c.lambda))
                 }
             };
-        let episodes = match (env.grid(), algo) {
-            (Some(_), _) => 2000,
-            (None, Algo::Reinforce) => 1000,
-            (None, _) => 500,
+        let (episodes, tiles) = match (AnyEnv::of(env), algo) {
+            (AnyEnv::Grid(_), _) => (2000, None),
+            (AnyEnv::Acrobot(_), Algo::Reinforce) => (1000, Some(TileCoder::acrobot())),
+            (AnyEnv::Acrobot(_), _) => (500, Some(TileCoder::acrobot())),
         };
         Settings {
             env,
@@ -261,7 +262,7 @@ impl Settings {
             normalise,
             schedule,
             entropy_schedule,
-            tiles: env.grid().is_none().then_some(TileCoder::acrobot()),
+            tiles,
             eval: 100,
         }
     }
@@ -285,7 +286,7 @@ impl Settings {
                 args.algo.name()
             )));
         }
-        if args.env.grid().is_some() {
+        if let AnyEnv::Grid(_) = AnyEnv::of(args.env) {
             let acrobot_only = [
                 ("--tilings", args.tilings.is_some()),
                 ("--tiles", args.tiles.is_some()),
@@ -347,7 +348,7 @@ impl Settings {
                 self.algo.name()
             )));
         }
-        if self.tiles.is_some() == self.env.grid().is_some() {
+        if self.tiles.is_some() == matches!(AnyEnv::of(self.env), AnyEnv::Grid(_)) {
             return Err(UsageError(format!(
                 "a tile shape is set for {}: it must be given exactly for acrobot",
                 self.env
@@ -579,8 +580,8 @@ pub fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcome> {
     let config = settings.config()?;
     let mut rng = tinyrl::rng::stream(settings.seed, u64::from(run));
     let eval_rng = |tag: u64| tinyrl::rng::stream(settings.seed, tag | u64::from(run));
-    let (episodes, (theta, w), judgement) = match (settings.env.grid(), settings.tiles) {
-        (Some(world), _) => {
+    let (episodes, (theta, w), judgement) = match (AnyEnv::of(settings.env), settings.tiles) {
+        (AnyEnv::Grid(world), _) => {
             let training = if uniform_starts(settings.env) {
                 world.with_start(StartRule::Uniform)
             } else {
@@ -592,9 +593,8 @@ pub fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcome> {
             let judgement = judge_grid(settings, world, &weights.0)?;
             (episodes, weights, Judgement::Grid(judgement))
         }
-        (None, tiles) => {
+        (AnyEnv::Acrobot(env), tiles) => {
             let coder = tiles.ok_or_else(|| UsageError("acrobot needs a tile coder".into()))?;
-            let env = Acrobot::default();
             let (episodes, weights) = learn(config, &env, coder, settings.episodes, &mut rng)?;
             let policy = SoftmaxPolicy::new(&weights.0[..], env.num_actions())?;
             let mean = |mode, tag| -> Result<f64, StepError> {

@@ -8,6 +8,7 @@ use crate::commands::train::{
     AcrobotJudgement, Algo, GridJudgement, Judgement, RunOutcome, Settings as TrainSettings,
     TrainOutcome, run_one,
 };
+use crate::dispatch::AnyEnv;
 use crate::plot::{BandChart, band_chart_svg};
 use crate::reproduce::{Report, Results, Settings, result};
 use serde_json::{Value, json};
@@ -272,13 +273,17 @@ impl Experiment for Learning {
             for (algo, o) in &outcomes {
                 let summary = o.summary();
                 let m = &summary["medians"];
-                let (v, reference) = match env.grid() {
-                    Some(_) => (m["v_greedy_start"].as_f64(), o.v_star_start()),
-                    None => (m["eval_mean_return_greedy"].as_f64(), Some(-100.0)),
-                };
-                let stochastic = match env.grid() {
-                    Some(_) => m["v_stochastic_start"].as_f64(),
-                    None => m["eval_mean_return_stochastic"].as_f64(),
+                let (v, reference, stochastic) = match AnyEnv::of(env) {
+                    AnyEnv::Grid(_) => (
+                        m["v_greedy_start"].as_f64(),
+                        o.v_star_start(),
+                        m["v_stochastic_start"].as_f64(),
+                    ),
+                    AnyEnv::Acrobot(_) => (
+                        m["eval_mean_return_greedy"].as_f64(),
+                        Some(-100.0),
+                        m["eval_mean_return_stochastic"].as_f64(),
+                    ),
                 };
                 let min = o
                     .runs

@@ -5,12 +5,13 @@
 
 use super::Experiment;
 use super::mcts_sweeps::preset_search;
+use crate::dispatch::AnyEnv;
 use crate::output;
 use crate::planning::{Plan, PoolUse, Preset, WhenFullArg, episode, find_policy};
 use crate::plot::{Band, BandChart, band_chart_svg};
 use crate::reproduce::{Report, Results, Settings, result};
 use serde_json::{Value, json};
-use tinyrl::env::{Acrobot, AcrobotState, Cell, EnvId};
+use tinyrl::env::{AcrobotState, Cell, EnvId};
 use tinyrl::mcts::Node;
 use tinyrl::model::TabularModel;
 
@@ -41,10 +42,18 @@ fn pools(settings: &Settings) -> Vec<Option<u32>> {
 /// truncated at −500 whatever the pool (see the README), and 100 episodes of it per point
 /// would take hours.
 fn presets(env: EnvId) -> &'static [(Preset, &'static str)] {
-    if env == EnvId::Acrobot {
-        &[(Preset::Best, "best")]
-    } else {
-        &[(Preset::Study, "study"), (Preset::Best, "best")]
+    match AnyEnv::of(env) {
+        AnyEnv::Grid(_) => &[(Preset::Study, "study"), (Preset::Best, "best")],
+        AnyEnv::Acrobot(_) => &[(Preset::Best, "best")],
+    }
+}
+
+/// Whether a point of `env` is a mean over sampled episodes (Acrobot, in chunks of `CHUNK`)
+/// rather than one exact value (the grids).
+fn sampled(env: EnvId) -> bool {
+    match AnyEnv::of(env) {
+        AnyEnv::Grid(_) => false,
+        AnyEnv::Acrobot(_) => true,
     }
 }
 
@@ -69,10 +78,9 @@ fn plan(
 
 /// Bytes of one node of `env`'s pool.
 fn node_bytes(env: EnvId) -> usize {
-    if env == EnvId::Acrobot {
-        size_of::<Node<AcrobotState>>()
-    } else {
-        size_of::<Node<Cell>>()
+    match AnyEnv::of(env) {
+        AnyEnv::Grid(_) => size_of::<Node<Cell>>(),
+        AnyEnv::Acrobot(_) => size_of::<Node<AcrobotState>>(),
     }
 }
 
@@ -88,7 +96,7 @@ impl Experiment for MctsPool {
     fn units(&self, settings: &Settings) -> Vec<String> {
         let mut keys = Vec::new();
         for env in ENVS {
-            let chunks = if env == EnvId::Acrobot {
+            let chunks = if sampled(env) {
                 episodes(settings) / CHUNK
             } else {
                 1
@@ -122,19 +130,19 @@ impl Experiment for MctsPool {
         let pool = pools(settings)[pool.trim_start_matches('p').parse::<usize>()?];
         let chunk: usize = chunk.trim_start_matches("chunk-").parse()?;
         let plan = plan(settings, env, preset, mode, pool)?;
-        match env.grid() {
-            Some(world) => {
+        match AnyEnv::of(env) {
+            AnyEnv::Grid(world) => {
                 let found = find_policy(world, &plan, settings.seed, false)?;
                 Ok(
                     json!({ "pool": plan.pool, "value": found.values[world.start_index()], "use": found.pool }),
                 )
             }
-            None => {
+            AnyEnv::Acrobot(acrobot) => {
                 // Episodes chunk·CHUNK.. of the point, on streams (seed, episode).
                 let mut returns = Vec::new();
                 let mut used = PoolUse::default();
                 for i in chunk * CHUNK..(chunk + 1) * CHUNK {
-                    let o = episode(&Acrobot::default(), &plan, i as u64)?;
+                    let o = episode(&acrobot, &plan, i as u64)?;
                     returns.push(o.total);
                     used = used.and(o.pool);
                 }
@@ -168,7 +176,7 @@ impl Experiment for MctsPool {
                     let (mut x, mut mean, mut lo, mut hi) =
                         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
                     for (p, size) in sizes.iter().enumerate() {
-                        let chunks = if env == EnvId::Acrobot {
+                        let chunks = if sampled(env) {
                             episodes(settings) / CHUNK
                         } else {
                             1
@@ -185,7 +193,7 @@ impl Experiment for MctsPool {
                             .filter_map(|u| serde_json::from_value(u["use"].clone()).ok())
                             .collect();
                         let use_all = used.iter().fold(PoolUse::default(), |a, &b| a.and(b));
-                        let (m, l, h) = if env == EnvId::Acrobot {
+                        let (m, l, h) = if sampled(env) {
                             let r: Vec<f64> = units
                                 .iter()
                                 .flat_map(|u| {
@@ -261,7 +269,7 @@ impl Experiment for MctsPool {
                     64.0 * bytes as f64 / 1024.0,
                     1024.0 * bytes as f64 / 1024.0
                 ),
-                y_label: if env == EnvId::Acrobot {
+                y_label: if sampled(env) {
                     "mean episode return (95 % interval)".into()
                 } else {
                     "exact value at the start of the policy found".into()
@@ -269,7 +277,7 @@ impl Experiment for MctsPool {
                 log_x: true,
                 series,
             };
-            let what = if env == EnvId::Acrobot {
+            let what = if sampled(env) {
                 format!(
                     "mean return of {} episodes per point with its 95 % interval shaded",
                     episodes(settings)
@@ -282,12 +290,8 @@ impl Experiment for MctsPool {
                  {}, is the default pool, which never fills (up to {last_pool} nodes; its size is in the data). Seed {}; one point: `tinyrl {} --env {env} --preset best --pool 64 --when-full recycle{}`.",
                 4 * largest,
                 settings.seed,
-                if env == EnvId::Acrobot {
-                    "mcts"
-                } else {
-                    "policy"
-                },
-                if env == EnvId::Acrobot {
+                if sampled(env) { "mcts" } else { "policy" },
+                if sampled(env) {
                     format!(" --episodes {}", episodes(settings))
                 } else {
                     String::new()

@@ -3,6 +3,7 @@
 
 use super::Experiment;
 use crate::commands::sweep::sweep_unit;
+use crate::dispatch::AnyEnv;
 use crate::output;
 use crate::planning::{Preset, SearchArgs};
 use crate::plot::{Band, BandChart, band_chart_svg};
@@ -29,7 +30,10 @@ pub fn runs(settings: &Settings) -> usize {
 
 /// The swept values for `env`.
 fn values(settings: &Settings, env: EnvId, vary: &str) -> Vec<u32> {
-    let acrobot = env == EnvId::Acrobot;
+    let acrobot = match AnyEnv::of(env) {
+        AnyEnv::Grid(_) => false,
+        AnyEnv::Acrobot(_) => true,
+    };
     match (vary, settings.quick, acrobot) {
         ("budget", false, false) => vec![10, 30, 100, 300, 1000, 3000, 10_000],
         ("budget", false, true) => vec![10, 50, 100, 250, 500],
@@ -48,7 +52,10 @@ fn values(settings: &Settings, env: EnvId, vary: &str) -> Vec<u32> {
 pub(super) fn preset_search(settings: &Settings, env: EnvId, preset: Preset) -> SearchArgs {
     let mut search = SearchArgs::preset(preset, settings.seed);
     if settings.quick {
-        search.budget = Some(if env == EnvId::Acrobot { 30 } else { 1000 });
+        search.budget = Some(match AnyEnv::of(env) {
+            AnyEnv::Grid(_) => 1000,
+            AnyEnv::Acrobot(_) => 30,
+        });
     }
     search
 }
