@@ -66,10 +66,16 @@ fn checked<T: FromStr + fmt::Display + Copy>(
     allowed: &str,
     ok: impl Fn(T) -> bool,
 ) -> Result<T, String> {
-    let x: T = text
-        .trim()
-        .parse()
-        .map_err(|_| format!("'{text}' is not a number: {allowed}"))?;
+    let trimmed = text.trim();
+    // A number the type cannot hold (a negative count, 2^32 for a u32) is out of range, not
+    // "not a number".
+    let x: T = trimmed.parse().map_err(|_| match trimmed.parse::<f64>() {
+        Ok(y) if y.is_finite() && y.fract() != 0.0 => {
+            format!("{trimmed} is not a whole number: {allowed}")
+        }
+        Ok(_) => format!("{trimmed} is out of range: {allowed}"),
+        Err(_) => format!("'{text}' is not a number: {allowed}"),
+    })?;
     if ok(x) {
         Ok(x)
     } else {
@@ -110,6 +116,15 @@ pub fn count(text: &str) -> Result<u32, String> {
     checked(text, "it must be a whole number >= 1", |n: u32| n >= 1)
 }
 
+/// A base seed: any whole number that fits in 64 bits.
+pub fn seed(text: &str) -> Result<u64, String> {
+    checked(
+        text,
+        "a seed must be a whole number from 0 to 18446744073709551615",
+        |_: u64| true,
+    )
+}
+
 /// A comma-separated list, each item parsed by `item`; empty items are refused.
 pub fn list<T>(text: &str, item: impl Fn(&str) -> Result<T, String>) -> Result<Vec<T>, String> {
     text.split(',')
@@ -148,6 +163,17 @@ mod tests {
         assert_eq!(list("1, 2,3", count), Ok(vec![1, 2, 3]));
         assert!(list("1,,3", count).unwrap_err().contains("item 2"));
         assert!(list("1,0", count).is_err());
+    }
+
+    #[test]
+    fn out_of_range_is_told_apart_from_not_a_number() {
+        assert!(count("-1").unwrap_err().starts_with("-1 is out of range"));
+        let e = count("4294967296").unwrap_err();
+        assert!(e.starts_with("4294967296 is out of range"), "{e}");
+        assert!(count("1.5").unwrap_err().contains("not a whole number"));
+        assert!(count("abc").unwrap_err().contains("'abc' is not a number"));
+        assert!(seed("-1").unwrap_err().contains("out of range"));
+        assert_eq!(seed("18446744073709551615"), Ok(u64::MAX));
     }
 
     #[test]

@@ -16,8 +16,8 @@ pub mod plot;
 pub mod reproduce;
 pub mod runs;
 
-use clap::Parser;
 use clap::error::ErrorKind;
+use clap::{Arg, CommandFactory, FromArgMatches};
 use std::ffi::OsString;
 use std::io::Write;
 
@@ -27,7 +27,10 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
-    let cli = match cli::Cli::try_parse_from(args) {
+    let parsed = command()
+        .try_get_matches_from(args)
+        .and_then(|m| cli::Cli::from_arg_matches(&m));
+    let cli = match parsed {
         Ok(cli) => cli,
         Err(e) if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) => {
             let _ = write!(out, "{e}");
@@ -49,6 +52,20 @@ where
     }
 }
 
+/// The command tree, where every option that takes one value also takes one that starts with
+/// `-`: `--episodes -1` then reaches the option's own check, whose message names the option
+/// and what is allowed, instead of clap's "unexpected argument '-1'", which names neither.
+fn command() -> clap::Command {
+    fn hyphen_values(arg: Arg) -> Arg {
+        if arg.get_action().takes_values() && arg.get_num_args().is_none() {
+            arg.allow_hyphen_values(true)
+        } else {
+            arg
+        }
+    }
+    cli::Cli::command().mut_subcommands(|c| c.mut_args(hyphen_values))
+}
+
 /// Clap's message up to its first blank line, folded into one line: the error and the values
 /// it names, without the usage block.
 fn one_line(message: &str) -> String {
@@ -60,7 +77,14 @@ fn one_line(message: &str) -> String {
     head.join(" ")
 }
 
+/// Whether `e` is a write to a closed pipe, directly or inside a JSON or CSV writer's error.
 fn is_broken_pipe(e: &(dyn std::error::Error + 'static)) -> bool {
-    e.downcast_ref::<std::io::Error>()
-        .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    let kind = if let Some(e) = e.downcast_ref::<std::io::Error>() {
+        Some(e.kind())
+    } else if let Some(e) = e.downcast_ref::<serde_json::Error>() {
+        e.io_error_kind()
+    } else {
+        None
+    };
+    kind == Some(std::io::ErrorKind::BrokenPipe)
 }

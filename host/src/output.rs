@@ -1,6 +1,7 @@
 //! Writing results: files are written whole or not at all (a temporary file in the same
 //! directory, then a rename), so an interrupted run never leaves half a file behind.
 
+use crate::args::UsageError;
 use anyhow::Context;
 use serde::Serialize;
 use std::io::Write;
@@ -25,6 +26,26 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
         return Err(e).with_context(|| format!("cannot write {}", path.display()));
     }
     Ok(())
+}
+
+/// Checks, before any work, that the directory `dir` given as `option` exists or can be
+/// created and takes files: an unwritable `--out` is bad input (exit 2), found in a moment,
+/// not after a long run.
+///
+/// # Errors
+///
+/// A [`UsageError`] naming the option, the directory and why.
+pub fn check_dir(option: &str, dir: &Path) -> Result<(), UsageError> {
+    let probe = dir.join(format!(".tinyrl-probe.{}", std::process::id()));
+    std::fs::create_dir_all(dir)
+        .and_then(|()| std::fs::File::create(&probe))
+        .and_then(|_| std::fs::remove_file(&probe))
+        .map_err(|e| {
+            UsageError(format!(
+                "{option} {} cannot be written ({e}): give a directory you can write to",
+                dir.display()
+            ))
+        })
 }
 
 /// A CSV document: a header and rows of already formatted fields.

@@ -135,7 +135,7 @@ pub struct SearchArgs {
     #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
     pub model: Option<bool>,
     /// Base seed; unit of work i (episode, run, state) uses stream (seed, i).
-    #[arg(long, value_name = "S", default_value_t = 0)]
+    #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
     pub seed: u64,
 }
 

@@ -207,3 +207,28 @@ fn shards_gathered_into_one_journal_render_the_same_report_without_recomputing()
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
+
+/// A reader that stops early (`tinyrl … | head`) is no failure: the command ends quietly with
+/// exit 0, as `ls | head` does.
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    for args in [
+        &["model", "--env", "cliff-walking", "--json"][..],
+        &["solve", "--env", "gridworld"],
+    ] {
+        let mut child = tinyrl()
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take()); // closed before the first write
+        let output = child.wait_with_output().unwrap();
+        assert_eq!(output.status.code(), Some(0), "{args:?}");
+        assert!(
+            output.stderr.is_empty(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+}

@@ -20,7 +20,7 @@ pub struct Args {
     #[arg(long, value_name = "N", default_value_t = 10, value_parser = args::count)]
     pub episodes: u32,
     /// Base seed of the episodes' streams.
-    #[arg(long, value_name = "S", default_value_t = 0)]
+    #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
     pub seed: u64,
 }
 

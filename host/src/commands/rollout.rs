@@ -17,7 +17,7 @@ pub struct Args {
     #[arg(long, value_name = "STATE", allow_hyphen_values = true)]
     pub from: Option<String>,
     /// Seed for the start draw and for random transitions.
-    #[arg(long, value_name = "S", default_value_t = 0)]
+    #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
     pub seed: u64,
     /// Actions by index, comma-separated (grids also take up, right, down, left).
     #[arg(long, value_name = "A1,A2,…", required = true)]
@@ -94,16 +94,27 @@ fn parse_acrobot(text: &str) -> anyhow::Result<AcrobotState> {
     }
 }
 
-/// Steps `env` from `start` through `actions`; returns the steps and how many actions were
-/// left when the episode ended.
+/// Steps `env` from `start` (given as `from` on the command line, if it was) through
+/// `actions`; returns the steps and how many actions were left when the episode ended.
+///
+/// # Errors
+///
+/// A usage error, the same on every environment, for a terminal start.
 fn roll<E: Environment>(
     env: &E,
+    from: Option<&str>,
     start: E::State,
     limit: u32,
     actions: &[usize],
     seed: u64,
     show: impl Fn(&E::State) -> Value,
 ) -> anyhow::Result<(Vec<StepRecord>, usize)> {
+    if env.is_terminal(&start) {
+        crate::usage!(
+            "--from {} is terminal: no step can follow it; give a non-terminal start",
+            from.unwrap_or("(the drawn start)")
+        );
+    }
     let mut rng = tinyrl::rng::stream(seed, 1);
     let mut episode = Episode::new(env, start, limit);
     let mut steps = Vec::new();
@@ -138,14 +149,19 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
                 Some(text) => parse_cell(world, text)?,
                 None => world.initial_state(&mut start_rng),
             };
-            if world.is_terminal(&start) {
-                crate::usage!("--from {start} is terminal: no step can follow it");
-            }
             let limit = args.time_limit.unwrap_or(world.time_limit());
             let show = |c: &Cell| json!([c.row, c.col]);
             (
                 show(&start),
-                roll(world, start, limit, &actions, args.seed, show)?,
+                roll(
+                    world,
+                    args.from.as_deref(),
+                    start,
+                    limit,
+                    &actions,
+                    args.seed,
+                    show,
+                )?,
             )
         }
         AnyEnv::Acrobot(acrobot) => {
@@ -158,7 +174,15 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             let show = |s: &AcrobotState| json!([s.theta1, s.theta2, s.omega1, s.omega2]);
             (
                 show(&start),
-                roll(&acrobot, start, limit, &actions, args.seed, show)?,
+                roll(
+                    &acrobot,
+                    args.from.as_deref(),
+                    start,
+                    limit,
+                    &actions,
+                    args.seed,
+                    show,
+                )?,
             )
         }
     };

@@ -139,6 +139,7 @@ pub fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<Unit> {
 
 pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let base = args.search.resolve(args.env)?;
+    output::check_dir("--out", &args.out)?;
     let plans: Vec<Plan> = args
         .values
         .0

@@ -85,7 +85,7 @@ pub struct Args {
     #[arg(long, value_name = "R", default_value_t = 5, value_parser = args::count)]
     pub runs: u32,
     /// Base seed of every run's streams.
-    #[arg(long, value_name = "S", default_value_t = 0)]
+    #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
     pub seed: u64,
     /// Discount γ in (0, 1] [default: gridworld 0.95, cat-monsters 0.925, cliff-walking 0.9,
     /// acrobot 1].
@@ -117,14 +117,14 @@ pub struct Args {
     #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
     pub entropy_decay: Option<Schedule>,
     /// Acrobot: number of offset tilings, 1 to 32 [default: 8].
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", value_parser = args::count)]
     pub tilings: Option<u32>,
     /// Acrobot: tiles per dimension in each tiling, ≥ 1 [default: 6].
-    #[arg(long, value_name = "K")]
+    #[arg(long, value_name = "K", value_parser = args::count)]
     pub tiles: Option<u32>,
     /// Acrobot: entries of the hashed tile table, from the number of tilings to 2^24
     /// [default: 65536].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", value_parser = args::count)]
     pub table_size: Option<u32>,
     /// Acrobot: the tiles span ω1 in ±W1·π and ω2 in ±W2·π, faster velocities in the end
     /// tiles; 4,9 is the clip ranges [default: 2.5,5].
@@ -1183,8 +1183,13 @@ pub fn defaults_help() -> String {
 
 pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let settings = Settings::from_args(args)?;
-    if args.export.is_some() {
+    if let Some(path) = &args.export {
         crate::commands::play::check_export(&settings)?;
+        let parent = path.parent().filter(|d| !d.as_os_str().is_empty());
+        output::check_dir("--export", parent.unwrap_or(Path::new(".")))?;
+    }
+    if let Some(dir) = &args.out {
+        output::check_dir("--out", dir)?;
     }
     let outcome = train(&settings, args.runs)?;
     if let Some(path) = &args.export {

@@ -93,7 +93,7 @@ pub struct Args {
     pub shard: Option<Shard>,
     /// Base seed; 0, as for every other command, so each figure matches the command line its
     /// caption gives.
-    #[arg(long, value_name = "S", default_value_t = 0)]
+    #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
     pub seed: u64,
 }
 
@@ -117,6 +117,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             })
         })
         .collect();
+    crate::output::check_dir("--out", &args.out)?;
     let journal = Journal::at(&args.out);
     if let Some(recorded) = journal.settings()?
         && recorded != settings.to_json()

@@ -1,0 +1,166 @@
+//! Bad input as a new user types it: every case exits 2 with one line on stderr that names the
+//! option and what is allowed, prints nothing on stdout, and (for numbers) tells a value out of
+//! range apart from one that is not a number.
+
+use tinyrl_tests::tinyrl;
+
+/// Runs `args`, which must fail with exit 2 and one line naming each of `named`.
+fn refused(args: &[&str], named: &[&str]) {
+    let (code, out, err) = tinyrl(args);
+    assert_eq!(code, 2, "{args:?}: {err}");
+    assert!(out.is_empty(), "{args:?} printed {out}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+    for name in named {
+        assert!(err.contains(name), "{args:?}: {err} does not name {name}");
+    }
+}
+
+#[test]
+fn negative_numbers_reach_the_option_and_are_out_of_range() {
+    let train = ["train", "--algo", "reinforce", "--env", "gridworld"];
+    refused(
+        &[&train[..], &["--episodes", "-1"]].concat(),
+        &["--episodes", "-1 is out of range", ">= 1"],
+    );
+    refused(
+        &["mcts", "--env", "gridworld", "--budget", "-3"],
+        &["--budget", "-3 is out of range"],
+    );
+    refused(
+        &["mcts", "--env", "gridworld", "--seed", "-1"],
+        &["--seed", "out of range", "18446744073709551615"],
+    );
+    refused(
+        &[&train[..], &["--runs", "-2"]].concat(),
+        &["--runs", "out of range"],
+    );
+    refused(
+        &[&train[..], &["--gamma", "-0.5"]].concat(),
+        &["--gamma", "-0.5", "(0, 1]"],
+    );
+    refused(
+        &[
+            "train",
+            "--algo",
+            "reinforce",
+            "--env",
+            "acrobot",
+            "--tilings",
+            "-2",
+        ],
+        &["--tilings", "out of range"],
+    );
+    refused(
+        &[
+            "sweep",
+            "--env",
+            "gridworld",
+            "--vary",
+            "budget",
+            "--values",
+            "-1,10",
+        ],
+        &["--values", "-1 is out of range"],
+    );
+}
+
+#[test]
+fn out_of_range_is_not_called_not_a_number() {
+    refused(
+        &["mcts", "--env", "gridworld", "--budget", "4294967296"],
+        &["--budget", "4294967296 is out of range", ">= 1"],
+    );
+    refused(
+        &["mcts", "--env", "gridworld", "--budget", "abc"],
+        &["--budget", "'abc' is not a number"],
+    );
+    refused(
+        &["mcts", "--env", "gridworld", "--episodes", "2.5"],
+        &["--episodes", "2.5 is not a whole number"],
+    );
+    refused(
+        &[
+            "policy",
+            "--env",
+            "gridworld",
+            "--seed",
+            "99999999999999999999999",
+        ],
+        &["--seed", "out of range"],
+    );
+    // A missing value: the next option is taken as the value and refused by name.
+    refused(
+        &["mcts", "--env", "gridworld", "--budget", "--json"],
+        &["--budget", "'--json' is not a number"],
+    );
+}
+
+#[test]
+fn an_unwritable_out_is_bad_input() {
+    for args in [
+        &["reproduce", "--quick", "--out", "/proc/x"][..],
+        &[
+            "sweep",
+            "--env",
+            "gridworld",
+            "--vary",
+            "budget",
+            "--values",
+            "10",
+            "--out",
+            "/proc/x",
+        ],
+        &[
+            "train",
+            "--algo",
+            "reinforce",
+            "--env",
+            "gridworld",
+            "--episodes",
+            "1",
+            "--out",
+            "/proc/x",
+        ],
+        &[
+            "train",
+            "--algo",
+            "reinforce",
+            "--env",
+            "acrobot",
+            "--episodes",
+            "1",
+            "--export",
+            "/proc/x/w.bin",
+        ],
+    ] {
+        refused(args, &["/proc/x", "cannot be written"]);
+    }
+}
+
+/// The same message for a terminal start on every environment, Acrobot's included.
+#[test]
+fn a_terminal_start_is_refused_alike_on_every_environment() {
+    for (env, from) in [
+        ("gridworld", "4,4"),
+        ("cat-monsters", "4,4"),
+        ("cliff-walking", "3,11"),
+        ("cliff-walking-terminal", "3,5"),
+        ("acrobot", "3.141592653589793,0.1,0,0"),
+    ] {
+        refused(
+            &["rollout", "--env", env, "--from", from, "--actions", "0"],
+            &[&format!("--from {from} is terminal: no step can follow it")],
+        );
+    }
+    // A negative, non-terminal Acrobot start still parses.
+    let (code, _, err) = tinyrl(&[
+        "rollout",
+        "--env",
+        "acrobot",
+        "--from",
+        "-0.1,0,0,0",
+        "--actions",
+        "0",
+    ]);
+    assert_eq!(code, 0, "{err}");
+}
