@@ -33,13 +33,16 @@ impl Preset {
         }
     }
 
-    /// The preset named `name` (anything but "best" is the study's).
-    pub fn from_name(name: &str) -> Preset {
-        if name == "best" {
-            Preset::Best
-        } else {
-            Preset::Study
-        }
+    /// The preset named `name`.
+    ///
+    /// # Errors
+    ///
+    /// An unknown name, named with the names allowed.
+    pub fn from_name(name: &str) -> anyhow::Result<Preset> {
+        [Preset::Study, Preset::Best]
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| anyhow::anyhow!("unknown preset '{name}': allowed are study, best"))
     }
 }
 

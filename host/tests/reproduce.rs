@@ -232,3 +232,67 @@ fn a_closed_stdout_ends_quietly() {
         );
     }
 }
+
+/// A journal record that is not its unit's result — unknown fields (the two records the
+/// issue tried), or the right fields with a learning curve shorter than the settings' — is
+/// named in a warning and computed again; the report comes out as from a clean journal.
+#[test]
+fn a_record_that_is_not_its_units_result_is_computed_again() {
+    let clean = scratch("clean");
+    reproduce(&clean, &[]);
+    let record = "journal/learning/gridworld/reinforce/run-0.json";
+    let original = std::fs::read_to_string(clean.join(record)).unwrap();
+    // The real record with every list cut to its first entry.
+    let mut short: serde_json::Value = serde_json::from_str(&original).unwrap();
+    for list in [
+        "return",
+        "length",
+        "policy_loss",
+        "value_loss",
+        "truncated",
+        "overflow",
+    ] {
+        short[list].as_array_mut().unwrap().truncate(1);
+    }
+    for (i, broken) in [
+        r#"{"bogus": 1}"#.to_string(),
+        r#"{"return": [1.0], "bogus": 1}"#.to_string(),
+        short.to_string(),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let dir = scratch(&format!("broken{i}"));
+        let status = Command::new("cp")
+            .arg("-r")
+            .arg(&clean)
+            .arg(&dir)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        std::fs::write(dir.join(record), broken).unwrap();
+        let output = tinyrl()
+            .args(["reproduce", "--quick", "--resume", "--out"])
+            .arg(&dir)
+            .output()
+            .unwrap();
+        let (stdout, stderr) = (
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr),
+        );
+        assert!(output.status.success(), "{broken}: {stderr}");
+        assert!(
+            stderr.contains(&format!("warning: {}", dir.join(record).display())),
+            "{broken}: the warning names the file: {stderr}"
+        );
+        assert!(stdout.contains("computed 1 units"), "{broken}: {stdout}");
+        assert_eq!(
+            std::fs::read_to_string(dir.join(record)).unwrap(),
+            original,
+            "{broken}: recomputed"
+        );
+        assert!(files(&dir) == files(&clean), "{broken}: the report differs");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+    std::fs::remove_dir_all(clean).unwrap();
+}

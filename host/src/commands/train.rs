@@ -519,7 +519,8 @@ fn tile_usage(e: TileError) -> UsageError {
 }
 
 /// How a grid run's final policy does, exactly.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GridJudgement {
     /// The greedy action of every state; `None` for terminal states.
     pub greedy: Vec<Option<usize>>,
@@ -537,7 +538,8 @@ pub struct GridJudgement {
 }
 
 /// How an Acrobot run's final policy does over its evaluation episodes.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AcrobotJudgement {
     /// Mean undiscounted return of the stochastic policy.
     pub stochastic: f64,
@@ -545,8 +547,9 @@ pub struct AcrobotJudgement {
     pub greedy: f64,
 }
 
-/// The judgement of a run's final policy.
-#[derive(Clone, Debug, PartialEq)]
+/// The judgement of a run's final policy (recorded as `{"grid": …}` or `{"acrobot": …}`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Judgement {
     Grid(GridJudgement),
     Acrobot(AcrobotJudgement),

@@ -57,6 +57,11 @@ impl Journal {
             .collect()
     }
 
+    /// The file that records unit `key`.
+    pub fn file(&self, key: &str) -> PathBuf {
+        file_of(&self.dir, key)
+    }
+
     /// Records a finished unit.
     pub fn record(&self, key: &str, result: &Value) -> anyhow::Result<()> {
         output::write_json(&file_of(&self.dir, key), result)

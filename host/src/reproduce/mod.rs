@@ -127,7 +127,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             args.out.display()
         );
     }
-    let finished = journal.finished(plan.iter().map(|u| u.key.as_str()));
+    let finished = checked(&settings, &journal, &plan);
     let mine: Vec<&Unit<'_>> = plan
         .iter()
         .enumerate()
@@ -171,7 +171,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         )?;
         return Ok(());
     }
-    let results = journal.finished(plan.iter().map(|u| u.key.as_str()));
+    let results = checked(&settings, &journal, &plan);
     let subtitle = format!(
         "tinyrl {} — {} run, seed {}; every unit of work is recorded in journal/",
         env!("CARGO_PKG_VERSION"),
@@ -189,6 +189,28 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let page = report.write()?;
     writeln!(out, "report: {}", page.display())?;
     Ok(())
+}
+
+/// The units of `plan` that the journal records with a result that passes its experiment's
+/// [`Experiment::check`]. A result that does not (extra fields, missing ones, lengths that do
+/// not match the settings) is reported with its file and left out: it is computed again and
+/// never rendered.
+fn checked(settings: &Settings, journal: &Journal, plan: &[Unit<'_>]) -> Results {
+    let mut finished = journal.finished(plan.iter().map(|u| u.key.as_str()));
+    for unit in plan {
+        let Some(value) = finished.get(&unit.key) else {
+            continue;
+        };
+        let key = unit.key.split_once('/').map_or("", |(_, k)| k);
+        if let Err(e) = unit.experiment.check(settings, key, value) {
+            eprintln!(
+                "warning: {} is not a result of this unit ({e:#}): it is computed again",
+                journal.file(&unit.key).display()
+            );
+            finished.remove(&unit.key);
+        }
+    }
+    finished
 }
 
 /// Counts finished units for one progress bar, and logs every tenth when there is no terminal.

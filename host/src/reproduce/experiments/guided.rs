@@ -7,7 +7,8 @@ use super::learning;
 use crate::commands::train::{Algo, run_one};
 use crate::planning::{Plan, Preset, SearchArgs, episode};
 use crate::reproduce::{Report, Results, Settings, result};
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use tinyrl::env::{Acrobot, AcrobotState, EnvId, Environment, Episode};
 use tinyrl::features::Features;
 use tinyrl::mcts::{
@@ -16,6 +17,21 @@ use tinyrl::mcts::{
 use tinyrl::policy::{LinearValue, SoftmaxPolicy};
 
 pub struct Guided;
+
+/// One chunk of a plain MCTS row, as the journal records it: its episodes' returns.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Chunk {
+    returns: Vec<f64>,
+}
+
+/// One trained run's guided episodes: their returns and mean.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Run {
+    returns: Vec<f64>,
+    mean: f64,
+}
 
 pub const NAME: &str = "guided-mcts";
 
@@ -132,7 +148,7 @@ impl Experiment for Guided {
             let [preset, k, chunk] = parts[..] else {
                 anyhow::bail!("malformed key {key}")
             };
-            let preset = Preset::from_name(preset);
+            let preset = Preset::from_name(preset)?;
             let k: u64 = k.trim_start_matches("seed-").parse()?;
             let chunk: usize = chunk.trim_start_matches("chunk-").parse()?;
             let plan = mcts_plan(settings, preset, k)?;
@@ -140,12 +156,34 @@ impl Experiment for Guided {
             let returns = (chunk * CHUNK..end)
                 .map(|i| Ok(episode(&Acrobot::default(), &plan, i as u64)?.total))
                 .collect::<anyhow::Result<Vec<f64>>>()?;
-            return Ok(json!({ "returns": returns }));
+            return Ok(serde_json::to_value(Chunk { returns })?);
         }
         let run: u32 = key.trim_start_matches("acrobot/run-").parse()?;
         let returns = play(settings, run)?;
         let mean = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
-        Ok(json!({ "returns": returns, "mean": mean }))
+        Ok(serde_json::to_value(Run { returns, mean })?)
+    }
+
+    fn check(&self, settings: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
+        let (recorded, expected) = if let Some(rest) = key.strip_prefix("acrobot-mcts/") {
+            let chunk = rest
+                .rsplit_once("/chunk-")
+                .and_then(|(_, c)| c.parse::<usize>().ok())
+                .ok_or_else(|| anyhow::anyhow!("'{key}' is not a guided-mcts unit"))?;
+            let total = mcts_episodes(settings);
+            let expected = ((chunk + 1) * CHUNK)
+                .min(total)
+                .saturating_sub(chunk * CHUNK);
+            (Chunk::deserialize(value)?.returns.len(), expected)
+        } else {
+            let run = Run::deserialize(value)?;
+            (run.returns.len(), episodes(settings) as usize)
+        };
+        anyhow::ensure!(
+            recorded == expected,
+            "{recorded} returns recorded, not {expected}"
+        );
+        Ok(())
     }
 
     fn render(

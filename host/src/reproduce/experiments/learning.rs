@@ -5,15 +5,17 @@
 use super::Experiment;
 use crate::commands::solve;
 use crate::commands::train::{
-    AcrobotJudgement, Algo, GridJudgement, Judgement, RunOutcome, Settings as TrainSettings,
-    TrainOutcome, run_one,
+    Algo, Judgement, RunOutcome, Settings as TrainSettings, TrainOutcome, run_one,
 };
 use crate::dispatch::AnyEnv;
 use crate::plot::{BandChart, band_chart_svg};
 use crate::reproduce::{Report, Results, Settings, result};
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::fmt;
+use std::str::FromStr;
 use tinyrl::env::EnvId;
-use tinyrl::model::Tolerance;
+use tinyrl::model::{TabularModel, Tolerance};
 use tinyrl::policy::EpisodeStats;
 
 pub struct Learning;
@@ -53,91 +55,115 @@ pub fn train_settings(settings: &Settings, env: EnvId, algo: Algo) -> TrainSetti
     s
 }
 
-fn algo_of(name: &str) -> anyhow::Result<Algo> {
-    ALGOS
-        .into_iter()
-        .find(|a| a.name() == name)
-        .ok_or_else(|| anyhow::anyhow!("unknown algorithm {name}"))
+/// The key of one run: `ENV/ALGO/run-R`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct RunKey {
+    env: EnvId,
+    algo: Algo,
+    run: u32,
 }
 
-fn to_json(outcome: &RunOutcome) -> Value {
-    let e = &outcome.episodes;
-    let judgement = match &outcome.judgement {
-        Judgement::Grid(g) => json!({ "grid": {
-            "greedy": g.greedy, "v_greedy_start": g.v_greedy_start,
-            "v_stochastic_start": g.v_stochastic_start, "optimal": g.optimal, "states": g.states,
-            "ends_everywhere": g.ends_everywhere,
-        }}),
-        Judgement::Acrobot(a) => {
-            json!({ "acrobot": { "stochastic": a.stochastic, "greedy": a.greedy } })
+impl fmt::Display for RunKey {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}/run-{}", self.env, self.algo.name(), self.run)
+    }
+}
+
+impl FromStr for RunKey {
+    type Err = anyhow::Error;
+
+    fn from_str(key: &str) -> anyhow::Result<RunKey> {
+        let malformed = || anyhow::anyhow!("'{key}' is not a learning unit: ENV/ALGO/run-R");
+        let [env, algo, run] = key.split('/').collect::<Vec<_>>()[..] else {
+            return Err(malformed());
+        };
+        Ok(RunKey {
+            env: EnvId::from_name(env).ok_or_else(malformed)?,
+            algo: ALGOS
+                .into_iter()
+                .find(|a| a.name() == algo)
+                .ok_or_else(malformed)?,
+            run: run
+                .strip_prefix("run-")
+                .and_then(|r| r.parse().ok())
+                .ok_or_else(malformed)?,
+        })
+    }
+}
+
+/// A run as the journal records it: its learning curve, one entry per episode in each list,
+/// and its judgement (the weights are not needed by the report).
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RunRecord {
+    #[serde(rename = "return")]
+    returns: Vec<f64>,
+    length: Vec<u32>,
+    policy_loss: Vec<f64>,
+    value_loss: Vec<f64>,
+    truncated: Vec<bool>,
+    overflow: Vec<u32>,
+    judgement: Judgement,
+}
+
+impl RunRecord {
+    fn of(outcome: &RunOutcome) -> RunRecord {
+        let e = &outcome.episodes;
+        RunRecord {
+            returns: e.iter().map(|s| s.total_reward).collect(),
+            length: e.iter().map(|s| s.length).collect(),
+            policy_loss: e.iter().map(|s| s.policy_loss).collect(),
+            value_loss: e.iter().map(|s| s.value_loss).collect(),
+            truncated: e.iter().map(|s| s.truncated).collect(),
+            overflow: e.iter().map(|s| s.overflow).collect(),
+            judgement: outcome.judgement.clone(),
         }
-    };
-    json!({
-        "return": e.iter().map(|s| s.total_reward).collect::<Vec<_>>(),
-        "length": e.iter().map(|s| s.length).collect::<Vec<_>>(),
-        "policy_loss": e.iter().map(|s| s.policy_loss).collect::<Vec<_>>(),
-        "value_loss": e.iter().map(|s| s.value_loss).collect::<Vec<_>>(),
-        "truncated": e.iter().map(|s| s.truncated).collect::<Vec<_>>(),
-        "overflow": e.iter().map(|s| s.overflow).collect::<Vec<_>>(),
-        "judgement": judgement,
-    })
-}
+    }
 
-/// A run rebuilt from its journal entry (without its weights, which the report does not need).
-fn from_json(run: u32, value: &Value) -> Option<RunOutcome> {
-    let floats = |key: &str| -> Option<Vec<f64>> {
-        value[key].as_array()?.iter().map(Value::as_f64).collect()
-    };
-    let (returns, policy, values) = (
-        floats("return")?,
-        floats("policy_loss")?,
-        floats("value_loss")?,
-    );
-    let lengths = floats("length")?;
-    let overflow = floats("overflow")?;
-    let truncated: Vec<bool> = value["truncated"]
-        .as_array()?
-        .iter()
-        .map(|b| b.as_bool().unwrap_or(false))
-        .collect();
-    let episodes = (0..returns.len())
-        .map(|i| EpisodeStats {
-            total_reward: returns[i],
-            length: lengths[i] as u32,
-            policy_loss: policy[i],
-            value_loss: values[i],
-            truncated: truncated.get(i).copied().unwrap_or(false),
-            overflow: overflow[i] as u32,
-        })
-        .collect();
-    let j = &value["judgement"];
-    let judgement = if let Some(g) = j.get("grid") {
-        Judgement::Grid(GridJudgement {
-            greedy: g["greedy"]
-                .as_array()?
-                .iter()
-                .map(|a| a.as_u64().map(|a| a as usize))
-                .collect(),
-            v_greedy_start: g["v_greedy_start"].as_f64(),
-            v_stochastic_start: g["v_stochastic_start"].as_f64(),
-            optimal: g["optimal"].as_u64()? as usize,
-            states: g["states"].as_u64()? as usize,
-            ends_everywhere: g["ends_everywhere"].as_bool()?,
-        })
-    } else {
-        let a = j.get("acrobot")?;
-        Judgement::Acrobot(AcrobotJudgement {
-            stochastic: a["stochastic"].as_f64()?,
-            greedy: a["greedy"].as_f64()?,
-        })
-    };
-    Some(RunOutcome {
-        run,
-        episodes,
-        theta: Vec::new(),
-        w: Vec::new(),
-        judgement,
-    })
+    /// Checks that the record is one of `settings`: every list one entry per episode, the
+    /// judgement of the environment's kind, a greedy action per grid state.
+    fn check(&self, settings: &TrainSettings) -> anyhow::Result<()> {
+        let episodes = settings.episodes as usize;
+        let lengths = [
+            self.returns.len(),
+            self.length.len(),
+            self.policy_loss.len(),
+            self.value_loss.len(),
+            self.truncated.len(),
+            self.overflow.len(),
+        ];
+        if lengths.iter().any(|&n| n != episodes) {
+            anyhow::bail!("its episode lists have {lengths:?} entries, not {episodes} each");
+        }
+        match (AnyEnv::of(settings.env), &self.judgement) {
+            (AnyEnv::Grid(world), Judgement::Grid(g)) if g.greedy.len() == world.num_states() => {
+                Ok(())
+            }
+            (AnyEnv::Acrobot(_), Judgement::Acrobot(_)) => Ok(()),
+            _ => anyhow::bail!("its judgement is not one of {}", settings.env),
+        }
+    }
+
+    /// The run rebuilt (without its weights, which the report does not need).
+    fn outcome(self, run: u32) -> RunOutcome {
+        let episodes = (0..self.returns.len())
+            .map(|i| EpisodeStats {
+                total_reward: self.returns[i],
+                length: self.length[i],
+                policy_loss: self.policy_loss[i],
+                value_loss: self.value_loss[i],
+                truncated: self.truncated[i],
+                overflow: self.overflow[i],
+            })
+            .collect();
+        RunOutcome {
+            run,
+            episodes,
+            theta: Vec::new(),
+            w: Vec::new(),
+            judgement: self.judgement,
+        }
+    }
 }
 
 /// Every finished run of (env, algo), as `tinyrl train` would have returned them.
@@ -149,11 +175,10 @@ pub fn outcome(
 ) -> anyhow::Result<TrainOutcome> {
     let s = train_settings(settings, env, algo);
     let runs = (0..runs(settings))
-        .filter_map(|r| {
-            from_json(
-                r,
-                result(results, NAME, &format!("{env}/{}/run-{r}", algo.name()))?,
-            )
+        .filter_map(|run| {
+            let value = result(results, NAME, &RunKey { env, algo, run }.to_string())?;
+            // Every result was checked against its record type when the journal was read.
+            Some(RunRecord::deserialize(value).ok()?.outcome(run))
         })
         .collect();
     let reference = env
@@ -181,7 +206,7 @@ impl Experiment for Learning {
         for env in ENVS {
             for algo in ALGOS {
                 for run in 0..runs(settings) {
-                    keys.push(format!("{env}/{}/run-{run}", algo.name()));
+                    keys.push(RunKey { env, algo, run }.to_string());
                 }
             }
         }
@@ -189,15 +214,14 @@ impl Experiment for Learning {
     }
 
     fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value> {
-        let parts: Vec<&str> = key.split('/').collect();
-        let [env, algo, run] = parts[..] else {
-            anyhow::bail!("malformed key {key}")
-        };
-        let env =
-            EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment {env}"))?;
-        let run: u32 = run.trim_start_matches("run-").parse()?;
-        let outcome = run_one(&train_settings(settings, env, algo_of(algo)?), run)?;
-        Ok(to_json(&outcome))
+        let RunKey { env, algo, run } = key.parse()?;
+        let outcome = run_one(&train_settings(settings, env, algo), run)?;
+        Ok(serde_json::to_value(RunRecord::of(&outcome))?)
+    }
+
+    fn check(&self, settings: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
+        let RunKey { env, algo, run: _ } = key.parse()?;
+        RunRecord::deserialize(value)?.check(&train_settings(settings, env, algo))
     }
 
     fn render(

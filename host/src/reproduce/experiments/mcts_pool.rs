@@ -10,7 +10,8 @@ use crate::output;
 use crate::planning::{Plan, PoolUse, Preset, WhenFullArg, episode, find_policy};
 use crate::plot::{Band, BandChart, band_chart_svg};
 use crate::reproduce::{Report, Results, Settings, result};
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use tinyrl::env::{AcrobotState, Cell, EnvId};
 use tinyrl::mcts::Node;
 use tinyrl::model::TabularModel;
@@ -84,6 +85,27 @@ fn node_bytes(env: EnvId) -> usize {
     }
 }
 
+/// One grid point as the journal records it: the pool's size, the exact start value of the
+/// policy found, how the pools were used.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GridRecord {
+    pool: u32,
+    value: f64,
+    #[serde(rename = "use")]
+    used: PoolUse,
+}
+
+/// One chunk of an Acrobot point: the pool's size, `CHUNK` episode returns, the pools' use.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AcrobotRecord {
+    pool: u32,
+    returns: Vec<f64>,
+    #[serde(rename = "use")]
+    used: PoolUse,
+}
+
 fn key(env: EnvId, preset: &str, mode: &str, pool: usize, chunk: usize) -> String {
     format!("{env}/{preset}/{mode}/p{pool}/chunk-{chunk}")
 }
@@ -121,7 +143,7 @@ impl Experiment for MctsPool {
         };
         let env =
             EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment in {key}"))?;
-        let preset = Preset::from_name(preset);
+        let preset = Preset::from_name(preset)?;
         let mode = if mode == "recycle" {
             WhenFullArg::Recycle
         } else {
@@ -133,9 +155,11 @@ impl Experiment for MctsPool {
         match AnyEnv::of(env) {
             AnyEnv::Grid(world) => {
                 let found = find_policy(world, &plan, settings.seed, false)?;
-                Ok(
-                    json!({ "pool": plan.pool, "value": found.values[world.start_index()], "use": found.pool }),
-                )
+                Ok(serde_json::to_value(GridRecord {
+                    pool: plan.pool,
+                    value: found.values[world.start_index()],
+                    used: found.pool,
+                })?)
             }
             AnyEnv::Acrobot(acrobot) => {
                 // Episodes chunk·CHUNK.. of the point, on streams (seed, episode).
@@ -146,9 +170,30 @@ impl Experiment for MctsPool {
                     returns.push(o.total);
                     used = used.and(o.pool);
                 }
-                Ok(json!({ "pool": plan.pool, "returns": returns, "use": used }))
+                Ok(serde_json::to_value(AcrobotRecord {
+                    pool: plan.pool,
+                    returns,
+                    used,
+                })?)
             }
         }
+    }
+
+    fn check(&self, _: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
+        let env = key.split('/').next().and_then(EnvId::from_name);
+        let env = env.ok_or_else(|| anyhow::anyhow!("'{key}' names no environment"))?;
+        match AnyEnv::of(env) {
+            AnyEnv::Grid(_) => GridRecord::deserialize(value).map(|_| ())?,
+            AnyEnv::Acrobot(_) => {
+                let record = AcrobotRecord::deserialize(value)?;
+                anyhow::ensure!(
+                    record.returns.len() == CHUNK,
+                    "{} returns recorded, not {CHUNK}",
+                    record.returns.len()
+                );
+            }
+        }
+        Ok(())
     }
 
     fn render(

@@ -8,7 +8,8 @@ use crate::output;
 use crate::planning::{Preset, SearchArgs};
 use crate::plot::{Band, BandChart, band_chart_svg};
 use crate::reproduce::{Report, Results, Settings, result};
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use tinyrl::env::EnvId;
 
 pub struct MctsSweeps;
@@ -78,10 +79,20 @@ fn parse_key(key: &str) -> anyhow::Result<(EnvId, Preset, &str, usize, usize)> {
     };
     let env =
         EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment in {key}"))?;
-    let preset = Preset::from_name(preset);
+    let preset = Preset::from_name(preset)?;
     let index = index.trim_start_matches('v').parse()?;
     let run = run.trim_start_matches("run-").parse()?;
     Ok((env, preset, vary, index, run))
+}
+
+/// One run of one sweep point, as the journal records it.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Record {
+    /// The swept budget or depth.
+    value: u32,
+    v_root: f64,
+    v_policy: f64,
 }
 
 impl Experiment for MctsSweeps {
@@ -111,7 +122,23 @@ impl Experiment for MctsSweeps {
         let plan = search(settings, env, preset, vary, value).resolve(env)?;
         // The unit index of `tinyrl sweep`, so the same command line gives the same numbers.
         let unit = sweep_unit(env, &plan, (index * runs(settings) + run) as u64)?;
-        Ok(json!({ "value": value, "v_root": unit.v_root, "v_policy": unit.v_policy }))
+        Ok(serde_json::to_value(Record {
+            value,
+            v_root: unit.v_root,
+            v_policy: unit.v_policy,
+        })?)
+    }
+
+    fn check(&self, settings: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
+        let (env, _, vary, index, _) = parse_key(key)?;
+        let swept = values(settings, env, vary).get(index).copied();
+        let record = Record::deserialize(value)?;
+        anyhow::ensure!(
+            Some(record.value) == swept,
+            "it was computed for {vary} {}, not {swept:?}",
+            record.value
+        );
+        Ok(())
     }
 
     fn render(

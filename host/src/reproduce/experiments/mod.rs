@@ -19,6 +19,14 @@ pub trait Experiment: Sync {
     fn units(&self, settings: &Settings) -> Vec<String>;
     /// Computes one unit. Must depend only on `settings` and `key`.
     fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value>;
+    /// Checks that `value`, read from the journal for unit `key`, is a result this unit
+    /// computes: it parses as the unit's record type (no unknown fields) and its lengths
+    /// match `settings`. A result that fails is computed again, never rendered.
+    ///
+    /// # Errors
+    ///
+    /// What is wrong with `value`.
+    fn check(&self, settings: &Settings, key: &str, value: &Value) -> anyhow::Result<()>;
     /// Adds its sections, figures and tables to the report from the results of every
     /// experiment's units (an experiment may draw on another's, as the policy tables do).
     fn render(

@@ -10,7 +10,8 @@ use crate::planning::{Preset, SearchArgs, find_policy};
 use crate::plot::{PolicyPanel, policy_svg};
 use crate::reproduce::{Report, Results, Settings, result};
 use crate::{grid_view, output};
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use tinyrl::env::{EnvId, GridWorld};
 use tinyrl::model::{
     DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, reaches_terminal,
@@ -26,6 +27,18 @@ fn search(settings: &Settings, preset: Preset) -> SearchArgs {
         budget: settings.quick.then_some(1000),
         ..SearchArgs::preset(preset, settings.seed)
     }
+}
+
+/// The policy MCTS finds from every state, as the journal records it.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Record {
+    gamma: f64,
+    budget: u32,
+    /// The chosen action of every state.
+    actions: Vec<u8>,
+    /// Its exact value at the start (`None`: evaluation did not converge).
+    v_start: Option<f64>,
 }
 
 /// One drawn policy and how it does.
@@ -79,12 +92,27 @@ impl Experiment for Policies {
             .unwrap_or(Preset::Study);
         let plan = search(settings, preset).resolve(env)?;
         let found = find_policy(world, &plan, plan.seed, false)?;
-        Ok(json!({
-            "gamma": plan.gamma,
-            "budget": plan.budget,
-            "actions": found.actions,
-            "v_start": found.converged.then(|| found.values[world.start_index()]),
-        }))
+        Ok(serde_json::to_value(Record {
+            gamma: plan.gamma,
+            budget: plan.budget,
+            actions: found.actions,
+            v_start: found.converged.then(|| found.values[world.start_index()]),
+        })?)
+    }
+
+    fn check(&self, _: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
+        let world = key
+            .split_once("/mcts-")
+            .and_then(|(env, _)| EnvId::from_name(env)?.grid())
+            .ok_or_else(|| anyhow::anyhow!("'{key}' names no grid world"))?;
+        let record = Record::deserialize(value)?;
+        anyhow::ensure!(
+            record.actions.len() == world.num_states(),
+            "{} actions recorded for {} states",
+            record.actions.len(),
+            world.num_states()
+        );
+        Ok(())
     }
 
     fn render(
@@ -108,17 +136,13 @@ impl Experiment for Policies {
                 let Some(r) = result(results, self.name(), &format!("{env}/mcts-{p}")) else {
                     continue;
                 };
-                let actions = r["actions"].as_array().map(|a| {
-                    a.iter()
-                        .filter_map(|x| x.as_u64())
-                        .map(|x| x as u8)
-                        .collect()
-                });
+                // Checked against its record type when the journal was read.
+                let r = Record::deserialize(r)?;
                 judged.push(Judged {
-                    title: format!("MCTS ({p}, budget {})", r["budget"]),
-                    gamma: r["gamma"].as_f64().unwrap_or(env.default_gamma()),
-                    actions: actions.unwrap_or_default(),
-                    v_start: r["v_start"].as_f64(),
+                    title: format!("MCTS ({p}, budget {})", r.budget),
+                    gamma: r.gamma,
+                    actions: r.actions,
+                    v_start: r.v_start,
                 });
             }
             for algo in ALGOS {

@@ -3,11 +3,23 @@
 use super::Experiment;
 use crate::commands::solve;
 use crate::reproduce::{Report, Results, Settings, result};
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use tinyrl::env::EnvId;
 use tinyrl::model::{TabularModel, Tolerance, UniformPolicy, evaluate_policy};
 
 pub struct ValueIteration;
+
+/// One grid world's ground truth, as the journal records it.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Record {
+    gamma: f64,
+    states: usize,
+    iterations: u64,
+    v_star_start: f64,
+    v_random_start: f64,
+}
 
 impl Experiment for ValueIteration {
     fn name(&self) -> &'static str {
@@ -39,13 +51,27 @@ impl Experiment for ValueIteration {
             &mut random,
         )?;
         let start = world.start_index();
-        Ok(json!({
-            "gamma": gamma,
-            "states": world.num_states(),
-            "iterations": solution.run.iterations,
-            "v_star_start": solution.values[start],
-            "v_random_start": random[start],
-        }))
+        Ok(serde_json::to_value(Record {
+            gamma,
+            states: world.num_states(),
+            iterations: solution.run.iterations.into(),
+            v_star_start: solution.values[start],
+            v_random_start: random[start],
+        })?)
+    }
+
+    fn check(&self, _: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
+        let world = EnvId::from_name(key)
+            .and_then(EnvId::grid)
+            .ok_or_else(|| anyhow::anyhow!("'{key}' is not a grid world"))?;
+        let record = Record::deserialize(value)?;
+        anyhow::ensure!(
+            record.states == world.num_states(),
+            "{} states recorded, {key} has {}",
+            record.states,
+            world.num_states()
+        );
+        Ok(())
     }
 
     fn render(
