@@ -15,6 +15,7 @@ pub mod planning;
 pub mod plot;
 pub mod reproduce;
 pub mod runs;
+mod stats;
 
 use clap::error::ErrorKind;
 use clap::{Arg, CommandFactory, FromArgMatches};

@@ -161,6 +161,13 @@ pub struct Plan {
     pub seed: u64,
 }
 
+/// How closely a searched policy is evaluated: MCTS policies can be slow to converge at
+/// γ = 0.99, so more iterations than [`Tolerance::default`] allows.
+pub(crate) const POLICY_TOLERANCE: Tolerance = Tolerance {
+    tol: 1e-10,
+    max_iterations: 1_000_000,
+};
+
 /// The study's (c, γ, depth, budget) for each environment, from its figure captions.
 fn study(env: EnvId) -> (f64, f64, u32, u32) {
     match env {
@@ -691,15 +698,11 @@ pub fn find_policy(
         pool = pool.and(used);
     }
     let mut values = vec![0.0; n];
-    let tolerance = Tolerance {
-        tol: 1e-10,
-        max_iterations: 1_000_000,
-    };
     let run = evaluate_policy(
         world,
         plan.gamma,
         &DeterministicPolicy(&actions),
-        tolerance,
+        POLICY_TOLERANCE,
         &mut values,
     )?;
     Ok(PolicyFinding {

@@ -1,6 +1,7 @@
 //! SVG figures: line charts with the min–max range over runs shaded, and policy arrow grids.
 
 use crate::grid_view::arrows;
+use crate::stats::{Spread, spread};
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -27,22 +28,15 @@ impl Band {
     /// Summarises `runs[run][i]`, the value of each run at `x[i]`. Runs shorter than `x`
     /// contribute where they have values.
     pub fn from_runs(label: impl Into<String>, x: Vec<f64>, runs: &[Vec<f64>]) -> Band {
-        let at = |i: usize| runs.iter().filter_map(move |r| r.get(i).copied());
-        let mean = (0..x.len())
-            .map(|i| at(i).sum::<f64>() / at(i).count().max(1) as f64)
-            .collect();
-        let min = (0..x.len())
-            .map(|i| at(i).fold(f64::INFINITY, f64::min))
-            .collect();
-        let max = (0..x.len())
-            .map(|i| at(i).fold(f64::NEG_INFINITY, f64::max))
+        let at: Vec<Spread> = (0..x.len())
+            .map(|i| spread(runs.iter().filter_map(|r| r.get(i).copied())))
             .collect();
         Band {
             label: label.into(),
             x,
-            mean,
-            min,
-            max,
+            mean: at.iter().map(|s| s.mean).collect(),
+            min: at.iter().map(|s| s.min).collect(),
+            max: at.iter().map(|s| s.max).collect(),
         }
     }
 }
@@ -204,10 +198,12 @@ impl<'a> PolicyPanel<'a> {
     }
 }
 
-fn escape(text: &str) -> String {
+/// `text` safe inside SVG or HTML text and attribute values.
+pub(crate) fn escape(text: &str) -> String {
     text.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 /// Arrow grids side by side as an SVG document, with a caption.

@@ -2,6 +2,7 @@
 
 use crate::dispatch::with_env;
 use crate::planning::{EpisodeOutcome, Plan, PlanEnv, PoolUse, SearchArgs, episode};
+use crate::stats::{Spread, spread};
 use crate::{args, output, runs};
 use serde::Serialize;
 use std::io::Write;
@@ -60,9 +61,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let plan = args.search.resolve(args.env)?;
     let outcomes = with_env!(args.env, |env| play(env, &plan, args.episodes))?;
     let returns: Vec<f64> = outcomes.iter().map(|o| o.total).collect();
-    let mean = returns.iter().sum::<f64>() / returns.len() as f64;
-    let min = returns.iter().copied().fold(f64::INFINITY, f64::min);
-    let max = returns.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let Spread { mean, min, max } = spread(returns.iter().copied());
     let pool = outcomes
         .iter()
         .fold(PoolUse::default(), |p, o| p.and(o.pool));

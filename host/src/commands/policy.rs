@@ -1,14 +1,14 @@
 //! `tinyrl policy`: the study's Algorithm 4 — MCTS from every state, against value iteration.
 
 use crate::commands::solve::solve;
-use crate::planning::{Plan, PoolUse, SearchArgs, find_policy};
+use crate::planning::{POLICY_TOLERANCE, Plan, PoolUse, SearchArgs, find_policy};
 use crate::plot::{PolicyPanel, policy_svg};
 use crate::{args, grid_view, output};
 use serde::Serialize;
 use std::io::Write;
 use std::path::PathBuf;
 use tinyrl::env::{Action, EnvId};
-use tinyrl::model::{ActionSet, TabularModel, Tolerance};
+use tinyrl::model::{ActionSet, TabularModel};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -46,14 +46,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         crate::usage!("'{}' has no tabular model", args.env)
     };
     let plan = args.search.resolve(args.env)?;
-    let solution = solve(
-        args.env,
-        plan.gamma,
-        Tolerance {
-            tol: 1e-10,
-            max_iterations: 1_000_000,
-        },
-    )?;
+    let solution = solve(args.env, plan.gamma, POLICY_TOLERANCE)?;
     let found = find_policy(world, &plan, plan.seed, true)?;
     let n = world.num_states();
     let live: Vec<usize> = (0..n).filter(|&s| !world.is_terminal_index(s)).collect();

@@ -14,6 +14,7 @@ use crate::planning::{
     Plan, PoolUse, SearchArgs, Workspace, find_policy, play_episode, search_once,
 };
 use crate::plot::{Band, BandChart, write_band_chart};
+use crate::stats::spread;
 use crate::{args, output, runs};
 use serde::Serialize;
 use std::io::Write;
@@ -100,15 +101,6 @@ struct Report<'a> {
     rows: &'a [Row],
 }
 
-fn stats(xs: impl Iterator<Item = f64> + Clone) -> (f64, f64, f64) {
-    let n = xs.clone().count().max(1) as f64;
-    (
-        xs.clone().sum::<f64>() / n,
-        xs.clone().fold(f64::INFINITY, f64::min),
-        xs.fold(f64::NEG_INFINITY, f64::max),
-    )
-}
-
 /// One run of a sweep, unit `index` (value index · runs + run): the estimated V(S0) and the
 /// true value of the policy followed, as the module documentation says.
 pub fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<Unit> {
@@ -182,19 +174,19 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         .enumerate()
         .map(|(k, &value)| {
             let chunk = &rows[k * runs_per..(k + 1) * runs_per];
-            let (rm, rl, rh) = stats(chunk.iter().map(|r| r.unit.v_root));
-            let (pm, pl, ph) = stats(chunk.iter().map(|r| r.unit.v_policy));
+            let root = spread(chunk.iter().map(|r| r.unit.v_root));
+            let policy = spread(chunk.iter().map(|r| r.unit.v_policy));
             let pool = chunk
                 .iter()
                 .fold(PoolUse::default(), |p, r| p.and(r.unit.pool));
             Summary {
                 value,
-                v_root_mean: rm,
-                v_root_min: rl,
-                v_root_max: rh,
-                v_policy_mean: pm,
-                v_policy_min: pl,
-                v_policy_max: ph,
+                v_root_mean: root.mean,
+                v_root_min: root.min,
+                v_root_max: root.max,
+                v_policy_mean: policy.mean,
+                v_policy_min: policy.min,
+                v_policy_max: policy.max,
                 pool,
             }
         })

@@ -11,6 +11,7 @@ use crate::args::UsageError;
 use crate::commands::solve::{self, Solution};
 use crate::dispatch::AnyEnv;
 use crate::plot::{Band, BandChart, PolicyPanel};
+use crate::stats::median;
 use crate::{args, grid_view, output, plot, runs};
 use clap::ValueEnum;
 use serde_json::{Map, Value, json};
@@ -746,22 +747,6 @@ pub fn train(settings: &Settings, runs: u32) -> anyhow::Result<TrainOutcome> {
         runs: outcomes.into_iter().collect::<anyhow::Result<_>>()?,
         reference,
     })
-}
-
-/// The median, counting `None` (a value that did not converge) as the lowest; the mean of the
-/// two middle values for an even count.
-pub fn median(values: impl IntoIterator<Item = Option<f64>>) -> Option<f64> {
-    let mut xs: Vec<Option<f64>> = values.into_iter().collect();
-    xs.sort_by(|a, b| {
-        let key = |x: &Option<f64>| x.unwrap_or(f64::NEG_INFINITY);
-        key(a).total_cmp(&key(b))
-    });
-    let n = xs.len();
-    match n {
-        0 => None,
-        _ if n % 2 == 1 => xs[n / 2],
-        _ => Some((xs[n / 2 - 1]? + xs[n / 2]?) / 2.0),
-    }
 }
 
 impl TrainOutcome {

@@ -2,6 +2,7 @@
 //! it written beside it, rendered at the end as one self-contained HTML page.
 
 use crate::output;
+use crate::plot::escape;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -35,13 +36,6 @@ pub struct Report {
     sections: Vec<Section>,
     figures: usize,
     tables: usize,
-}
-
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 /// Escaped prose in which `backticked` spans (command lines) are set as code.

@@ -7,6 +7,7 @@ use super::learning;
 use crate::commands::train::{Algo, run_one};
 use crate::planning::{Plan, Preset, SearchArgs, episode};
 use crate::reproduce::{Report, Results, Settings, result};
+use crate::stats::mean_interval;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use tinyrl::env::{Acrobot, AcrobotState, EnvId, Environment, Episode};
@@ -231,22 +232,6 @@ pub const ACROBOT_REFERENCES: [(&str, f64); 4] = [
     ("SB3 DQN", -76.6),
     ("SB3 PPO", -73.5),
 ];
-
-/// The mean of `values` and the half-width of its 95 % interval (normal approximation; 0 for
-/// fewer than two values), if there are any.
-fn mean_interval(values: &[f64]) -> Option<(f64, f64)> {
-    let n = values.len() as f64;
-    let mean = (!values.is_empty()).then(|| values.iter().sum::<f64>() / n)?;
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-    Some((
-        mean,
-        if n > 1.0 {
-            1.96 * (var / n).sqrt()
-        } else {
-            0.0
-        },
-    ))
-}
 
 /// Every Acrobot method's returns: plain MCTS with random rollouts and with the energy leaf
 /// (2 × 100 episodes), AC(λ)'s greedy policy alone (one evaluation per run), and the guided

@@ -10,6 +10,7 @@ use crate::output;
 use crate::planning::{Plan, PoolUse, Preset, WhenFullArg, episode, find_policy};
 use crate::plot::{Band, BandChart, band_chart_svg};
 use crate::reproduce::{Report, Results, Settings, result};
+use crate::stats::mean_interval;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use tinyrl::env::{AcrobotState, Cell, EnvId};
@@ -226,39 +227,34 @@ impl Experiment for MctsPool {
                         } else {
                             1
                         };
+                        // Every result was checked against its record type when the journal
+                        // was read.
                         let units: Vec<&Value> = (0..chunks)
                             .filter_map(|c| {
                                 result(results, self.name(), &key(env, name, mode, p, c))
                             })
                             .collect();
-                        let Some(first) = units.first() else { continue };
-                        let pool = first["pool"].as_f64().unwrap_or(f64::NAN);
-                        let used: Vec<PoolUse> = units
-                            .iter()
-                            .filter_map(|u| serde_json::from_value(u["use"].clone()).ok())
-                            .collect();
-                        let use_all = used.iter().fold(PoolUse::default(), |a, &b| a.and(b));
-                        let (m, l, h) = if sampled(env) {
-                            let r: Vec<f64> = units
+                        if units.is_empty() {
+                            continue;
+                        }
+                        let (pool, use_all, (m, l, h)) = if sampled(env) {
+                            let records = units
                                 .iter()
-                                .flat_map(|u| {
-                                    u["returns"]
-                                        .as_array()
-                                        .into_iter()
-                                        .flatten()
-                                        .filter_map(Value::as_f64)
-                                })
-                                .collect();
-                            let n = r.len() as f64;
-                            let m = r.iter().sum::<f64>() / n;
-                            let var =
-                                r.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-                            let half = 1.96 * (var / n).sqrt();
-                            (m, m - half, m + half)
+                                .map(|u| AcrobotRecord::deserialize(*u))
+                                .collect::<Result<Vec<_>, _>>()?;
+                            let r: Vec<f64> =
+                                records.iter().flat_map(|c| c.returns.clone()).collect();
+                            let (m, half) = mean_interval(&r).unwrap_or((f64::NAN, f64::NAN));
+                            let used = records
+                                .iter()
+                                .fold(PoolUse::default(), |a, b| a.and(b.used));
+                            (records[0].pool, used, (m, m - half, m + half))
                         } else {
-                            let v = first["value"].as_f64().unwrap_or(f64::NAN);
-                            (v, v, v)
+                            let record = GridRecord::deserialize(units[0])?;
+                            let v = record.value;
+                            (record.pool, record.used, (v, v, v))
                         };
+                        let pool = f64::from(pool);
                         last_pool = last_pool.max(pool);
                         // The default pool is drawn right of the largest explicit one.
                         x.push(size.map_or(4.0 * f64::from(largest), f64::from));

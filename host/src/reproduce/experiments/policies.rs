@@ -6,7 +6,7 @@ use super::Experiment;
 use super::learning::{self, ALGOS};
 use crate::commands::solve::{Solution, solve};
 use crate::commands::train::{GridJudgement, Judgement};
-use crate::planning::{Preset, SearchArgs, find_policy};
+use crate::planning::{POLICY_TOLERANCE, Preset, SearchArgs, find_policy};
 use crate::plot::{PolicyPanel, policy_svg};
 use crate::reproduce::{Report, Results, Settings, result};
 use crate::{grid_view, output};
@@ -51,15 +51,11 @@ struct Judged {
 
 fn exact_start(world: &GridWorld, gamma: f64, actions: &[u8]) -> anyhow::Result<Option<f64>> {
     let mut values = vec![0.0; world.num_states()];
-    let tolerance = Tolerance {
-        tol: 1e-10,
-        max_iterations: 1_000_000,
-    };
     let run = evaluate_policy(
         world,
         gamma,
         &DeterministicPolicy(actions),
-        tolerance,
+        POLICY_TOLERANCE,
         &mut values,
     )?;
     Ok(run.converged.then(|| values[world.start_index()]))
