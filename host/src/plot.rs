@@ -82,6 +82,17 @@ fn padded_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     lo - pad..hi + pad
 }
 
+/// A tick label: whole numbers without a decimal point (budgets, depths, episodes and pool
+/// sizes count something), others with at most three decimals.
+fn tick(x: &f64) -> String {
+    if (x - x.round()).abs() < 1e-9 {
+        format!("{:.0}", x.round() + 0.0)
+    } else {
+        let text = format!("{x:.3}");
+        text.trim_end_matches('0').to_string()
+    }
+}
+
 /// Renders `chart` as an SVG document.
 pub fn band_chart_svg(chart: &BandChart) -> anyhow::Result<String> {
     let all_x = || chart.series.iter().flat_map(|s| s.x.iter().copied());
@@ -92,19 +103,24 @@ pub fn band_chart_svg(chart: &BandChart) -> anyhow::Result<String> {
             .flat_map(|s| s.min.iter().chain(&s.max).copied()),
     );
     if chart.log_x {
-        let positive = || all_x().filter(|&x| x > 0.0);
-        let lo = positive().fold(f64::INFINITY, f64::min);
-        let hi = positive().fold(f64::NEG_INFINITY, f64::max);
-        let (lo, hi) = if lo.is_finite() {
-            (lo / 1.2, hi * 1.2)
-        } else {
-            (1.0, 10.0)
+        // Ticks at the measured points only: a log axis's own ticks (…, 50, 60, 70, 80, 90,
+        // 100, …) crowd into each other.
+        let mut points: Vec<f64> = all_x().filter(|&x| x > 0.0).collect();
+        points.sort_by(f64::total_cmp);
+        points.dedup();
+        let (lo, hi) = match (points.first(), points.last()) {
+            (Some(&lo), Some(&hi)) => (lo / 1.2, hi * 1.2),
+            _ => (1.0, 10.0),
         };
-        draw(chart, (lo..hi).log_scale(), ys)
+        draw(chart, (lo..hi).log_scale().with_key_points(points), ys)
     } else {
         draw(chart, padded_range(all_x()), ys)
     }
 }
+
+/// Width of the figure, and of the legend column beside the plot (so it hides no data).
+const WIDTH: u32 = 940;
+const LEGEND: u32 = 250;
 
 fn draw<X>(chart: &BandChart, x: X, y: std::ops::Range<f64>) -> anyhow::Result<String>
 where
@@ -113,20 +129,23 @@ where
 {
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (720, 440)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, 440)).into_drawing_area();
         root.fill(&WHITE)?;
-        let mut plot = ChartBuilder::on(&root)
-            .caption(&chart.title, ("sans-serif", 18))
-            .margin(12)
+        let root = root.titled(&chart.title, ("sans-serif", 18))?;
+        let (area, legend) = root.split_horizontally(WIDTH - LEGEND);
+        let mut plot = ChartBuilder::on(&area)
+            .margin(8)
             .x_label_area_size(40)
-            .y_label_area_size(60)
+            .y_label_area_size(56)
             .build_cartesian_2d(x, y)?;
         plot.configure_mesh()
             .x_desc(&chart.x_label)
             .y_desc(&chart.y_label)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .light_line_style(WHITE.mix(0.0))
             .draw()?;
-        for (series, color) in chart.series.iter().zip(COLORS.iter().cycle()) {
+        for (i, (series, color)) in chart.series.iter().zip(COLORS.iter().cycle()).enumerate() {
             let upper = series.x.iter().zip(&series.max);
             let lower = series.x.iter().zip(&series.min).rev();
             let outline: Vec<(f64, f64)> = upper
@@ -139,17 +158,23 @@ where
                 color.mix(0.2).filled(),
             )))?;
             let line = series.x.iter().zip(&series.mean).map(|(&x, &y)| (x, y));
-            plot.draw_series(LineSeries::new(line, color.stroke_width(2)))?
-                .label(series.label.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-                });
+            plot.draw_series(LineSeries::new(line, color.stroke_width(2)))?;
+            // The legend entry: a swatch of band and line, then the label.
+            let top = 20 + 22 * i as i32;
+            legend.draw(&Rectangle::new(
+                [(6, top - 6), (30, top + 6)],
+                color.mix(0.2).filled(),
+            ))?;
+            legend.draw(&PathElement::new(
+                vec![(6, top), (30, top)],
+                color.stroke_width(2),
+            ))?;
+            legend.draw(&Text::new(
+                series.label.as_str(),
+                (36, top - 6),
+                ("sans-serif", 13),
+            ))?;
         }
-        plot.configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()?;
         root.present()?;
     }
     Ok(svg)
