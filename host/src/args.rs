@@ -7,7 +7,7 @@ use tinyrl::env::EnvId;
 
 /// Bad input found after parsing (a state off the grid, say): reported on one line, exit 2.
 #[derive(Debug)]
-pub struct UsageError(pub String);
+pub(crate) struct UsageError(pub String);
 
 impl fmt::Display for UsageError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -18,12 +18,12 @@ impl fmt::Display for UsageError {
 impl std::error::Error for UsageError {}
 
 /// Returns early from a command with a [`UsageError`].
-#[macro_export]
 macro_rules! usage {
     ($($arg:tt)*) => {
         return Err($crate::args::UsageError(format!($($arg)*)).into())
     };
 }
+pub(crate) use usage;
 
 fn ids(filter: impl Fn(EnvId) -> bool) -> String {
     EnvId::ALL
@@ -35,7 +35,7 @@ fn ids(filter: impl Fn(EnvId) -> bool) -> String {
 }
 
 /// Any environment id.
-pub fn env_id(text: &str) -> Result<EnvId, String> {
+pub(crate) fn env_id(text: &str) -> Result<EnvId, String> {
     EnvId::from_name(text).ok_or_else(|| {
         format!(
             "unknown environment '{text}': allowed are {}",
@@ -45,7 +45,7 @@ pub fn env_id(text: &str) -> Result<EnvId, String> {
 }
 
 /// The id of an environment with a tabular model (a grid world).
-pub fn grid_env_id(text: &str) -> Result<EnvId, String> {
+pub(crate) fn grid_env_id(text: &str) -> Result<EnvId, String> {
     let grids = || ids(|id| id.grid().is_some());
     match EnvId::from_name(text) {
         Some(id) if id.grid().is_some() => Ok(id),
@@ -84,40 +84,33 @@ fn checked<T: FromStr + fmt::Display + Copy>(
 }
 
 /// A discount factor in (0, 1].
-pub fn gamma(text: &str) -> Result<f64, String> {
+pub(crate) fn gamma(text: &str) -> Result<f64, String> {
     checked(text, "gamma must be a number in (0, 1]", |g: f64| {
         g > 0.0 && g <= 1.0
     })
 }
 
 /// A finite number > 0.
-pub fn positive(text: &str) -> Result<f64, String> {
+pub(crate) fn positive(text: &str) -> Result<f64, String> {
     checked(text, "it must be a finite number > 0", |x: f64| {
         x > 0.0 && x.is_finite()
     })
 }
 
 /// A finite number ≥ 0.
-pub fn non_negative(text: &str) -> Result<f64, String> {
+pub(crate) fn non_negative(text: &str) -> Result<f64, String> {
     checked(text, "it must be a finite number >= 0", |x: f64| {
         x >= 0.0 && x.is_finite()
     })
 }
 
-/// A number in [0, 1].
-pub fn unit_interval(text: &str) -> Result<f64, String> {
-    checked(text, "it must be a number in [0, 1]", |x: f64| {
-        (0.0..=1.0).contains(&x)
-    })
-}
-
 /// A whole number ≥ 1.
-pub fn count(text: &str) -> Result<u32, String> {
+pub(crate) fn count(text: &str) -> Result<u32, String> {
     checked(text, "it must be a whole number >= 1", |n: u32| n >= 1)
 }
 
 /// A base seed: any whole number that fits in 64 bits.
-pub fn seed(text: &str) -> Result<u64, String> {
+pub(crate) fn seed(text: &str) -> Result<u64, String> {
     checked(
         text,
         "a seed must be a whole number from 0 to 18446744073709551615",
@@ -126,7 +119,7 @@ pub fn seed(text: &str) -> Result<u64, String> {
 }
 
 /// A comma-separated list, each item parsed by `item`; empty items are refused.
-pub fn list<T>(text: &str, item: impl Fn(&str) -> Result<T, String>) -> Result<Vec<T>, String> {
+pub(crate) fn list<T>(text: &str, item: impl Fn(&str) -> Result<T, String>) -> Result<Vec<T>, String> {
     text.split(',')
         .enumerate()
         .map(|(i, part)| {

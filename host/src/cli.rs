@@ -13,13 +13,13 @@ use std::io::Write;
     propagate_version = true,
     max_term_width = 100
 )]
-pub struct Cli {
+pub(crate) struct Cli {
     #[command(subcommand)]
-    pub command: Command,
+    pub(crate) command: Command,
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// List every environment with its description, default γ and layout.
     Envs(commands::envs::Args),
     /// Solve a grid world exactly by value iteration: V*, the optimal policy, V*(start).
@@ -49,7 +49,7 @@ pub enum Command {
 }
 
 impl Command {
-    pub fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
+    pub(crate) fn run(&self, out: &mut dyn Write) -> anyhow::Result<()> {
         match self {
             Command::Envs(args) => commands::envs::run(args, out),
             Command::Solve(args) => commands::solve::run(args, out),

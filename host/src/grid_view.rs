@@ -17,7 +17,7 @@ fn fixed_mark(world: &GridWorld, cell: Cell, is_state_shown: bool) -> Option<Str
 
 /// A table with one right-aligned entry per cell; `entry` gives the text of state cells,
 /// and walls, cliffs and the goal show their glyph.
-pub fn cell_table(world: &GridWorld, entry: impl Fn(Cell, usize) -> String) -> String {
+pub(crate) fn cell_table(world: &GridWorld, entry: impl Fn(Cell, usize) -> String) -> String {
     let rows: Vec<Vec<String>> = (0..world.rows())
         .map(|r| {
             (0..world.cols())
@@ -48,17 +48,17 @@ pub fn cell_table(world: &GridWorld, entry: impl Fn(Cell, usize) -> String) -> S
 }
 
 /// The layout as a map, one glyph per cell.
-pub fn layout(world: &GridWorld) -> String {
+pub(crate) fn layout(world: &GridWorld) -> String {
     world.to_string()
 }
 
 /// A value table with `decimals` decimals.
-pub fn value_table(world: &GridWorld, values: &[f64], decimals: usize) -> String {
+pub(crate) fn value_table(world: &GridWorld, values: &[f64], decimals: usize) -> String {
     cell_table(world, |_, index| format!("{:.decimals$}", values[index]))
 }
 
 /// Arrows for an action set, e.g. `↑→` for a tie.
-pub fn arrows(set: ActionSet) -> String {
+pub(crate) fn arrows(set: ActionSet) -> String {
     set.iter()
         .filter_map(Action::from_index)
         .map(Action::arrow)
@@ -66,12 +66,12 @@ pub fn arrows(set: ActionSet) -> String {
 }
 
 /// An arrow grid: `actions(index)` gives the set of actions drawn in each state.
-pub fn arrow_grid(world: &GridWorld, actions: impl Fn(usize) -> ActionSet) -> String {
+pub(crate) fn arrow_grid(world: &GridWorld, actions: impl Fn(usize) -> ActionSet) -> String {
     cell_table(world, |_, index| arrows(actions(index)))
 }
 
 /// Text blocks placed side by side under their titles.
-pub fn side_by_side(blocks: &[(&str, &str)]) -> String {
+pub(crate) fn side_by_side(blocks: &[(&str, &str)]) -> String {
     let columns: Vec<Vec<&str>> = blocks
         .iter()
         .map(|(title, body)| std::iter::once(*title).chain(body.lines()).collect())
@@ -96,7 +96,7 @@ pub fn side_by_side(blocks: &[(&str, &str)]) -> String {
 
 /// A rows × cols array for JSON: `entry(index)` for state cells, `None` (null) for walls and
 /// cells that are not states.
-pub fn json_rows<T>(world: &GridWorld, entry: impl Fn(usize) -> Option<T>) -> Vec<Vec<Option<T>>> {
+pub(crate) fn json_rows<T>(world: &GridWorld, entry: impl Fn(usize) -> Option<T>) -> Vec<Vec<Option<T>>> {
     (0..world.rows())
         .map(|r| {
             (0..world.cols())
@@ -107,7 +107,7 @@ pub fn json_rows<T>(world: &GridWorld, entry: impl Fn(usize) -> Option<T>) -> Ve
 }
 
 /// Action names of a set, for JSON.
-pub fn action_names(set: ActionSet) -> Vec<&'static str> {
+pub(crate) fn action_names(set: ActionSet) -> Vec<&'static str> {
     set.iter()
         .filter_map(Action::from_index)
         .map(Action::name)

@@ -5,16 +5,18 @@
 //! Exit codes: 0 success, 1 a failure while running (an unwritable file, say), 2 bad input —
 //! always reported as one line that names the value and what is allowed.
 
-pub mod args;
+#![deny(missing_docs)]
+
+mod args;
 mod cli;
-pub mod commands;
+mod commands;
 mod dispatch;
-pub mod grid_view;
-pub mod output;
+mod grid_view;
+mod output;
 pub mod planning;
-pub mod plot;
-pub mod reproduce;
-pub mod runs;
+mod plot;
+mod reproduce;
+mod runs;
 mod stats;
 
 use clap::error::ErrorKind;

@@ -8,7 +8,7 @@ use std::io::Write;
 use std::path::Path;
 
 /// Writes `bytes` to `path` atomically, creating the parent directories.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let dir = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
@@ -35,7 +35,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
 /// # Errors
 ///
 /// A [`UsageError`] naming the option, the directory and why.
-pub fn check_dir(option: &str, dir: &Path) -> Result<(), UsageError> {
+pub(crate) fn check_dir(option: &str, dir: &Path) -> Result<(), UsageError> {
     let probe = dir.join(format!(".tinyrl-probe.{}", std::process::id()));
     std::fs::create_dir_all(dir)
         .and_then(|()| std::fs::File::create(&probe))
@@ -49,7 +49,7 @@ pub fn check_dir(option: &str, dir: &Path) -> Result<(), UsageError> {
 }
 
 /// A CSV document: a header and rows of already formatted fields.
-pub fn csv_bytes<R, F>(header: &[&str], rows: R) -> anyhow::Result<Vec<u8>>
+pub(crate) fn csv_bytes<R, F>(header: &[&str], rows: R) -> anyhow::Result<Vec<u8>>
 where
     R: IntoIterator<Item = F>,
     F: IntoIterator,
@@ -64,14 +64,14 @@ where
 }
 
 /// Writes `value` to `out` as pretty-printed JSON and a newline.
-pub fn print_json<T: Serialize + ?Sized>(out: &mut dyn Write, value: &T) -> anyhow::Result<()> {
+pub(crate) fn print_json<T: Serialize + ?Sized>(out: &mut dyn Write, value: &T) -> anyhow::Result<()> {
     serde_json::to_writer_pretty(&mut *out, value)?;
     writeln!(out)?;
     Ok(())
 }
 
 /// Writes `value` to `path` atomically as pretty-printed JSON.
-pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> anyhow::Result<()> {
+pub(crate) fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> anyhow::Result<()> {
     let mut bytes = serde_json::to_vec_pretty(value)?;
     bytes.push(b'\n');
     write_atomic(path, &bytes)

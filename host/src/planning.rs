@@ -17,7 +17,7 @@ use tinyrl::rng::Xoshiro256PlusPlus;
 /// Which settings the options start from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Preset {
+pub(crate) enum Preset {
     /// The study's parameters, from its figure captions.
     Study,
     /// The best settings found here (see the README's table).
@@ -26,7 +26,7 @@ pub enum Preset {
 
 impl Preset {
     /// The preset's name on the command line.
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Preset::Study => "study",
             Preset::Best => "best",
@@ -38,7 +38,7 @@ impl Preset {
     /// # Errors
     ///
     /// An unknown name, named with the names allowed.
-    pub fn from_name(name: &str) -> anyhow::Result<Preset> {
+    pub(crate) fn from_name(name: &str) -> anyhow::Result<Preset> {
         [Preset::Study, Preset::Best]
             .into_iter()
             .find(|p| p.name() == name)
@@ -49,7 +49,7 @@ impl Preset {
 /// The leaf value of a newly added state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Leaf {
+pub(crate) enum Leaf {
     /// A uniformly random rollout to the depth limit (the study).
     Rollout,
     /// Acrobot only: the pendulum's mechanical energy, scaled to steps of return.
@@ -63,7 +63,7 @@ pub enum Leaf {
 /// How values are backed up.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum BackupArg {
+pub(crate) enum BackupArg {
     /// Mean of Monte Carlo returns (the study).
     MonteCarlo,
     /// MaxUCT / DP-UCT Bellman backups.
@@ -73,7 +73,7 @@ pub enum BackupArg {
 /// What a full node pool does.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum WhenFullArg {
+pub(crate) enum WhenFullArg {
     /// The tree stops growing; its frontier keeps counting.
     Keep,
     /// The least recently visited leaf gives its slot to the new node.
@@ -83,14 +83,14 @@ pub enum WhenFullArg {
 /// The default pool never holds more nodes than this (80 bytes each for a grid, 112 for
 /// Acrobot: at most 117 MB), so a huge `--budget` runs with a bounded pool instead of asking
 /// for memory the machine does not have; `--pool` sets any size explicitly.
-pub const DEFAULT_POOL_CAP: u32 = 1 << 20;
+pub(crate) const DEFAULT_POOL_CAP: u32 = 1 << 20;
 
 /// The best preset's pool on Acrobot. With tree reuse a larger pool keeps more of the old
 /// tree, and the search decides worse: at budget 500, 100 episodes each on seeds 100 and 101,
 /// 512 nodes gave a mean return of −76.1 ± 1.7 (95 %), 4096 and 262 144 nodes (never full)
 /// −84.4 ± 4.2 with 5 % of episodes below −150; on seeds 0 and 1 (not tuned on) 512 nodes
 /// gave −74.4 ± 1.5 against −79.0 ± 3.7 for the pool of 1001 nodes this replaced.
-pub const ACROBOT_BEST_POOL: u32 = 512;
+pub(crate) const ACROBOT_BEST_POOL: u32 = 512;
 
 /// The search options shared by `tinyrl mcts`, `sweep` and `policy`. Every option left out
 /// comes from the preset.
@@ -98,67 +98,69 @@ pub const ACROBOT_BEST_POOL: u32 = 512;
 pub struct SearchArgs {
     /// Start from the study's settings or from the best ones found here.
     #[arg(long, value_enum, default_value = "study")]
-    pub preset: Preset,
+    pub(crate) preset: Preset,
     /// Iterations per decision (≥ 1).
     #[arg(long, value_name = "N", value_parser = args::count)]
-    pub budget: Option<u32>,
+    pub(crate) budget: Option<u32>,
     /// Depth limit from the root, tree plus rollout (≥ 1).
     #[arg(long, value_name = "N", value_parser = args::count)]
-    pub depth: Option<u32>,
+    pub(crate) depth: Option<u32>,
     /// UCT exploration constant c (finite, ≥ 0).
     #[arg(long, value_name = "C", value_parser = args::non_negative)]
-    pub c: Option<f64>,
+    pub(crate) c: Option<f64>,
     /// Discount factor in (0, 1].
     #[arg(long, value_name = "G", value_parser = args::gamma)]
-    pub gamma: Option<f64>,
+    pub(crate) gamma: Option<f64>,
     /// Node pool capacity (≥ 1); default: enough never to fill (one node per iteration, or
     /// per state with transpositions), at most 1048576; 512 for Acrobot's best preset.
     #[arg(long, value_name = "N", value_parser = args::count)]
-    pub pool: Option<u32>,
+    pub(crate) pool: Option<u32>,
     /// What a full pool does: keep the tree as it is, or recycle its least recently visited
     /// leaves.
     #[arg(long, value_enum, value_name = "POLICY")]
-    pub when_full: Option<WhenFullArg>,
+    pub(crate) when_full: Option<WhenFullArg>,
     /// Leaf value of new states.
     #[arg(long, value_enum)]
-    pub leaf: Option<Leaf>,
+    pub(crate) leaf: Option<Leaf>,
     /// Value backups.
     #[arg(long, value_enum)]
-    pub backup: Option<BackupArg>,
+    pub(crate) backup: Option<BackupArg>,
     /// Normalise action values to [0, 1] before adding the exploration term.
     #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
-    pub normalize: Option<bool>,
+    pub(crate) normalize: Option<bool>,
     /// Keep the subtree of the taken action for the next decision.
     #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
-    pub reuse: Option<bool>,
+    pub(crate) reuse: Option<bool>,
     /// Grids only: share statistics between nodes of the same state.
     #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
-    pub transpositions: Option<bool>,
+    pub(crate) transpositions: Option<bool>,
     /// Grids only: weight outcomes by the model's probabilities in Bellman backups.
     #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
-    pub model: Option<bool>,
+    pub(crate) model: Option<bool>,
     /// Base seed; unit of work i (episode, run, state) uses stream (seed, i).
     #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
-    pub seed: u64,
+    pub(crate) seed: u64,
 }
 
 /// Fully resolved search settings, as printed in JSON.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct Plan {
-    pub preset: Preset,
+    pub(crate) preset: Preset,
+    /// MCTS iterations per decision.
     pub budget: u32,
-    pub depth: u32,
-    pub c: f64,
+    pub(crate) depth: u32,
+    pub(crate) c: f64,
+    /// The search's discount γ.
     pub gamma: f64,
-    pub pool: u32,
-    pub when_full: WhenFullArg,
-    pub leaf: Leaf,
-    pub backup: BackupArg,
-    pub normalize: bool,
-    pub reuse: bool,
-    pub transpositions: bool,
-    pub model: bool,
-    pub seed: u64,
+    pub(crate) pool: u32,
+    pub(crate) when_full: WhenFullArg,
+    pub(crate) leaf: Leaf,
+    pub(crate) backup: BackupArg,
+    pub(crate) normalize: bool,
+    pub(crate) reuse: bool,
+    pub(crate) transpositions: bool,
+    pub(crate) model: bool,
+    pub(crate) seed: u64,
 }
 
 /// How closely a searched policy is evaluated: MCTS policies can be slow to converge at
@@ -180,7 +182,7 @@ fn study(env: EnvId) -> (f64, f64, u32, u32) {
 
 impl SearchArgs {
     /// Options that leave everything to `preset`, with base seed `seed`.
-    pub fn preset(preset: Preset, seed: u64) -> SearchArgs {
+    pub(crate) fn preset(preset: Preset, seed: u64) -> SearchArgs {
         SearchArgs {
             preset,
             budget: None,
@@ -252,13 +254,13 @@ impl SearchArgs {
         plan.transpositions = self.transpositions.unwrap_or(plan.transpositions);
         plan.model = self.model.unwrap_or(plan.model);
         if plan.leaf == Leaf::Energy && grid {
-            crate::usage!("--leaf energy is for acrobot only: use rollout, optimistic or zero")
+            crate::args::usage!("--leaf energy is for acrobot only: use rollout, optimistic or zero")
         }
         if !grid && plan.transpositions {
-            crate::usage!("--transpositions is for the grid worlds only")
+            crate::args::usage!("--transpositions is for the grid worlds only")
         }
         if !grid && plan.model {
-            crate::usage!("--model is for the grid worlds only: acrobot has no tabular model")
+            crate::args::usage!("--model is for the grid worlds only: acrobot has no tabular model")
         }
         plan.pool = match self.pool {
             Some(p) => p,
@@ -286,7 +288,7 @@ impl SearchArgs {
 
 impl Plan {
     /// The core's settings.
-    pub fn settings(&self) -> Settings {
+    pub(crate) fn settings(&self) -> Settings {
         Settings {
             budget: self.budget,
             depth: self.depth,
@@ -305,7 +307,7 @@ impl Plan {
     }
 
     /// One line describing the settings, for text output.
-    pub fn describe(&self) -> String {
+    pub(crate) fn describe(&self) -> String {
         format!(
             "preset {:?}: budget {}, depth {}, c {}, γ {}, leaf {:?}, {:?} backups{}{}{}{}, pool {} ({:?} when full)",
             self.preset,
@@ -327,7 +329,7 @@ impl Plan {
 }
 
 /// What the host needs from an environment beyond [`Environment`].
-pub trait PlanEnv: Environment + Sync {
+pub(crate) trait PlanEnv: Environment + Sync {
     /// The state's slot in a transposition table, if states are shared.
     fn key(&self, state: &Self::State) -> Option<usize>;
     /// Slots a transposition table needs.
@@ -380,10 +382,10 @@ impl PlanEnv for GridWorld {
 /// Acrobot's energy leaf: −(steps still needed), estimated as the energy still missing to
 /// [`GOAL_ENERGY`] (the pendulum rests at −19.6 J and stands upright at +19.6 J) divided by
 /// the energy pumping gains per step.
-pub const ENERGY_PER_STEP: f64 = 0.5;
+pub(crate) const ENERGY_PER_STEP: f64 = 0.5;
 
 /// The energy at which the swing can reach the goal height (tip one link above the pivot).
-pub const GOAL_ENERGY: f64 = 9.8;
+pub(crate) const GOAL_ENERGY: f64 = 9.8;
 
 /// Steps of return per unit of tip height still missing to the goal line, charged only once
 /// the energy has reached [`GOAL_ENERGY`]. Past that point the energy term is flat, so without
@@ -392,7 +394,7 @@ pub const GOAL_ENERGY: f64 = 9.8;
 /// Kept small so that it only orders states the energy term cannot tell apart: 0.25 had no
 /// truncated episode in 180 (seeds 0–5 × 30 at budget 500) and a mean of −73.6 against −78.6
 /// (two truncated) without it; weights 1 and 2 gave means of −75.2 and −83.5.
-pub const HEIGHT_STEPS: f64 = 0.25;
+pub(crate) const HEIGHT_STEPS: f64 = 0.25;
 
 impl PlanEnv for Acrobot {
     fn key(&self, _state: &AcrobotState) -> Option<usize> {
@@ -466,7 +468,7 @@ impl<E: PlanEnv> OutcomeModel<E::State> for HostModel<'_, E> {
 }
 
 /// Storage for one search: the node pool and the transposition table.
-pub struct Workspace<S> {
+pub(crate) struct Workspace<S> {
     pool: Vec<Node<S>>,
     table: Vec<Entry>,
 }
@@ -477,7 +479,7 @@ impl<S: Copy + PartialEq> Workspace<S> {
     /// # Errors
     ///
     /// A usage error naming `--pool` when the machine cannot give the pool's memory.
-    pub fn new<E: PlanEnv<State = S>>(
+    pub(crate) fn new<E: PlanEnv<State = S>>(
         env: &E,
         plan: &Plan,
         placeholder: S,
@@ -486,7 +488,7 @@ impl<S: Copy + PartialEq> Workspace<S> {
         let mut pool = Vec::new();
         if pool.try_reserve_exact(nodes).is_err() {
             let bytes = nodes as u128 * std::mem::size_of::<Node<S>>() as u128;
-            crate::usage!(
+            crate::args::usage!(
                 "--pool {nodes} is not allowed: its {bytes} bytes cannot be allocated; use a smaller pool"
             )
         }
@@ -531,7 +533,7 @@ fn with_tree<E: PlanEnv, T>(
 }
 
 /// One search from `state`.
-pub fn search_once<E: PlanEnv>(
+pub(crate) fn search_once<E: PlanEnv>(
     env: &E,
     plan: &Plan,
     work: &mut Workspace<E::State>,
@@ -544,15 +546,15 @@ pub fn search_once<E: PlanEnv>(
 /// How searches used their pools: whether any was full when it wanted a node, the most
 /// nodes any held, and how many nodes were recycled in all.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
-pub struct PoolUse {
-    pub pool_limited: bool,
-    pub nodes_used: usize,
-    pub recycled: u64,
+pub(crate) struct PoolUse {
+    pub(crate) pool_limited: bool,
+    pub(crate) nodes_used: usize,
+    pub(crate) recycled: u64,
 }
 
 impl PoolUse {
     /// The use of one search.
-    pub fn of(result: &SearchResult) -> Self {
+    pub(crate) fn of(result: &SearchResult) -> Self {
         Self {
             pool_limited: result.pool_limited,
             nodes_used: result.nodes_used,
@@ -562,7 +564,7 @@ impl PoolUse {
 
     /// The use of both `self` and `other`.
     #[must_use]
-    pub fn and(self, other: Self) -> Self {
+    pub(crate) fn and(self, other: Self) -> Self {
         Self {
             pool_limited: self.pool_limited || other.pool_limited,
             nodes_used: self.nodes_used.max(other.nodes_used),
@@ -571,7 +573,7 @@ impl PoolUse {
     }
 
     /// One line for text output, e.g. "pool: 64 nodes used at most, limited, 12 recycled".
-    pub fn describe(&self) -> String {
+    pub(crate) fn describe(&self) -> String {
         format!(
             "pool: {} nodes used at most, {}, {} recycled",
             self.nodes_used,
@@ -587,24 +589,24 @@ impl PoolUse {
 
 /// An episode played by MCTS.
 #[derive(Clone, Debug, Serialize)]
-pub struct EpisodeOutcome {
+pub(crate) struct EpisodeOutcome {
     /// Undiscounted sum of rewards.
     #[serde(rename = "return")]
-    pub total: f64,
+    pub(crate) total: f64,
     /// Discounted by the plan's γ.
-    pub discounted_return: f64,
-    pub steps: u32,
+    pub(crate) discounted_return: f64,
+    pub(crate) steps: u32,
     /// The root estimate ("estimated V(S0)") of the first decision.
-    pub v_root_first: f64,
+    pub(crate) v_root_first: f64,
     /// Whether the episode ended in a terminal state (not truncated).
-    pub terminated: bool,
+    pub(crate) terminated: bool,
     /// How the episode's searches used the pool.
     #[serde(flatten)]
-    pub pool: PoolUse,
+    pub(crate) pool: PoolUse,
 }
 
 /// Plays one episode from a start drawn with `rng`, acting by MCTS at every step.
-pub fn play_episode<E: PlanEnv>(
+pub(crate) fn play_episode<E: PlanEnv>(
     env: &E,
     plan: &Plan,
     rng: &mut Xoshiro256PlusPlus,
@@ -646,7 +648,7 @@ pub fn play_episode<E: PlanEnv>(
 }
 
 /// Episode `i` of `tinyrl mcts` with `plan`: played on stream (seed, i).
-pub fn episode<E: PlanEnv>(env: &E, plan: &Plan, i: u64) -> anyhow::Result<EpisodeOutcome> {
+pub(crate) fn episode<E: PlanEnv>(env: &E, plan: &Plan, i: u64) -> anyhow::Result<EpisodeOutcome> {
     play_episode(env, plan, &mut tinyrl::rng::stream(plan.seed, i))
 }
 
@@ -655,13 +657,13 @@ pub struct PolicyFinding {
     /// The chosen action per state (0 for terminal states).
     pub actions: Vec<u8>,
     /// The root estimate per state (0 for terminal states).
-    pub estimates: Vec<f64>,
+    pub(crate) estimates: Vec<f64>,
     /// The exact value of the deterministic policy `actions`.
     pub values: Vec<f64>,
     /// Whether the exact evaluation converged.
-    pub converged: bool,
+    pub(crate) converged: bool,
     /// How the searches used their pools.
-    pub pool: PoolUse,
+    pub(crate) pool: PoolUse,
 }
 
 /// Searches from every non-terminal state, state `s` with stream `(seed, s)`, each in a

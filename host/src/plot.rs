@@ -11,23 +11,23 @@ use tinyrl::model::{ActionSet, TabularModel};
 
 /// One series: its mean over runs at each x, and the smallest and largest run.
 #[derive(Clone, Debug)]
-pub struct Band {
+pub(crate) struct Band {
     /// Legend text.
-    pub label: String,
+    pub(crate) label: String,
     /// The x values.
-    pub x: Vec<f64>,
+    pub(crate) x: Vec<f64>,
     /// Mean over runs at each x.
-    pub mean: Vec<f64>,
+    pub(crate) mean: Vec<f64>,
     /// Smallest run at each x.
-    pub min: Vec<f64>,
+    pub(crate) min: Vec<f64>,
     /// Largest run at each x.
-    pub max: Vec<f64>,
+    pub(crate) max: Vec<f64>,
 }
 
 impl Band {
     /// Summarises `runs[run][i]`, the value of each run at `x[i]`. Runs shorter than `x`
     /// contribute where they have values.
-    pub fn from_runs(label: impl Into<String>, x: Vec<f64>, runs: &[Vec<f64>]) -> Band {
+    pub(crate) fn from_runs(label: impl Into<String>, x: Vec<f64>, runs: &[Vec<f64>]) -> Band {
         let at: Vec<Spread> = (0..x.len())
             .map(|i| spread(runs.iter().filter_map(|r| r.get(i).copied())))
             .collect();
@@ -43,17 +43,17 @@ impl Band {
 
 /// A chart of one or more [`Band`]s.
 #[derive(Clone, Debug)]
-pub struct BandChart {
+pub(crate) struct BandChart {
     /// Caption above the plot.
-    pub title: String,
+    pub(crate) title: String,
     /// X axis description.
-    pub x_label: String,
+    pub(crate) x_label: String,
     /// Y axis description.
-    pub y_label: String,
+    pub(crate) y_label: String,
     /// Plot x on a log10 scale (budgets).
-    pub log_x: bool,
+    pub(crate) log_x: bool,
     /// The series.
-    pub series: Vec<Band>,
+    pub(crate) series: Vec<Band>,
 }
 
 const COLORS: [RGBColor; 6] = [
@@ -94,7 +94,7 @@ fn tick(x: &f64) -> String {
 }
 
 /// Renders `chart` as an SVG document.
-pub fn band_chart_svg(chart: &BandChart) -> anyhow::Result<String> {
+pub(crate) fn band_chart_svg(chart: &BandChart) -> anyhow::Result<String> {
     let all_x = || chart.series.iter().flat_map(|s| s.x.iter().copied());
     let ys = padded_range(
         chart
@@ -181,27 +181,27 @@ where
 }
 
 /// Renders `chart` and writes it to `path` atomically.
-pub fn write_band_chart(path: &Path, chart: &BandChart) -> anyhow::Result<()> {
+pub(crate) fn write_band_chart(path: &Path, chart: &BandChart) -> anyhow::Result<()> {
     crate::output::write_atomic(path, band_chart_svg(chart)?.as_bytes())
 }
 
 /// One arrow grid of a policy figure.
-pub struct PolicyPanel<'a> {
+pub(crate) struct PolicyPanel<'a> {
     /// Title above the grid (e.g. "value iteration", "MCTS").
-    pub title: String,
+    pub(crate) title: String,
     /// The world drawn.
-    pub world: &'a GridWorld,
+    pub(crate) world: &'a GridWorld,
     /// The actions drawn in each state, by state index.
-    pub actions: Vec<ActionSet>,
+    pub(crate) actions: Vec<ActionSet>,
     /// States drawn with a warning background (e.g. where the policy is not optimal).
-    pub flagged: Vec<bool>,
+    pub(crate) flagged: Vec<bool>,
 }
 
 impl<'a> PolicyPanel<'a> {
     /// A deterministic policy, `chosen(state)` (`None` where it has no action), drawn with
     /// the states where it is not among `optimal`'s actions flagged. Terminal states draw
     /// no action.
-    pub fn judged(
+    pub(crate) fn judged(
         title: String,
         world: &'a GridWorld,
         chosen: impl Fn(usize) -> Option<usize>,
@@ -232,7 +232,7 @@ pub(crate) fn escape(text: &str) -> String {
 }
 
 /// Arrow grids side by side as an SVG document, with a caption.
-pub fn policy_svg(caption: &str, panels: &[PolicyPanel<'_>]) -> String {
+pub(crate) fn policy_svg(caption: &str, panels: &[PolicyPanel<'_>]) -> String {
     const SIDE: usize = 36;
     const GAP: usize = 30;
     /// Panels wrap onto a new row past this width, so wide worlds stay readable.

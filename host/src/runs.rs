@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use std::io::IsTerminal;
 
 /// A progress bar on stderr when it is a terminal; hidden otherwise.
-pub fn progress_bar(len: u64, label: &str) -> ProgressBar {
+pub(crate) fn progress_bar(len: u64, label: &str) -> ProgressBar {
     if !std::io::stderr().is_terminal() {
         return ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::hidden());
     }
@@ -25,7 +25,7 @@ pub fn progress_bar(len: u64, label: &str) -> ProgressBar {
 }
 
 /// `f(0), f(1), …, f(n − 1)` computed in parallel, in index order, with a progress bar.
-pub fn parallel_map<T, F>(n: usize, label: &str, f: F) -> Vec<T>
+pub(crate) fn parallel_map<T, F>(n: usize, label: &str, f: F) -> Vec<T>
 where
     T: Send,
     F: Fn(usize) -> T + Sync,

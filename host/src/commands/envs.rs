@@ -7,10 +7,10 @@ use std::io::Write;
 use tinyrl::env::{EnvId, Environment};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Print JSON instead of text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 #[derive(Serialize)]
@@ -38,7 +38,7 @@ fn info(id: EnvId) -> EnvInfo {
     }
 }
 
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let envs: Vec<EnvInfo> = EnvId::ALL.into_iter().map(info).collect();
     if args.json {
         return output::print_json(out, &envs);

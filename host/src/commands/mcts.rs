@@ -9,18 +9,18 @@ use std::io::Write;
 use tinyrl::env::EnvId;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Environment (see `tinyrl envs`).
     #[arg(long, value_name = "ID", value_parser = args::env_id)]
-    pub env: EnvId,
+    pub(crate) env: EnvId,
     /// Episodes to play (episode i uses random stream (seed, i)).
     #[arg(long, value_name = "N", default_value_t = 1, value_parser = args::count)]
-    pub episodes: u32,
+    pub(crate) episodes: u32,
     #[command(flatten)]
-    pub search: SearchArgs,
+    pub(crate) search: SearchArgs,
     /// Print JSON instead of text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 #[derive(Serialize)]
@@ -45,7 +45,7 @@ struct Report {
 }
 
 /// Plays `episodes` episodes of `plan` in parallel, episode i with stream (seed, i).
-pub fn play<E: PlanEnv>(
+pub(crate) fn play<E: PlanEnv>(
     env: &E,
     plan: &Plan,
     episodes: u32,
@@ -57,7 +57,7 @@ pub fn play<E: PlanEnv>(
     .collect()
 }
 
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let plan = args.search.resolve(args.env)?;
     let outcomes = with_env!(args.env, |env| play(env, &plan, args.episodes))?;
     let returns: Vec<f64> = outcomes.iter().map(|o| o.total).collect();

@@ -7,13 +7,13 @@ use tinyrl::env::{Action, EnvId};
 use tinyrl::model::TabularModel;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Grid world to export (see `tinyrl envs`).
     #[arg(long, value_name = "ID", value_parser = args::grid_env_id)]
-    pub env: EnvId,
+    pub(crate) env: EnvId,
     /// Print JSON (the only format; accepted for symmetry with the other commands).
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 #[derive(Serialize)]
@@ -43,9 +43,9 @@ struct Model {
     transitions: Vec<Vec<Vec<Outcome>>>,
 }
 
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let Some(world) = args.env.grid() else {
-        crate::usage!("'{}' has no tabular model", args.env)
+        crate::args::usage!("'{}' has no tabular model", args.env)
     };
     let states = (0..world.num_states())
         .filter_map(|index| {

@@ -12,16 +12,16 @@ use tinyrl::policy::{Mode, SoftmaxPolicy, episode_return};
 use tinyrl::weights::{ActorWeights, encode, encoded_len};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The actor, as written by `tinyrl train --env acrobot --export FILE`.
     #[arg(long, value_name = "FILE")]
-    pub weights: PathBuf,
+    pub(crate) weights: PathBuf,
     /// Episodes to play; episode i starts from random stream (seed, i).
     #[arg(long, value_name = "N", default_value_t = 10, value_parser = args::count)]
-    pub episodes: u32,
+    pub(crate) episodes: u32,
     /// Base seed of the episodes' streams.
     #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
-    pub seed: u64,
+    pub(crate) seed: u64,
 }
 
 /// Checks that `settings` train an actor the weights format can hold (a tile-coded one), so
@@ -30,7 +30,7 @@ pub struct Args {
 /// # Errors
 ///
 /// A [`UsageError`] for a grid world.
-pub fn check_export(settings: &Settings) -> Result<(), UsageError> {
+pub(crate) fn check_export(settings: &Settings) -> Result<(), UsageError> {
     match (settings.env, settings.tiles) {
         (EnvId::Acrobot, Some(_)) => Ok(()),
         (env, _) => Err(UsageError(format!(
@@ -46,7 +46,7 @@ pub fn check_export(settings: &Settings) -> Result<(), UsageError> {
 /// # Errors
 ///
 /// As [`check_export`]; an error of the core's encoder or of the file system.
-pub fn export(settings: &Settings, theta: &[f32], path: &Path) -> anyhow::Result<()> {
+pub(crate) fn export(settings: &Settings, theta: &[f32], path: &Path) -> anyhow::Result<()> {
     check_export(settings)?;
     let coder = settings
         .tiles
@@ -57,7 +57,7 @@ pub fn export(settings: &Settings, theta: &[f32], path: &Path) -> anyhow::Result
 }
 
 /// One line per episode: its return, as a whole number and as the bits of the `f64`.
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let path = args.weights.display();
     let bytes = std::fs::read(&args.weights)
         .map_err(|e| UsageError(format!("cannot read weights file {path}: {e}")))?;
@@ -83,7 +83,7 @@ pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
 }
 
 /// The line both this command and the firmware print for an episode.
-pub fn episode_line(episode: u32, total: f64) -> String {
+pub(crate) fn episode_line(episode: u32, total: f64) -> String {
     format!(
         "episode {episode} return {} bits {:016x}",
         total as i32,

@@ -11,18 +11,18 @@ use tinyrl::env::{Action, EnvId};
 use tinyrl::model::{ActionSet, TabularModel};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Grid world (see `tinyrl envs`).
     #[arg(long, value_name = "ID", value_parser = args::grid_env_id)]
-    pub env: EnvId,
+    pub(crate) env: EnvId,
     #[command(flatten)]
-    pub search: SearchArgs,
+    pub(crate) search: SearchArgs,
     /// Also draw both policies side by side into this SVG file.
     #[arg(long, value_name = "FILE")]
-    pub svg: Option<PathBuf>,
+    pub(crate) svg: Option<PathBuf>,
     /// Print JSON instead of text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 #[derive(Serialize)]
@@ -41,9 +41,9 @@ struct Report {
     pool: PoolUse,
 }
 
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let Some(world) = args.env.grid() else {
-        crate::usage!("'{}' has no tabular model", args.env)
+        crate::args::usage!("'{}' has no tabular model", args.env)
     };
     let plan = args.search.resolve(args.env)?;
     let solution = solve(args.env, plan.gamma, POLICY_TOLERANCE)?;

@@ -8,26 +8,26 @@ use std::io::Write;
 use tinyrl::env::{AcrobotState, Action, Cell, EnvId, Environment, Episode, GridWorld};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Environment to step (see `tinyrl envs`).
     #[arg(long, value_name = "ID", value_parser = args::env_id)]
-    pub env: EnvId,
+    pub(crate) env: EnvId,
     /// Start state: `row,col` for grids, `theta1,theta2,omega1,omega2` for acrobot. Default:
     /// a draw from the start distribution with `--seed`.
     #[arg(long, value_name = "STATE", allow_hyphen_values = true)]
-    pub from: Option<String>,
+    pub(crate) from: Option<String>,
     /// Seed for the start draw and for random transitions.
     #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
-    pub seed: u64,
+    pub(crate) seed: u64,
     /// Actions by index, comma-separated (grids also take up, right, down, left).
     #[arg(long, value_name = "A1,A2,…", required = true)]
-    pub actions: String,
+    pub(crate) actions: String,
     /// Truncate after this many steps; default: the environment's time limit.
     #[arg(long, value_name = "N", value_parser = args::count)]
-    pub time_limit: Option<u32>,
+    pub(crate) time_limit: Option<u32>,
     /// Print JSON instead of text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 #[derive(Serialize)]
@@ -66,13 +66,13 @@ fn parse_cell(world: &GridWorld, text: &str) -> anyhow::Result<Cell> {
     });
     let cell = match numbers.as_deref() {
         Ok([row, col]) => Cell::new(*row, *col),
-        _ => crate::usage!("--from '{text}' is not a cell: {allowed}"),
+        _ => crate::args::usage!("--from '{text}' is not a cell: {allowed}"),
     };
     if world.kind(cell).is_none() {
-        crate::usage!("--from {cell} is off the grid: {allowed}");
+        crate::args::usage!("--from {cell} is off the grid: {allowed}");
     }
     if world.index_of(cell).is_none() {
-        crate::usage!(
+        crate::args::usage!(
             "--from {cell} is a wall or cliff, not a state: pick an open cell (see `tinyrl envs`)"
         );
     }
@@ -88,9 +88,9 @@ fn parse_acrobot(text: &str) -> anyhow::Result<AcrobotState> {
     match numbers.as_deref() {
         Ok(&[t1, t2, w1, w2]) => match AcrobotState::new(t1, t2, w1, w2) {
             Ok(state) => Ok(state),
-            Err(_) => crate::usage!("--from '{text}' is out of bounds: {allowed}"),
+            Err(_) => crate::args::usage!("--from '{text}' is out of bounds: {allowed}"),
         },
-        _ => crate::usage!("--from '{text}' is not an acrobot state: {allowed}"),
+        _ => crate::args::usage!("--from '{text}' is not an acrobot state: {allowed}"),
     }
 }
 
@@ -110,7 +110,7 @@ fn roll<E: Environment>(
     show: impl Fn(&E::State) -> Value,
 ) -> anyhow::Result<(Vec<StepRecord>, usize)> {
     if env.is_terminal(&start) {
-        crate::usage!(
+        crate::args::usage!(
             "--from {} is terminal: no step can follow it; give a non-terminal start",
             from.unwrap_or("(the drawn start)")
         );
@@ -137,7 +137,7 @@ fn roll<E: Environment>(
     Ok((steps, left))
 }
 
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let mut start_rng = tinyrl::rng::stream(args.seed, 0);
     let parse_actions = |item: fn(&str) -> Result<usize, String>| {
         args::list(&args.actions, item).map_err(|e| args::UsageError(format!("--actions: {e}")))

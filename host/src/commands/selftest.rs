@@ -7,15 +7,15 @@ use tinyrl::selftest::{self, Size, Storage};
 
 /// Arguments of `tinyrl selftest`.
 #[derive(Clone, Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Workload size: `small` is what the micro:bit runs, `full` what the other boards run.
     #[arg(long, value_enum, default_value_t = SizeArg::Full)]
-    pub size: SizeArg,
+    pub(crate) size: SizeArg,
 }
 
 /// The command-line spelling of [`Size`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum SizeArg {
+pub(crate) enum SizeArg {
     /// The reduced workload.
     Small,
     /// The whole workload.
@@ -32,7 +32,7 @@ impl From<SizeArg> for Size {
 }
 
 /// Runs the workload and writes one `part …` line per part, then the `summary …` line.
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     // Boxed (about 48 KB of pools and weights); the firmware keeps it in a `static`.
     let mut storage: Box<Storage> = Box::new(Storage::new());
     let mut written = Ok(());

@@ -10,39 +10,39 @@ use tinyrl::model::{
 };
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Grid world to solve (see `tinyrl envs`).
     #[arg(long, value_name = "ID", value_parser = args::grid_env_id)]
-    pub env: EnvId,
+    pub(crate) env: EnvId,
     /// Discount factor in (0, 1]; default: the study's (gridworld 0.99, cat-monsters 0.925,
     /// cliff-walking 0.9).
     #[arg(long, value_name = "G", value_parser = args::gamma)]
-    pub gamma: Option<f64>,
+    pub(crate) gamma: Option<f64>,
     /// Stop when V is within this distance of V* (see `Tolerance` in the core docs).
     #[arg(long, value_name = "T", default_value = "1e-10", value_parser = args::positive)]
-    pub tol: f64,
+    pub(crate) tol: f64,
     /// Give up after this many sweeps (and say so).
     #[arg(long, value_name = "N", default_value = "100000", value_parser = args::count)]
-    pub max_iterations: u32,
+    pub(crate) max_iterations: u32,
     /// Print JSON instead of text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 /// Q-values within this distance of the best count as ties.
-pub const TIE: f64 = 1e-9;
+pub(crate) const TIE: f64 = 1e-9;
 
 /// A grid world's exact solution: V*, the optimal action sets, and how the solve went.
-pub struct Solution {
-    pub values: Vec<f64>,
-    pub optimal: Vec<ActionSet>,
-    pub run: Convergence,
+pub(crate) struct Solution {
+    pub(crate) values: Vec<f64>,
+    pub(crate) optimal: Vec<ActionSet>,
+    pub(crate) run: Convergence,
 }
 
 /// Solves `env` at `gamma` with `tolerance`.
-pub fn solve(env: EnvId, gamma: f64, tolerance: Tolerance) -> anyhow::Result<Solution> {
+pub(crate) fn solve(env: EnvId, gamma: f64, tolerance: Tolerance) -> anyhow::Result<Solution> {
     let Some(world) = env.grid() else {
-        crate::usage!("'{env}' has no tabular model")
+        crate::args::usage!("'{env}' has no tabular model")
     };
     let mut values = vec![0.0; world.num_states()];
     let run = value_iteration(world, gamma, tolerance, &mut values)?;
@@ -68,9 +68,9 @@ struct Report {
     policy: Vec<Vec<Option<Vec<&'static str>>>>,
 }
 
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let Some(world) = args.env.grid() else {
-        crate::usage!("'{}' has no tabular model", args.env)
+        crate::args::usage!("'{}' has no tabular model", args.env)
     };
     let gamma = args.gamma.unwrap_or(args.env.default_gamma());
     let tolerance = Tolerance {

@@ -25,38 +25,38 @@ use tinyrl::model::TabularModel;
 /// The parameter a sweep varies.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Vary {
+pub(crate) enum Vary {
     Budget,
     Depth,
 }
 
 /// The swept values (one clap value holding the whole comma-separated list).
 #[derive(Clone, Debug)]
-pub struct Values(pub Vec<u32>);
+pub(crate) struct Values(pub Vec<u32>);
 
 fn values(text: &str) -> Result<Values, String> {
     args::list(text, args::count).map(Values)
 }
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Environment (see `tinyrl envs`).
     #[arg(long, value_name = "ID", value_parser = args::env_id)]
-    pub env: EnvId,
+    pub(crate) env: EnvId,
     /// The parameter to vary.
     #[arg(long, value_enum)]
-    pub vary: Vary,
+    pub(crate) vary: Vary,
     /// Its values, comma-separated whole numbers ≥ 1.
     #[arg(long, value_name = "V1,V2,…", value_parser = values)]
-    pub values: Values,
+    pub(crate) values: Values,
     /// Runs per value.
     #[arg(long, value_name = "N", default_value_t = 5, value_parser = args::count)]
-    pub runs: u32,
+    pub(crate) runs: u32,
     /// Directory for sweep-ENV-VARY.{csv,json,svg}.
     #[arg(long, value_name = "DIR", default_value = "results")]
-    pub out: PathBuf,
+    pub(crate) out: PathBuf,
     #[command(flatten)]
-    pub search: SearchArgs,
+    pub(crate) search: SearchArgs,
 }
 
 #[derive(Serialize, Clone)]
@@ -70,11 +70,11 @@ struct Row {
 /// One run of a sweep: the estimated V(S0), the true value of the policy followed, and how
 /// the run's searches used their pools.
 #[derive(Serialize, Clone, Copy, Debug)]
-pub struct Unit {
-    pub v_root: f64,
-    pub v_policy: f64,
+pub(crate) struct Unit {
+    pub(crate) v_root: f64,
+    pub(crate) v_policy: f64,
     #[serde(flatten)]
-    pub pool: PoolUse,
+    pub(crate) pool: PoolUse,
 }
 
 #[derive(Serialize)]
@@ -103,7 +103,7 @@ struct Report<'a> {
 
 /// One run of a sweep, unit `index` (value index · runs + run): the estimated V(S0) and the
 /// true value of the policy followed, as the module documentation says.
-pub fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<Unit> {
+pub(crate) fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<Unit> {
     let mut rng = tinyrl::rng::stream(plan.seed, index);
     match AnyEnv::of(env) {
         AnyEnv::Grid(world) => {
@@ -129,7 +129,7 @@ pub fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<Unit> {
     }
 }
 
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let base = args.search.resolve(args.env)?;
     output::check_dir("--out", &args.out)?;
     let plans: Vec<Plan> = args

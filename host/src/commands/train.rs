@@ -34,10 +34,10 @@ use tinyrl::rng::Xoshiro256PlusPlus;
 
 /// REINFORCE's episode buffer: the longest time limit of the bundled environments (grids
 /// 1000, Acrobot 500), so only an unusual environment fills it (reported as overflow).
-pub const BUFFER: usize = 1000;
+pub(crate) const BUFFER: usize = 1000;
 
 /// The largest tile table accepted: 2^24 entries, 256 MiB of weights per run for 3 actions.
-pub const MAX_TABLE: u32 = 1 << 24;
+pub(crate) const MAX_TABLE: u32 = 1 << 24;
 
 /// Stream index tags of the evaluation episodes (run indices are `u32`, so never collide).
 const EVAL_STOCHASTIC: u64 = 1 << 62;
@@ -48,7 +48,7 @@ const CURVE_POINTS: usize = 250;
 
 /// The learning algorithm.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Algo {
+pub(crate) enum Algo {
     /// REINFORCE with baseline (Sutton & Barto §13.4).
     Reinforce,
     /// One-step Actor-Critic (§13.5).
@@ -59,10 +59,10 @@ pub enum Algo {
 
 impl Algo {
     /// Every algorithm, in the order of `--help`.
-    pub const ALL: [Algo; 3] = [Algo::Reinforce, Algo::ActorCritic, Algo::ActorCriticLambda];
+    pub(crate) const ALL: [Algo; 3] = [Algo::Reinforce, Algo::ActorCritic, Algo::ActorCriticLambda];
 
     /// The command-line name.
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Algo::Reinforce => "reinforce",
             Algo::ActorCritic => "actor-critic",
@@ -72,83 +72,83 @@ impl Algo {
 }
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Learning algorithm.
     #[arg(long, value_enum)]
-    pub algo: Algo,
+    pub(crate) algo: Algo,
     /// Environment (see `tinyrl envs`).
     #[arg(long, value_name = "ID", value_parser = args::env_id)]
-    pub env: EnvId,
+    pub(crate) env: EnvId,
     /// Training episodes per run [default: 2000 on the grids; on acrobot 500, REINFORCE 1000].
     #[arg(long, value_name = "N", value_parser = args::count)]
-    pub episodes: Option<u32>,
+    pub(crate) episodes: Option<u32>,
     /// Independent runs, run r training from the random stream (seed, r); run in parallel.
     #[arg(long, value_name = "R", default_value_t = 5, value_parser = args::count)]
-    pub runs: u32,
+    pub(crate) runs: u32,
     /// Base seed of every run's streams.
     #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
-    pub seed: u64,
+    pub(crate) seed: u64,
     /// Discount γ in (0, 1] [default: gridworld 0.95, cat-monsters 0.925, cliff-walking 0.9,
     /// acrobot 1].
     #[arg(long, value_name = "G", allow_negative_numbers = true)]
-    pub gamma: Option<f64>,
+    pub(crate) gamma: Option<f64>,
     /// Actor step size α_θ ≥ 0, divided by the number of active features [default: below].
     #[arg(long, value_name = "A", allow_negative_numbers = true)]
-    pub alpha_policy: Option<f64>,
+    pub(crate) alpha_policy: Option<f64>,
     /// Critic (baseline) step size α_w ≥ 0, divided by the number of active features
     /// [default: below].
     #[arg(long, value_name = "A", allow_negative_numbers = true)]
-    pub alpha_value: Option<f64>,
+    pub(crate) alpha_value: Option<f64>,
     /// Trace decay λ in [0, 1], actor-critic-lambda only [default: below].
     #[arg(long, value_name = "L", allow_negative_numbers = true)]
-    pub lambda: Option<f64>,
+    pub(crate) lambda: Option<f64>,
     /// Entropy regularisation β ≥ 0 [default: below].
     #[arg(long, value_name = "B", allow_negative_numbers = true)]
-    pub entropy: Option<f64>,
+    pub(crate) entropy: Option<f64>,
     /// REINFORCE only: divide δ in the policy step by its running RMS, updated at rate R in
     /// [0, 1]; 0 turns it off [default: below].
     #[arg(long, value_name = "R", allow_negative_numbers = true)]
-    pub normalise: Option<f64>,
+    pub(crate) normalise: Option<f64>,
     /// Step decay: both step sizes times FACTOR in (0, 1] after every EVERY episodes, e.g.
     /// 0.5/500 [default: constant].
     #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
-    pub decay: Option<Schedule>,
+    pub(crate) decay: Option<Schedule>,
     /// Entropy decay: β times FACTOR in (0, 1] after every EVERY episodes, on top of --decay
     /// [default: below].
     #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
-    pub entropy_decay: Option<Schedule>,
+    pub(crate) entropy_decay: Option<Schedule>,
     /// Acrobot: number of offset tilings, 1 to 32 [default: 8].
     #[arg(long, value_name = "T", value_parser = args::count)]
-    pub tilings: Option<u32>,
+    pub(crate) tilings: Option<u32>,
     /// Acrobot: tiles per dimension in each tiling, ≥ 1 [default: 6].
     #[arg(long, value_name = "K", value_parser = args::count)]
-    pub tiles: Option<u32>,
+    pub(crate) tiles: Option<u32>,
     /// Acrobot: entries of the hashed tile table, from the number of tilings to 2^24
     /// [default: 65536].
     #[arg(long, value_name = "M", value_parser = args::count)]
-    pub table_size: Option<u32>,
+    pub(crate) table_size: Option<u32>,
     /// Acrobot: the tiles span ω1 in ±W1·π and ω2 in ±W2·π, faster velocities in the end
     /// tiles; 4,9 is the clip ranges [default: 2.5,5].
     #[arg(long, value_name = "W1,W2", value_parser = parse_span)]
-    pub velocity_span: Option<[f64; 2]>,
+    pub(crate) velocity_span: Option<[f64; 2]>,
     /// Acrobot: evaluation episodes per run, each of the stochastic and the greedy policy
     /// [default: 100].
     #[arg(long, value_name = "E", value_parser = args::count)]
-    pub eval: Option<u32>,
+    pub(crate) eval: Option<u32>,
     /// Write episodes.csv, summary.json and SVG plots into DIR [default: write no files].
     #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
     /// Print the JSON summary instead of text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// Acrobot: write run 0's actor to FILE in tinyrl's weights format (`tinyrl play`, the
     /// firmware).
     #[arg(long, value_name = "FILE")]
-    pub export: Option<PathBuf>,
+    pub(crate) export: Option<PathBuf>,
 }
 
 /// `FACTOR/EVERY` as a step-decay schedule, checked by the core.
-pub fn parse_decay(text: &str) -> Result<Schedule, String> {
+pub(crate) fn parse_decay(text: &str) -> Result<Schedule, String> {
     let allowed =
         "give FACTOR/EVERY with FACTOR in (0, 1] and EVERY a whole number >= 1, e.g. 0.5/500";
     let parsed = text
@@ -163,7 +163,7 @@ pub fn parse_decay(text: &str) -> Result<Schedule, String> {
 }
 
 /// `W1,W2` (multiples of π) as the half-widths of the velocity ranges, checked by the core.
-pub fn parse_span(text: &str) -> Result<[f64; 2], String> {
+pub(crate) fn parse_span(text: &str) -> Result<[f64; 2], String> {
     let parts = args::list(text, args::positive)?;
     match parts[..] {
         [w1, w2] => Ok([w1 * PI, w2 * PI]),
@@ -176,26 +176,26 @@ pub fn parse_span(text: &str) -> Result<[f64; 2], String> {
 /// Everything one run depends on. [`Settings::defaults`] gives the tuned defaults of the core
 /// (`*Config::for_env`); change fields, then [`Settings::check`].
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Settings {
-    pub env: EnvId,
-    pub algo: Algo,
-    pub episodes: u32,
-    pub seed: u64,
-    pub gamma: f64,
-    pub alpha_policy: f64,
-    pub alpha_value: f64,
+pub(crate) struct Settings {
+    pub(crate) env: EnvId,
+    pub(crate) algo: Algo,
+    pub(crate) episodes: u32,
+    pub(crate) seed: u64,
+    pub(crate) gamma: f64,
+    pub(crate) alpha_policy: f64,
+    pub(crate) alpha_value: f64,
     /// λ; `Some` exactly for [`Algo::ActorCriticLambda`].
-    pub lambda: Option<f64>,
-    pub entropy: f64,
+    pub(crate) lambda: Option<f64>,
+    pub(crate) entropy: f64,
     /// REINFORCE's normalise rate; `Some` exactly for [`Algo::Reinforce`].
-    pub normalise: Option<f64>,
-    pub schedule: Schedule,
+    pub(crate) normalise: Option<f64>,
+    pub(crate) schedule: Schedule,
     /// How β decays over episodes.
-    pub entropy_schedule: Schedule,
+    pub(crate) entropy_schedule: Schedule,
     /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
-    pub tiles: Option<TileCoder>,
+    pub(crate) tiles: Option<TileCoder>,
     /// Acrobot: evaluation episodes of each policy.
-    pub eval: u32,
+    pub(crate) eval: u32,
 }
 
 /// A checked learner configuration.
@@ -208,13 +208,13 @@ enum Config {
 
 /// The study's training starts: uniform over the non-terminal cells on Cliff Walking (the
 /// layout's start elsewhere). Policies are always judged from the layout's start.
-pub fn uniform_starts(env: EnvId) -> bool {
+pub(crate) fn uniform_starts(env: EnvId) -> bool {
     matches!(env, EnvId::CliffWalking | EnvId::CliffWalkingTerminal)
 }
 
 impl Settings {
     /// The tuned defaults for `algo` on `env`, seed 0.
-    pub fn defaults(env: EnvId, algo: Algo) -> Settings {
+    pub(crate) fn defaults(env: EnvId, algo: Algo) -> Settings {
         // The fields every algorithm's configuration has, with λ where there is one.
         macro_rules! shared {
             ($c:expr, $lambda:expr) => {
@@ -273,7 +273,7 @@ impl Settings {
     /// # Errors
     ///
     /// A [`UsageError`] naming the first bad option and what is allowed.
-    pub fn from_args(args: &Args) -> Result<Settings, UsageError> {
+    pub(crate) fn from_args(args: &Args) -> Result<Settings, UsageError> {
         let mut s = Settings::defaults(args.env, args.algo);
         if args.lambda.is_some() && args.algo != Algo::ActorCriticLambda {
             return Err(UsageError(format!(
@@ -336,7 +336,7 @@ impl Settings {
     /// # Errors
     ///
     /// A [`UsageError`] naming the option and what is allowed.
-    pub fn check(&self) -> Result<(), UsageError> {
+    pub(crate) fn check(&self) -> Result<(), UsageError> {
         if self.lambda.is_some() != (self.algo == Algo::ActorCriticLambda) {
             return Err(UsageError(format!(
                 "--lambda is set for {}: it must be given exactly for actor-critic-lambda",
@@ -406,7 +406,7 @@ impl Settings {
     }
 
     /// The hyperparameters in one line, for captions and text output.
-    pub fn describe(&self) -> String {
+    pub(crate) fn describe(&self) -> String {
         let mut text = format!(
             "γ {}, α_θ {}, α_w {}",
             self.gamma, self.alpha_policy, self.alpha_value
@@ -440,7 +440,7 @@ impl Settings {
         text
     }
 
-    pub fn json(&self, runs: usize) -> Value {
+    pub(crate) fn json(&self, runs: usize) -> Value {
         let mut s = Map::new();
         s.insert("episodes".into(), json!(self.episodes));
         s.insert("runs".into(), json!(runs));
@@ -522,55 +522,55 @@ fn tile_usage(e: TileError) -> UsageError {
 /// How a grid run's final policy does, exactly.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct GridJudgement {
+pub(crate) struct GridJudgement {
     /// The greedy action of every state; `None` for terminal states.
-    pub greedy: Vec<Option<usize>>,
+    pub(crate) greedy: Vec<Option<usize>>,
     /// Exact value of the greedy policy at the layout's start (`None`: evaluation did not
     /// converge, i.e. at γ = 1 the policy never ends from there).
-    pub v_greedy_start: Option<f64>,
+    pub(crate) v_greedy_start: Option<f64>,
     /// Exact value of the stochastic (softmax) policy at the start.
-    pub v_stochastic_start: Option<f64>,
+    pub(crate) v_stochastic_start: Option<f64>,
     /// Non-terminal states whose greedy action is optimal (by value iteration, ties allowed).
-    pub optimal: usize,
+    pub(crate) optimal: usize,
     /// Non-terminal states.
-    pub states: usize,
+    pub(crate) states: usize,
     /// Whether the greedy policy ends (reaches a terminal state) from every state.
-    pub ends_everywhere: bool,
+    pub(crate) ends_everywhere: bool,
 }
 
 /// How an Acrobot run's final policy does over its evaluation episodes.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct AcrobotJudgement {
+pub(crate) struct AcrobotJudgement {
     /// Mean undiscounted return of the stochastic policy.
-    pub stochastic: f64,
+    pub(crate) stochastic: f64,
     /// Mean undiscounted return of the greedy policy.
-    pub greedy: f64,
+    pub(crate) greedy: f64,
 }
 
 /// The judgement of a run's final policy (recorded as `{"grid": …}` or `{"acrobot": …}`).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
-pub enum Judgement {
+pub(crate) enum Judgement {
     Grid(GridJudgement),
     Acrobot(AcrobotJudgement),
 }
 
 /// One run: its learning curve, its final policy weights and how that policy does.
 #[derive(Clone, Debug, PartialEq)]
-pub struct RunOutcome {
-    pub run: u32,
-    pub episodes: Vec<EpisodeStats>,
+pub(crate) struct RunOutcome {
+    pub(crate) run: u32,
+    pub(crate) episodes: Vec<EpisodeStats>,
     /// The policy weights, action-major.
-    pub theta: Vec<f32>,
+    pub(crate) theta: Vec<f32>,
     /// The value weights (the critic, or REINFORCE's baseline).
-    pub w: Vec<f32>,
-    pub judgement: Judgement,
+    pub(crate) w: Vec<f32>,
+    pub(crate) judgement: Judgement,
 }
 
 impl RunOutcome {
     /// REINFORCE's episodes cut by the buffer, or AC(λ)'s evicted trace entries.
-    pub fn overflow(&self) -> u64 {
+    pub(crate) fn overflow(&self) -> u64 {
         self.episodes.iter().map(|e| u64::from(e.overflow)).sum()
     }
 }
@@ -580,7 +580,7 @@ impl RunOutcome {
 /// # Errors
 ///
 /// A [`UsageError`] for settings that do not pass [`Settings::check`]; any error of the core.
-pub fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcome> {
+pub(crate) fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcome> {
     let config = settings.config()?;
     let mut rng = tinyrl::rng::stream(settings.seed, u64::from(run));
     let eval_rng = |tag: u64| tinyrl::rng::stream(settings.seed, tag | u64::from(run));
@@ -721,10 +721,10 @@ fn judge_grid(
 }
 
 /// Every run of one setting, with value iteration's solution on the grids.
-pub struct TrainOutcome {
-    pub settings: Settings,
-    pub runs: Vec<RunOutcome>,
-    pub reference: Option<Solution>,
+pub(crate) struct TrainOutcome {
+    pub(crate) settings: Settings,
+    pub(crate) runs: Vec<RunOutcome>,
+    pub(crate) reference: Option<Solution>,
 }
 
 /// Runs `runs` runs of `settings` in parallel (results in run order, the same for any number
@@ -733,7 +733,7 @@ pub struct TrainOutcome {
 /// # Errors
 ///
 /// As [`run_one`].
-pub fn train(settings: &Settings, runs: u32) -> anyhow::Result<TrainOutcome> {
+pub(crate) fn train(settings: &Settings, runs: u32) -> anyhow::Result<TrainOutcome> {
     settings.check()?;
     let label = format!("{} runs", settings.algo.name());
     let outcomes = runs::parallel_map(runs as usize, &label, |run| run_one(settings, run as u32));
@@ -765,7 +765,7 @@ impl TrainOutcome {
     }
 
     /// V*(start) at the training γ (grids).
-    pub fn v_star_start(&self) -> Option<f64> {
+    pub(crate) fn v_star_start(&self) -> Option<f64> {
         let world = self.settings.env.grid()?;
         Some(self.reference.as_ref()?.values[world.start_index()])
     }
@@ -782,7 +782,7 @@ impl TrainOutcome {
 
     /// The JSON summary: env, algo, settings, V*(start) (grids), one entry per run, and the
     /// medians of the per-run figures.
-    pub fn summary(&self) -> Value {
+    pub(crate) fn summary(&self) -> Value {
         let s = &self.settings;
         let mut top = Map::new();
         top.insert("env".into(), json!(s.env.name()));
@@ -859,7 +859,7 @@ fn value_text(v: Option<f64>) -> String {
 impl TrainOutcome {
     /// The report for people: settings, per-run figures and medians; for the grids the
     /// median run's greedy policy beside value iteration's.
-    pub fn write_text(&self, out: &mut dyn Write) -> anyhow::Result<()> {
+    pub(crate) fn write_text(&self, out: &mut dyn Write) -> anyhow::Result<()> {
         let s = &self.settings;
         writeln!(
             out,
@@ -988,7 +988,7 @@ impl TrainOutcome {
     }
 
     /// `episodes.csv`: one row per run and episode (from 1).
-    pub fn csv(&self) -> anyhow::Result<Vec<u8>> {
+    pub(crate) fn csv(&self) -> anyhow::Result<Vec<u8>> {
         let rows = self.runs.iter().flat_map(|r| {
             r.episodes.iter().enumerate().map(move |(i, e)| {
                 [
@@ -1016,7 +1016,7 @@ impl TrainOutcome {
 
     /// A learning curve over episodes: mean over runs with the min–max range shaded, each
     /// point the mean of a window of episodes when there are more than [`CURVE_POINTS`].
-    pub fn curve(&self, what: &str, value: impl Fn(&EpisodeStats) -> f64) -> BandChart {
+    pub(crate) fn curve(&self, what: &str, value: impl Fn(&EpisodeStats) -> f64) -> BandChart {
         let s = &self.settings;
         let episodes = s.episodes as usize;
         let window = episodes.div_ceil(CURVE_POINTS).max(1);
@@ -1054,7 +1054,7 @@ impl TrainOutcome {
 
     /// Writes episodes.csv, summary.json, return.svg, policy_loss.svg, value_loss.svg and
     /// (grids) policy.svg into `dir`; returns the paths written.
-    pub fn write_files(&self, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    pub(crate) fn write_files(&self, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         let mut written = Vec::new();
         let mut put = |name: &str, bytes: &[u8]| -> anyhow::Result<()> {
             let path = dir.join(name);
@@ -1114,7 +1114,7 @@ fn action_set(action: Option<usize>) -> ActionSet {
 }
 
 /// The defaults of every environment and algorithm, from [`Settings::defaults`], for `--help`.
-pub fn defaults_help() -> String {
+pub(crate) fn defaults_help() -> String {
     let mut text = String::from(
         "Defaults (the core's tuned `*Config::for_env`; λ only for actor-critic-lambda, the \
          normalise rate only for reinforce):\n",
@@ -1169,7 +1169,7 @@ pub fn defaults_help() -> String {
     text
 }
 
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let settings = Settings::from_args(args)?;
     if let Some(path) = &args.export {
         crate::commands::play::check_export(&settings)?;

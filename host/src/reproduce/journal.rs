@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 /// A directory of finished units, `DIR/journal/<key>.json`, plus the settings they were
 /// computed with (`DIR/journal/settings.json`).
-pub struct Journal {
+pub(crate) struct Journal {
     dir: PathBuf,
 }
 
@@ -21,14 +21,14 @@ fn file_of(dir: &Path, key: &str) -> PathBuf {
 
 impl Journal {
     /// The journal under `out`.
-    pub fn at(out: &Path) -> Journal {
+    pub(crate) fn at(out: &Path) -> Journal {
         Journal {
             dir: out.join("journal"),
         }
     }
 
     /// The settings recorded by an earlier run, if any.
-    pub fn settings(&self) -> anyhow::Result<Option<Value>> {
+    pub(crate) fn settings(&self) -> anyhow::Result<Option<Value>> {
         let path = self.dir.join("settings.json");
         match std::fs::read_to_string(&path) {
             Ok(text) => {
@@ -42,13 +42,13 @@ impl Journal {
     }
 
     /// Records the settings of this run.
-    pub fn record_settings(&self, settings: &Value) -> anyhow::Result<()> {
+    pub(crate) fn record_settings(&self, settings: &Value) -> anyhow::Result<()> {
         output::write_json(&self.dir.join("settings.json"), settings)
     }
 
     /// Every finished unit among `keys`, with its result. A file that does not parse (which an
     /// atomic write never leaves, but a disk can) counts as not finished.
-    pub fn finished<'k>(&self, keys: impl IntoIterator<Item = &'k str>) -> BTreeMap<String, Value> {
+    pub(crate) fn finished<'k>(&self, keys: impl IntoIterator<Item = &'k str>) -> BTreeMap<String, Value> {
         keys.into_iter()
             .filter_map(|key| {
                 let text = std::fs::read_to_string(file_of(&self.dir, key)).ok()?;
@@ -58,12 +58,12 @@ impl Journal {
     }
 
     /// The file that records unit `key`.
-    pub fn file(&self, key: &str) -> PathBuf {
+    pub(crate) fn file(&self, key: &str) -> PathBuf {
         file_of(&self.dir, key)
     }
 
     /// Records a finished unit.
-    pub fn record(&self, key: &str, result: &Value) -> anyhow::Result<()> {
+    pub(crate) fn record(&self, key: &str, result: &Value) -> anyhow::Result<()> {
         output::write_json(&file_of(&self.dir, key), result)
     }
 }

@@ -13,10 +13,11 @@ mod experiments;
 mod journal;
 mod report;
 
-pub use experiments::Experiment;
-pub use report::Report;
+pub(crate) use experiments::Experiment;
+pub(crate) use report::Report;
 
-use crate::{runs, usage};
+use crate::args::usage;
+use crate::runs;
 use journal::Journal;
 use rayon::prelude::*;
 use serde_json::{Value, json};
@@ -28,11 +29,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 /// What every unit may depend on. Recorded in the journal, so results computed with other
 /// settings are never mixed in.
 #[derive(Clone, Debug)]
-pub struct Settings {
+pub(crate) struct Settings {
     /// Small budgets and few episodes: the same report as a smoke test.
-    pub quick: bool,
+    pub(crate) quick: bool,
     /// Base seed; every unit derives its own stream from it.
-    pub seed: u64,
+    pub(crate) seed: u64,
 }
 
 impl Settings {
@@ -41,28 +42,28 @@ impl Settings {
     }
 
     /// "quick" or "full", for captions.
-    pub fn mode(&self) -> &'static str {
+    pub(crate) fn mode(&self) -> &'static str {
         if self.quick { "quick" } else { "full" }
     }
 }
 
 /// Results of finished units, by full key (`experiment/unit`).
-pub type Results = BTreeMap<String, Value>;
+pub(crate) type Results = BTreeMap<String, Value>;
 
 /// The result of `experiment`'s unit `key`, if it finished.
-pub fn result<'r>(results: &'r Results, experiment: &str, key: &str) -> Option<&'r Value> {
+pub(crate) fn result<'r>(results: &'r Results, experiment: &str, key: &str) -> Option<&'r Value> {
     results.get(&format!("{experiment}/{key}"))
 }
 
 /// `--shard K/N`: this machine runs units K, K+N, K+2N, … (counting from 1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Shard {
-    pub index: usize,
-    pub count: usize,
+pub(crate) struct Shard {
+    pub(crate) index: usize,
+    pub(crate) count: usize,
 }
 
 /// Parses `K/N` with 1 ≤ K ≤ N.
-pub fn parse_shard(text: &str) -> Result<Shard, String> {
+pub(crate) fn parse_shard(text: &str) -> Result<Shard, String> {
     let allowed = "give K/N with whole numbers 1 <= K <= N";
     let (k, n) = text
         .split_once('/')
@@ -74,27 +75,27 @@ pub fn parse_shard(text: &str) -> Result<Shard, String> {
 }
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Directory for the report, its figures, data and journal.
     #[arg(long, value_name = "DIR", default_value = "report")]
-    pub out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Small budgets and few episodes: the whole report in well under a minute.
     #[arg(long)]
-    pub quick: bool,
+    pub(crate) quick: bool,
     /// Worker threads; default: every core. Results do not depend on it.
     #[arg(long, value_name = "N", value_parser = crate::args::count)]
-    pub jobs: Option<u32>,
+    pub(crate) jobs: Option<u32>,
     /// Continue an interrupted run in DIR, reusing the units its journal records.
     #[arg(long)]
-    pub resume: bool,
+    pub(crate) resume: bool,
     /// Compute only every N-th unit, starting with the K-th (for job arrays); gather the
     /// journals into one DIR and run again without --shard to render.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
-    pub shard: Option<Shard>,
+    pub(crate) shard: Option<Shard>,
     /// Base seed; 0, as for every other command, so each figure matches the command line its
     /// caption gives.
     #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
-    pub seed: u64,
+    pub(crate) seed: u64,
 }
 
 struct Unit<'e> {
@@ -102,7 +103,7 @@ struct Unit<'e> {
     key: String,
 }
 
-pub fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let settings = Settings {
         quick: args.quick,
         seed: args.seed,

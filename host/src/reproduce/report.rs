@@ -29,7 +29,7 @@ struct Section {
 }
 
 /// A report under construction in directory `out`.
-pub struct Report {
+pub(crate) struct Report {
     out: PathBuf,
     title: String,
     subtitle: String,
@@ -55,7 +55,7 @@ fn prose(text: &str) -> String {
 
 impl Report {
     /// An empty report written under `out`.
-    pub fn new(out: &Path, title: &str, subtitle: &str) -> Report {
+    pub(crate) fn new(out: &Path, title: &str, subtitle: &str) -> Report {
         Report {
             out: out.to_path_buf(),
             title: title.into(),
@@ -67,7 +67,7 @@ impl Report {
     }
 
     /// Starts a section; the items that follow belong to it.
-    pub fn section(&mut self, title: &str) {
+    pub(crate) fn section(&mut self, title: &str) {
         self.sections.push(Section {
             title: title.into(),
             items: Vec::new(),
@@ -84,13 +84,13 @@ impl Report {
     }
 
     /// A paragraph of text in the current section.
-    pub fn text(&mut self, text: &str) {
+    pub(crate) fn text(&mut self, text: &str) {
         self.push(Item::Text(text.into()));
     }
 
     /// Figure `svg` as `figures/<stem>.svg`, with the data behind it as `data/<name>` files.
     /// Returns the figure's number.
-    pub fn figure(
+    pub(crate) fn figure(
         &mut self,
         stem: &str,
         svg: &str,
@@ -118,7 +118,7 @@ impl Report {
     }
 
     /// A table, also written as `data/<stem>.csv`. Returns the table's number.
-    pub fn table(
+    pub(crate) fn table(
         &mut self,
         stem: &str,
         caption: &str,
@@ -141,7 +141,7 @@ impl Report {
     }
 
     /// Writes `index.html`: one page, no external scripts, fonts or styles.
-    pub fn write(&self) -> anyhow::Result<PathBuf> {
+    pub(crate) fn write(&self) -> anyhow::Result<PathBuf> {
         let mut html = String::new();
         let _ = write!(
             html,

@@ -17,7 +17,7 @@ use tinyrl::mcts::{
 };
 use tinyrl::policy::{LinearValue, SoftmaxPolicy};
 
-pub struct Guided;
+pub(crate) struct Guided;
 
 /// One chunk of a plain MCTS row, as the journal records it: its episodes' returns.
 #[derive(Serialize, Deserialize)]
@@ -34,11 +34,11 @@ struct Run {
     mean: f64,
 }
 
-pub const NAME: &str = "guided-mcts";
+pub(crate) const NAME: &str = "guided-mcts";
 
 /// The guided search: the study's Acrobot budget of 500, Bellman backups (Acrobot is
 /// deterministic), values normalised so PUCT's c needs no reward scale.
-pub const SEARCH: SearchSettings = SearchSettings {
+pub(crate) const SEARCH: SearchSettings = SearchSettings {
     budget: 500,
     depth: 200,
     c: 1.5,
@@ -49,7 +49,7 @@ pub const SEARCH: SearchSettings = SearchSettings {
 };
 
 /// Episodes each trained run plays with the guided search: at least 100 in all in a full run.
-pub fn episodes(settings: &Settings) -> u32 {
+pub(crate) fn episodes(settings: &Settings) -> u32 {
     if settings.quick {
         1
     } else {
@@ -226,7 +226,7 @@ impl Experiment for Guided {
 
 /// Published Acrobot-v1 returns: Gymnasium's threshold and Stable-Baselines3's RL Zoo agents,
 /// in the order of the table's columns.
-pub const ACROBOT_REFERENCES: [(&str, f64); 4] = [
+pub(crate) const ACROBOT_REFERENCES: [(&str, f64); 4] = [
     ("Gymnasium threshold", -100.0),
     ("SB3 A2C", -83.4),
     ("SB3 DQN", -76.6),
@@ -236,7 +236,7 @@ pub const ACROBOT_REFERENCES: [(&str, f64); 4] = [
 /// Every Acrobot method's returns: plain MCTS with random rollouts and with the energy leaf
 /// (2 × 100 episodes), AC(λ)'s greedy policy alone (one evaluation per run), and the guided
 /// search.
-pub fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(String, Vec<f64>)> {
+pub(crate) fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(String, Vec<f64>)> {
     let runs = learning::runs(settings);
     let budget = if settings.quick { 30 } else { 500 };
     let sweep = |preset: &str| -> Vec<f64> {

@@ -18,7 +18,7 @@ use tinyrl::env::EnvId;
 use tinyrl::model::{TabularModel, Tolerance};
 use tinyrl::policy::EpisodeStats;
 
-pub struct Learning;
+pub(crate) struct Learning;
 
 /// A learning curve: file stem, what it shows, and the figure of an episode it plots.
 type Metric = (&'static str, &'static str, fn(&EpisodeStats) -> f64);
@@ -29,23 +29,23 @@ const METRICS: [Metric; 3] = [
     ("value-loss", "mean value loss", |e| e.value_loss),
 ];
 
-pub const ENVS: [EnvId; 4] = [
+pub(crate) const ENVS: [EnvId; 4] = [
     EnvId::Gridworld,
     EnvId::CatMonsters,
     EnvId::CliffWalking,
     EnvId::Acrobot,
 ];
-pub const ALGOS: [Algo; 3] = [Algo::Reinforce, Algo::ActorCritic, Algo::ActorCriticLambda];
-pub const NAME: &str = "learning";
+pub(crate) const ALGOS: [Algo; 3] = [Algo::Reinforce, Algo::ActorCritic, Algo::ActorCriticLambda];
+pub(crate) const NAME: &str = "learning";
 
 /// Runs per setting.
-pub fn runs(settings: &Settings) -> u32 {
+pub(crate) fn runs(settings: &Settings) -> u32 {
     if settings.quick { 2 } else { 5 }
 }
 
 /// The `tinyrl train` settings of one (environment, algorithm): the tuned defaults, the
 /// report's seed, and in quick mode a tenth of the episodes.
-pub fn train_settings(settings: &Settings, env: EnvId, algo: Algo) -> TrainSettings {
+pub(crate) fn train_settings(settings: &Settings, env: EnvId, algo: Algo) -> TrainSettings {
     let mut s = TrainSettings::defaults(env, algo);
     s.seed = settings.seed;
     if settings.quick {
@@ -167,7 +167,7 @@ impl RunRecord {
 }
 
 /// Every finished run of (env, algo), as `tinyrl train` would have returned them.
-pub fn outcome(
+pub(crate) fn outcome(
     settings: &Settings,
     results: &Results,
     env: EnvId,

@@ -17,7 +17,7 @@ use tinyrl::env::{AcrobotState, Cell, EnvId};
 use tinyrl::mcts::Node;
 use tinyrl::model::TabularModel;
 
-pub struct MctsPool;
+pub(crate) struct MctsPool;
 
 const ENVS: [EnvId; 4] = [
     EnvId::Gridworld,

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use tinyrl::env::EnvId;
 
-pub struct MctsSweeps;
+pub(crate) struct MctsSweeps;
 
 /// The environments of the study's MCTS figures, in its order.
 const ENVS: [EnvId; 4] = [
@@ -25,7 +25,7 @@ const PRESETS: [Preset; 2] = [Preset::Study, Preset::Best];
 const VARY: [&str; 2] = ["budget", "depth"];
 
 /// Runs per setting: the study averaged 5.
-pub fn runs(settings: &Settings) -> usize {
+pub(crate) fn runs(settings: &Settings) -> usize {
     if settings.quick { 2 } else { 5 }
 }
 

@@ -11,7 +11,7 @@ use super::{Report, Results, Settings};
 use serde_json::Value;
 
 /// One experiment: its units of work, how to compute one, and how to render the results.
-pub trait Experiment: Sync {
+pub(crate) trait Experiment: Sync {
     /// Key prefix and progress label, e.g. `"mcts-sweeps"`.
     fn name(&self) -> &'static str;
     /// The keys of its units, `/`-separated safe words (e.g. `gridworld/budget/100/run-3`),
@@ -38,7 +38,7 @@ pub trait Experiment: Sync {
 }
 
 /// Every experiment, in report order.
-pub fn all() -> Vec<Box<dyn Experiment>> {
+pub(crate) fn all() -> Vec<Box<dyn Experiment>> {
     vec![
         Box::new(value_iteration::ValueIteration),
         Box::new(mcts_sweeps::MctsSweeps),

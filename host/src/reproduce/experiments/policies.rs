@@ -17,7 +17,7 @@ use tinyrl::model::{
     DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, reaches_terminal,
 };
 
-pub struct Policies;
+pub(crate) struct Policies;
 
 const ENVS: [EnvId; 3] = [EnvId::Gridworld, EnvId::CatMonsters, EnvId::CliffWalking];
 const PRESETS: [(Preset, &str); 2] = [(Preset::Study, "study"), (Preset::Best, "best")];

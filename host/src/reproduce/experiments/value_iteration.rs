@@ -8,7 +8,7 @@ use serde_json::Value;
 use tinyrl::env::EnvId;
 use tinyrl::model::{TabularModel, Tolerance, UniformPolicy, evaluate_policy};
 
-pub struct ValueIteration;
+pub(crate) struct ValueIteration;
 
 /// One grid world's ground truth, as the journal records it.
 #[derive(Serialize, Deserialize)]
