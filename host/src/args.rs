@@ -119,7 +119,10 @@ pub(crate) fn seed(text: &str) -> Result<u64, String> {
 }
 
 /// A comma-separated list, each item parsed by `item`; empty items are refused.
-pub(crate) fn list<T>(text: &str, item: impl Fn(&str) -> Result<T, String>) -> Result<Vec<T>, String> {
+pub(crate) fn list<T>(
+    text: &str,
+    item: impl Fn(&str) -> Result<T, String>,
+) -> Result<Vec<T>, String> {
     text.split(',')
         .enumerate()
         .map(|(i, part)| {

@@ -96,7 +96,10 @@ pub(crate) fn side_by_side(blocks: &[(&str, &str)]) -> String {
 
 /// A rows × cols array for JSON: `entry(index)` for state cells, `None` (null) for walls and
 /// cells that are not states.
-pub(crate) fn json_rows<T>(world: &GridWorld, entry: impl Fn(usize) -> Option<T>) -> Vec<Vec<Option<T>>> {
+pub(crate) fn json_rows<T>(
+    world: &GridWorld,
+    entry: impl Fn(usize) -> Option<T>,
+) -> Vec<Vec<Option<T>>> {
     (0..world.rows())
         .map(|r| {
             (0..world.cols())

@@ -254,7 +254,9 @@ impl SearchArgs {
         plan.transpositions = self.transpositions.unwrap_or(plan.transpositions);
         plan.model = self.model.unwrap_or(plan.model);
         if plan.leaf == Leaf::Energy && grid {
-            crate::args::usage!("--leaf energy is for acrobot only: use rollout, optimistic or zero")
+            crate::args::usage!(
+                "--leaf energy is for acrobot only: use rollout, optimistic or zero"
+            )
         }
         if !grid && plan.transpositions {
             crate::args::usage!("--transpositions is for the grid worlds only")

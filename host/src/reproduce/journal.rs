@@ -48,7 +48,10 @@ impl Journal {
 
     /// Every finished unit among `keys`, with its result. A file that does not parse (which an
     /// atomic write never leaves, but a disk can) counts as not finished.
-    pub(crate) fn finished<'k>(&self, keys: impl IntoIterator<Item = &'k str>) -> BTreeMap<String, Value> {
+    pub(crate) fn finished<'k>(
+        &self,
+        keys: impl IntoIterator<Item = &'k str>,
+    ) -> BTreeMap<String, Value> {
         keys.into_iter()
             .filter_map(|key| {
                 let text = std::fs::read_to_string(file_of(&self.dir, key)).ok()?;

@@ -1,0 +1,253 @@
+//! `tinyrl train`: REINFORCE with baseline, one-step Actor-Critic or Actor-Critic(λ) on any
+//! environment over independent runs, with learning curves, and the learned policy judged
+//! exactly against value iteration (grids) or by evaluation episodes (Acrobot).
+//!
+//! One run is [`run_one`], a pure function of the [`Settings`] and the run index: it trains
+//! from `rng::stream(seed, run)` and evaluates from two streams of its own (tagged indices that
+//! no training run uses), so `tinyrl reproduce` can call it as a unit of work and results never
+//! depend on the number of threads.
+
+mod engine;
+mod report;
+mod settings;
+
+pub(crate) use engine::{GridJudgement, Judgement, RunOutcome, TrainOutcome, run_one, train};
+pub(crate) use settings::{Settings, uniform_starts};
+
+use crate::{args, output};
+use clap::ValueEnum;
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use tinyrl::env::EnvId;
+use tinyrl::features::{NARROW_VELOCITY_SPAN, TileShape};
+use tinyrl::policy::Schedule;
+
+/// REINFORCE's episode buffer: the longest time limit of the bundled environments (grids
+/// 1000, Acrobot 500), so only an unusual environment fills it (reported as overflow).
+pub(crate) const BUFFER: usize = 1000;
+
+/// The largest tile table accepted: 2^24 entries, 256 MiB of weights per run for 3 actions.
+pub(crate) const MAX_TABLE: u32 = 1 << 24;
+
+/// Stream index tags of the evaluation episodes (run indices are `u32`, so never collide).
+const EVAL_STOCHASTIC: u64 = 1 << 62;
+const EVAL_GREEDY: u64 = 1 << 63;
+
+/// Curves longer than this many points are averaged over windows of episodes.
+const CURVE_POINTS: usize = 250;
+
+/// The learning algorithm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub(crate) enum Algo {
+    /// REINFORCE with baseline (Sutton & Barto §13.4).
+    Reinforce,
+    /// One-step Actor-Critic (§13.5).
+    ActorCritic,
+    /// Actor-Critic with sparse eligibility traces (§13.6).
+    ActorCriticLambda,
+}
+
+impl Algo {
+    /// Every algorithm, in the order of `--help`.
+    pub(crate) const ALL: [Algo; 3] = [Algo::Reinforce, Algo::ActorCritic, Algo::ActorCriticLambda];
+
+    /// The command-line name.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Algo::Reinforce => "reinforce",
+            Algo::ActorCritic => "actor-critic",
+            Algo::ActorCriticLambda => "actor-critic-lambda",
+        }
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub(crate) struct Args {
+    /// Learning algorithm.
+    #[arg(long, value_enum)]
+    pub(crate) algo: Algo,
+    /// Environment (see `tinyrl envs`).
+    #[arg(long, value_name = "ID", value_parser = args::env_id)]
+    pub(crate) env: EnvId,
+    /// Training episodes per run [default: 2000 on the grids; on acrobot 500, REINFORCE 1000].
+    #[arg(long, value_name = "N", value_parser = args::count)]
+    pub(crate) episodes: Option<u32>,
+    /// Independent runs, run r training from the random stream (seed, r); run in parallel.
+    #[arg(long, value_name = "R", default_value_t = 5, value_parser = args::count)]
+    pub(crate) runs: u32,
+    /// Base seed of every run's streams.
+    #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
+    pub(crate) seed: u64,
+    /// Discount γ in (0, 1] [default: gridworld 0.95, cat-monsters 0.925, cliff-walking 0.9,
+    /// acrobot 1].
+    #[arg(long, value_name = "G", allow_negative_numbers = true)]
+    pub(crate) gamma: Option<f64>,
+    /// Actor step size α_θ ≥ 0, divided by the number of active features [default: below].
+    #[arg(long, value_name = "A", allow_negative_numbers = true)]
+    pub(crate) alpha_policy: Option<f64>,
+    /// Critic (baseline) step size α_w ≥ 0, divided by the number of active features
+    /// [default: below].
+    #[arg(long, value_name = "A", allow_negative_numbers = true)]
+    pub(crate) alpha_value: Option<f64>,
+    /// Trace decay λ in [0, 1], actor-critic-lambda only [default: below].
+    #[arg(long, value_name = "L", allow_negative_numbers = true)]
+    pub(crate) lambda: Option<f64>,
+    /// Entropy regularisation β ≥ 0 [default: below].
+    #[arg(long, value_name = "B", allow_negative_numbers = true)]
+    pub(crate) entropy: Option<f64>,
+    /// REINFORCE only: divide δ in the policy step by its running RMS, updated at rate R in
+    /// [0, 1]; 0 turns it off [default: below].
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    pub(crate) normalise: Option<f64>,
+    /// Step decay: both step sizes times FACTOR in (0, 1] after every EVERY episodes, e.g.
+    /// 0.5/500 [default: constant].
+    #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
+    pub(crate) decay: Option<Schedule>,
+    /// Entropy decay: β times FACTOR in (0, 1] after every EVERY episodes, on top of --decay
+    /// [default: below].
+    #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
+    pub(crate) entropy_decay: Option<Schedule>,
+    /// Acrobot: number of offset tilings, 1 to 32 [default: 8].
+    #[arg(long, value_name = "T", value_parser = args::count)]
+    pub(crate) tilings: Option<u32>,
+    /// Acrobot: tiles per dimension in each tiling, ≥ 1 [default: 6].
+    #[arg(long, value_name = "K", value_parser = args::count)]
+    pub(crate) tiles: Option<u32>,
+    /// Acrobot: entries of the hashed tile table, from the number of tilings to 2^24
+    /// [default: 65536].
+    #[arg(long, value_name = "M", value_parser = args::count)]
+    pub(crate) table_size: Option<u32>,
+    /// Acrobot: the tiles span ω1 in ±W1·π and ω2 in ±W2·π, faster velocities in the end
+    /// tiles; 4,9 is the clip ranges [default: 2.5,5].
+    #[arg(long, value_name = "W1,W2", value_parser = parse_span)]
+    pub(crate) velocity_span: Option<[f64; 2]>,
+    /// Acrobot: evaluation episodes per run, each of the stochastic and the greedy policy
+    /// [default: 100].
+    #[arg(long, value_name = "E", value_parser = args::count)]
+    pub(crate) eval: Option<u32>,
+    /// Write episodes.csv, summary.json and SVG plots into DIR [default: write no files].
+    #[arg(long, value_name = "DIR")]
+    pub(crate) out: Option<PathBuf>,
+    /// Print the JSON summary instead of text.
+    #[arg(long)]
+    pub(crate) json: bool,
+    /// Acrobot: write run 0's actor to FILE in tinyrl's weights format (`tinyrl play`, the
+    /// firmware).
+    #[arg(long, value_name = "FILE")]
+    pub(crate) export: Option<PathBuf>,
+}
+
+/// `FACTOR/EVERY` as a step-decay schedule, checked by the core.
+pub(crate) fn parse_decay(text: &str) -> Result<Schedule, String> {
+    let allowed =
+        "give FACTOR/EVERY with FACTOR in (0, 1] and EVERY a whole number >= 1, e.g. 0.5/500";
+    let parsed = text
+        .split_once('/')
+        .and_then(|(f, e)| Some((f.trim().parse().ok()?, e.trim().parse().ok()?)));
+    let Some((factor, every)) = parsed else {
+        return Err(format!("'{text}' is not a decay: {allowed}"));
+    };
+    let schedule = Schedule::StepDecay { factor, every };
+    schedule.check().map_err(|e| e.to_string())?;
+    Ok(schedule)
+}
+
+/// `W1,W2` (multiples of π) as the half-widths of the velocity ranges, checked by the core.
+pub(crate) fn parse_span(text: &str) -> Result<[f64; 2], String> {
+    let parts = args::list(text, args::positive)?;
+    match parts[..] {
+        [w1, w2] => Ok([w1 * PI, w2 * PI]),
+        _ => Err(format!(
+            "'{text}' is not a velocity span: give W1,W2, two positive numbers (multiples of pi)"
+        )),
+    }
+}
+
+/// The defaults of every environment and algorithm, from [`Settings::defaults`], for `--help`.
+pub(crate) fn defaults_help() -> String {
+    let mut text = String::from(
+        "Defaults (the core's tuned `*Config::for_env`; λ only for actor-critic-lambda, the \
+         normalise rate only for reinforce):\n",
+    );
+    let _ = writeln!(
+        text,
+        "  {:<23}{:<20}{:>6}{:>6}{:>6}{:>5}{:>5}{:>9}{:>5}{:>9}",
+        "env", "algo", "gamma", "a_pol", "a_val", "lam", "beta", "beta_dec", "norm", "episodes"
+    );
+    for env in EnvId::ALL {
+        for algo in Algo::ALL {
+            let s = Settings::defaults(env, algo);
+            let lambda = s.lambda.map_or_else(|| "-".into(), |l| l.to_string());
+            let normalise = s.normalise.map_or_else(|| "-".into(), |r| r.to_string());
+            let entropy_decay = match s.entropy_schedule {
+                Schedule::Constant => "-".into(),
+                Schedule::StepDecay { factor, every } => format!("{factor}/{every}"),
+            };
+            let _ = writeln!(
+                text,
+                "  {:<23}{:<20}{:>6}{:>6}{:>6}{:>5}{:>5}{:>9}{:>5}{:>9}",
+                env.name(),
+                algo.name(),
+                s.gamma,
+                s.alpha_policy,
+                s.alpha_value,
+                lambda,
+                s.entropy,
+                entropy_decay,
+                normalise,
+                s.episodes
+            );
+        }
+    }
+    let tiles = TileShape::ACROBOT;
+    let _ = write!(
+        text,
+        "Step sizes are constant by default; beta_dec 0.5/250 halves β every 250 episodes \
+         (--entropy-decay). Acrobot is tile-coded with {} tilings × {} tiles per \
+         dimension hashed into {} entries (angles over [-pi, pi], wrapping; velocities over \
+         ±{}pi and ±{}pi, faster ones in the end tiles; `--velocity-span 4,9` tiles the clip ranges) \
+         and evaluated over 100 episodes per policy. Grid \
+         policies are evaluated exactly from the layout's start; cliff-walking and \
+         cliff-walking-terminal train from uniform starts, as the study did. Runs of one \
+         setting are identical for any number of threads.",
+        tiles.tilings,
+        tiles.tiles,
+        tiles.table_size,
+        NARROW_VELOCITY_SPAN[0] / PI,
+        NARROW_VELOCITY_SPAN[1] / PI
+    );
+    text
+}
+
+pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+    let settings = Settings::from_args(args)?;
+    if let Some(path) = &args.export {
+        crate::commands::play::check_export(&settings)?;
+        let parent = path.parent().filter(|d| !d.as_os_str().is_empty());
+        output::check_dir("--export", parent.unwrap_or(Path::new(".")))?;
+    }
+    if let Some(dir) = &args.out {
+        output::check_dir("--out", dir)?;
+    }
+    let outcome = train(&settings, args.runs)?;
+    if let Some(path) = &args.export {
+        crate::commands::play::export(&settings, &outcome.runs[0].theta, path)?;
+    }
+    let written = match &args.out {
+        Some(dir) => outcome.write_files(dir)?,
+        None => Vec::new(),
+    };
+    if args.json {
+        return output::print_json(out, &outcome.summary());
+    }
+    outcome.write_text(out)?;
+    if !written.is_empty() {
+        writeln!(out)?;
+        for path in written {
+            writeln!(out, "wrote {}", path.display())?;
+        }
+    }
+    Ok(())
+}
