@@ -177,7 +177,7 @@ fn judge_grid(
     world: &GridWorld,
     theta: &[f32],
 ) -> anyhow::Result<GridJudgement> {
-    let reference = solve::solve(settings.env, settings.gamma, Tolerance::default())?;
+    let reference = solve::solve(settings.env, settings.common.gamma, Tolerance::default())?;
     let policy = SoftmaxPolicy::new(theta, Environment::num_actions(world))?;
     let features = OneHot::new(world);
     let greedy_policy = GridPolicy::new(features, &policy, Mode::Greedy);
@@ -193,7 +193,7 @@ fn judge_grid(
         let tabular = GridPolicy::new(features, &policy, mode);
         let run = evaluate_policy(
             world,
-            settings.gamma,
+            settings.common.gamma,
             &tabular,
             Tolerance::default(),
             &mut v,
@@ -237,7 +237,7 @@ pub(crate) fn train(settings: &Settings, runs: u32) -> anyhow::Result<TrainOutco
     let reference = settings
         .env
         .grid()
-        .map(|_| solve::solve(settings.env, settings.gamma, Tolerance::default()))
+        .map(|_| solve::solve(settings.env, settings.common.gamma, Tolerance::default()))
         .transpose()?;
     Ok(TrainOutcome {
         settings: *settings,

@@ -12,6 +12,7 @@ mod report;
 mod settings;
 
 pub(crate) use engine::{GridJudgement, Judgement, RunOutcome, TrainOutcome, run_one, train};
+pub(crate) use report::Medians;
 pub(crate) use settings::{Settings, uniform_starts};
 
 use crate::{args, output};
@@ -181,7 +182,7 @@ pub(crate) fn defaults_help() -> String {
             let s = Settings::defaults(env, algo);
             let lambda = s.lambda.map_or_else(|| "-".into(), |l| l.to_string());
             let normalise = s.normalise.map_or_else(|| "-".into(), |r| r.to_string());
-            let entropy_decay = match s.entropy_schedule {
+            let entropy_decay = match s.common.entropy_schedule {
                 Schedule::Constant => "-".into(),
                 Schedule::StepDecay { factor, every } => format!("{factor}/{every}"),
             };
@@ -190,11 +191,11 @@ pub(crate) fn defaults_help() -> String {
                 "  {:<23}{:<20}{:>6}{:>6}{:>6}{:>5}{:>5}{:>9}{:>5}{:>9}",
                 env.name(),
                 algo.name(),
-                s.gamma,
-                s.alpha_policy,
-                s.alpha_value,
+                s.common.gamma,
+                s.common.alpha_policy,
+                s.common.alpha_value,
                 lambda,
-                s.entropy,
+                s.common.entropy,
                 entropy_decay,
                 normalise,
                 s.episodes

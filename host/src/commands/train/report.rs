@@ -3,12 +3,13 @@
 
 use super::engine::RunOutcome;
 use super::engine::{AcrobotJudgement, GridJudgement, Judgement, TrainOutcome};
+use super::settings::SettingsRecord;
 use super::{Algo, BUFFER, CURVE_POINTS};
 use crate::commands::solve::Solution;
 use crate::plot::{Band, BandChart, PolicyPanel};
 use crate::stats::median;
 use crate::{grid_view, output, plot};
-use serde_json::{Map, Value, json};
+use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use tinyrl::actor_critic::TRACE_CAPACITY;
@@ -49,73 +50,130 @@ impl TrainOutcome {
 
     /// The JSON summary: env, algo, settings, V*(start) (grids), one entry per run, and the
     /// medians of the per-run figures.
-    pub(crate) fn summary(&self) -> Value {
+    pub(crate) fn summary(&self) -> Summary {
         let s = &self.settings;
-        let mut top = Map::new();
-        top.insert("env".into(), json!(s.env.name()));
-        top.insert("algo".into(), json!(s.algo.name()));
-        top.insert("settings".into(), s.json(self.runs.len()));
-        let runs: Vec<Value> = self
+        let runs = self
             .runs
             .iter()
-            .map(|r| {
-                let mut entry = Map::new();
-                entry.insert("run".into(), json!(r.run));
-                entry.insert("seed".into(), json!(s.seed));
-                match (&r.judgement, s.env.grid()) {
+            .map(|r| RunSummary {
+                run: r.run,
+                seed: s.seed,
+                judged: match (&r.judgement, s.env.grid()) {
                     (Judgement::Grid(g), Some(world)) => {
                         let name = |i: usize| Action::from_index(i).map(Action::name);
-                        let policy = grid_view::json_rows(world, |i| g.greedy[i].and_then(name));
-                        entry.insert("policy".into(), json!(policy));
-                        entry.insert("v_greedy_start".into(), json!(g.v_greedy_start));
-                        entry.insert("v_stochastic_start".into(), json!(g.v_stochastic_start));
-                        entry.insert("optimal_actions".into(), json!(g.optimal));
-                        entry.insert("states".into(), json!(g.states));
-                        entry.insert("greedy_ends_everywhere".into(), json!(g.ends_everywhere));
+                        Some(Judged::Grid {
+                            policy: grid_view::json_rows(world, |i| g.greedy[i].and_then(name)),
+                            v_greedy_start: g.v_greedy_start,
+                            v_stochastic_start: g.v_stochastic_start,
+                            optimal_actions: g.optimal,
+                            states: g.states,
+                            greedy_ends_everywhere: g.ends_everywhere,
+                        })
                     }
-                    (Judgement::Acrobot(a), _) => {
-                        entry.insert("eval_mean_return_stochastic".into(), json!(a.stochastic));
-                        entry.insert("eval_mean_return_greedy".into(), json!(a.greedy));
-                    }
-                    (Judgement::Grid(_), None) => {}
-                }
-                entry.insert("overflow".into(), json!(r.overflow()));
-                Value::Object(entry)
+                    (Judgement::Acrobot(a), _) => Some(Judged::Acrobot {
+                        eval_mean_return_stochastic: a.stochastic,
+                        eval_mean_return_greedy: a.greedy,
+                    }),
+                    (Judgement::Grid(_), None) => None,
+                },
+                overflow: r.overflow(),
             })
             .collect();
-        let mut medians = Map::new();
-        if s.env.grid().is_some() {
-            top.insert("v_star_start".into(), json!(self.v_star_start()));
-            let ending = self.grid_runs().filter(|g| g.ends_everywhere).count();
-            top.insert("runs_greedy_ends_everywhere".into(), json!(ending));
+        let (reference, medians) = if s.env.grid().is_some() {
             let grid = || self.grid_runs();
-            medians.insert(
-                "v_greedy_start".into(),
-                json!(median(grid().map(|g| g.v_greedy_start))),
-            );
-            medians.insert(
-                "v_stochastic_start".into(),
-                json!(median(grid().map(|g| g.v_stochastic_start))),
-            );
-            medians.insert(
-                "optimal_actions".into(),
-                json!(median(grid().map(|g| Some(g.optimal as f64)))),
-            );
+            let reference = GridReference {
+                v_star_start: self.v_star_start(),
+                runs_greedy_ends_everywhere: grid().filter(|g| g.ends_everywhere).count(),
+            };
+            let medians = Medians::Grid {
+                v_greedy_start: median(grid().map(|g| g.v_greedy_start)),
+                v_stochastic_start: median(grid().map(|g| g.v_stochastic_start)),
+                optimal_actions: median(grid().map(|g| Some(g.optimal as f64))),
+            };
+            (Some(reference), medians)
         } else {
             let acro = || self.acrobot_runs();
-            medians.insert(
-                "eval_mean_return_stochastic".into(),
-                json!(median(acro().map(|a| Some(a.stochastic)))),
-            );
-            medians.insert(
-                "eval_mean_return_greedy".into(),
-                json!(median(acro().map(|a| Some(a.greedy)))),
-            );
+            let medians = Medians::Acrobot {
+                eval_mean_return_stochastic: median(acro().map(|a| Some(a.stochastic))),
+                eval_mean_return_greedy: median(acro().map(|a| Some(a.greedy))),
+            };
+            (None, medians)
+        };
+        Summary {
+            env: s.env.name(),
+            algo: s.algo.name(),
+            settings: s.record(self.runs.len()),
+            reference,
+            runs,
+            medians,
         }
-        top.insert("runs".into(), Value::Array(runs));
-        top.insert("medians".into(), Value::Object(medians));
-        Value::Object(top)
     }
+}
+
+/// The JSON summary of `tinyrl train`: env, algo, settings, V*(start) (grids), one entry per
+/// run, and the medians of the per-run figures.
+#[derive(Debug, Serialize)]
+pub(crate) struct Summary {
+    env: &'static str,
+    algo: &'static str,
+    settings: SettingsRecord,
+    #[serde(flatten)]
+    reference: Option<GridReference>,
+    runs: Vec<RunSummary>,
+    pub(crate) medians: Medians,
+}
+
+/// What the grid runs are judged against.
+#[derive(Debug, Serialize)]
+struct GridReference {
+    v_star_start: Option<f64>,
+    runs_greedy_ends_everywhere: usize,
+}
+
+/// One run in the summary.
+#[derive(Debug, Serialize)]
+struct RunSummary {
+    run: u32,
+    seed: u64,
+    #[serde(flatten)]
+    judged: Option<Judged>,
+    overflow: u64,
+}
+
+/// How one run's final policy does.
+#[derive(Debug, Serialize)]
+#[serde(untagged)]
+enum Judged {
+    Grid {
+        policy: Vec<Vec<Option<&'static str>>>,
+        v_greedy_start: Option<f64>,
+        v_stochastic_start: Option<f64>,
+        optimal_actions: usize,
+        states: usize,
+        greedy_ends_everywhere: bool,
+    },
+    Acrobot {
+        eval_mean_return_stochastic: f64,
+        eval_mean_return_greedy: f64,
+    },
+}
+
+/// The medians over runs of the per-run figures.
+#[derive(Debug, Serialize)]
+#[serde(untagged)]
+pub(crate) enum Medians {
+    /// Exact start values of the greedy and the stochastic policy, and states where the greedy
+    /// action is optimal.
+    Grid {
+        v_greedy_start: Option<f64>,
+        v_stochastic_start: Option<f64>,
+        optimal_actions: Option<f64>,
+    },
+    /// Mean evaluation returns of the stochastic and the greedy policy.
+    Acrobot {
+        eval_mean_return_stochastic: Option<f64>,
+        eval_mean_return_greedy: Option<f64>,
+    },
 }
 
 /// Formats an exact value, or says it did not converge.
@@ -212,7 +270,7 @@ impl TrainOutcome {
             writeln!(
                 out,
                 "V*(start) = {v_star:.4} (value iteration, γ {})",
-                self.settings.gamma
+                self.settings.common.gamma
             )?;
             for (name, v) in [("greedy", greedy), ("stochastic", stochastic)] {
                 if let Some(v) = v {
@@ -368,7 +426,7 @@ impl TrainOutcome {
                 "{} · {}: learned greedy policy vs value iteration (γ {}); non-optimal states shaded",
                 self.settings.env,
                 self.settings.algo.name(),
-                self.settings.gamma
+                self.settings.common.gamma
             );
             put("policy.svg", plot::policy_svg(&caption, &panels).as_bytes())?;
         }

@@ -4,7 +4,7 @@
 use super::{Algo, Args, MAX_TABLE};
 use crate::args::UsageError;
 use crate::dispatch::AnyEnv;
-use serde_json::{Map, Value, json};
+use serde::Serialize;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use tinyrl::actor_critic::{ActorCriticConfig, ActorCriticLambdaConfig};
@@ -21,17 +21,12 @@ pub(crate) struct Settings {
     pub(crate) algo: Algo,
     pub(crate) episodes: u32,
     pub(crate) seed: u64,
-    pub(crate) gamma: f64,
-    pub(crate) alpha_policy: f64,
-    pub(crate) alpha_value: f64,
+    /// γ, step sizes, entropy and schedules: the core's settings every learner shares.
+    pub(crate) common: LearnerConfig,
     /// λ; `Some` exactly for [`Algo::ActorCriticLambda`].
     pub(crate) lambda: Option<f64>,
-    pub(crate) entropy: f64,
     /// REINFORCE's normalise rate; `Some` exactly for [`Algo::Reinforce`].
     pub(crate) normalise: Option<f64>,
-    pub(crate) schedule: Schedule,
-    /// How β decays over episodes.
-    pub(crate) entropy_schedule: Schedule,
     /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
     pub(crate) tiles: Option<TileCoder>,
     /// Acrobot: evaluation episodes of each policy.
@@ -55,36 +50,15 @@ pub(crate) fn uniform_starts(env: EnvId) -> bool {
 impl Settings {
     /// The tuned defaults for `algo` on `env`, seed 0.
     pub(crate) fn defaults(env: EnvId, algo: Algo) -> Settings {
-        // The fields every algorithm's configuration has, with λ where there is one.
-        macro_rules! shared {
-            ($c:expr, $lambda:expr) => {
-                (
-                    $c.common.gamma,
-                    $c.common.alpha_policy,
-                    $c.common.alpha_value,
-                    $lambda,
-                    $c.common.entropy,
-                    $c.common.schedule,
-                    $c.common.entropy_schedule,
-                )
-            };
-        }
         let normalise = (algo == Algo::Reinforce).then(|| ReinforceConfig::for_env(env).normalise);
-        let (gamma, alpha_policy, alpha_value, lambda, entropy, schedule, entropy_schedule) =
-            match algo {
-                Algo::Reinforce => {
-                    let c = ReinforceConfig::for_env(env);
-                    shared!(c, None)
-                }
-                Algo::ActorCritic => {
-                    let c = ActorCriticConfig::for_env(env);
-                    shared!(c, None)
-                }
-                Algo::ActorCriticLambda => {
-                    let c = ActorCriticLambdaConfig::for_env(env);
-                    shared!(c, Some(c.lambda))
-                }
-            };
+        let (common, lambda) = match algo {
+            Algo::Reinforce => (ReinforceConfig::for_env(env).common, None),
+            Algo::ActorCritic => (ActorCriticConfig::for_env(env).common, None),
+            Algo::ActorCriticLambda => {
+                let c = ActorCriticLambdaConfig::for_env(env);
+                (c.common, Some(c.lambda))
+            }
+        };
         let (episodes, tiles) = match (AnyEnv::of(env), algo) {
             (AnyEnv::Grid(_), _) => (2000, None),
             (AnyEnv::Acrobot(_), Algo::Reinforce) => (1000, Some(TileCoder::acrobot())),
@@ -95,14 +69,9 @@ impl Settings {
             algo,
             episodes,
             seed: 0,
-            gamma,
-            alpha_policy,
-            alpha_value,
+            common,
             lambda,
-            entropy,
             normalise,
-            schedule,
-            entropy_schedule,
             tiles,
             eval: 100,
         }
@@ -145,14 +114,15 @@ impl Settings {
         }
         s.episodes = args.episodes.unwrap_or(s.episodes);
         s.seed = args.seed;
-        s.gamma = args.gamma.unwrap_or(s.gamma);
-        s.alpha_policy = args.alpha_policy.unwrap_or(s.alpha_policy);
-        s.alpha_value = args.alpha_value.unwrap_or(s.alpha_value);
+        let c = &mut s.common;
+        c.gamma = args.gamma.unwrap_or(c.gamma);
+        c.alpha_policy = args.alpha_policy.unwrap_or(c.alpha_policy);
+        c.alpha_value = args.alpha_value.unwrap_or(c.alpha_value);
+        c.entropy = args.entropy.unwrap_or(c.entropy);
+        c.schedule = args.decay.unwrap_or(c.schedule);
+        c.entropy_schedule = args.entropy_decay.unwrap_or(c.entropy_schedule);
         s.lambda = args.lambda.or(s.lambda);
-        s.entropy = args.entropy.unwrap_or(s.entropy);
         s.normalise = args.normalise.or(s.normalise);
-        s.schedule = args.decay.unwrap_or(s.schedule);
-        s.entropy_schedule = args.entropy_decay.unwrap_or(s.entropy_schedule);
         if let Some(coder) = s.tiles {
             let default = coder.shape();
             let shape = TileShape {
@@ -213,14 +183,7 @@ impl Settings {
     }
 
     pub(super) fn config(&self) -> Result<Config, UsageError> {
-        let common = LearnerConfig {
-            gamma: self.gamma,
-            alpha_policy: self.alpha_policy,
-            alpha_value: self.alpha_value,
-            entropy: self.entropy,
-            schedule: self.schedule,
-            entropy_schedule: self.entropy_schedule,
-        };
+        let common = self.common;
         let config = match self.algo {
             Algo::Reinforce => Config::Reinforce(ReinforceConfig {
                 common,
@@ -249,19 +212,19 @@ impl Settings {
     pub(crate) fn describe(&self) -> String {
         let mut text = format!(
             "γ {}, α_θ {}, α_w {}",
-            self.gamma, self.alpha_policy, self.alpha_value
+            self.common.gamma, self.common.alpha_policy, self.common.alpha_value
         );
         if let Some(lambda) = self.lambda {
             let _ = write!(text, ", λ {lambda}");
         }
-        let _ = write!(text, ", β {}", self.entropy);
-        if let Schedule::StepDecay { factor, every } = self.entropy_schedule {
+        let _ = write!(text, ", β {}", self.common.entropy);
+        if let Schedule::StepDecay { factor, every } = self.common.entropy_schedule {
             let _ = write!(text, " × {factor} every {every} episodes");
         }
         if let Some(rate) = self.normalise.filter(|&r| r > 0.0) {
             let _ = write!(text, ", δ normalised at rate {rate}");
         }
-        let _ = write!(text, ", {}", describe_schedule(self.schedule));
+        let _ = write!(text, ", {}", describe_schedule(self.common.schedule));
         if let Some(coder) = self.tiles {
             let (shape, span) = (coder.shape(), coder.velocity_span());
             let _ = write!(
@@ -280,45 +243,91 @@ impl Settings {
         text
     }
 
-    pub(crate) fn json(&self, runs: usize) -> Value {
-        let mut s = Map::new();
-        s.insert("episodes".into(), json!(self.episodes));
-        s.insert("runs".into(), json!(runs));
-        s.insert("seed".into(), json!(self.seed));
-        s.insert("gamma".into(), json!(self.gamma));
-        s.insert("alpha_policy".into(), json!(self.alpha_policy));
-        s.insert("alpha_value".into(), json!(self.alpha_value));
-        if let Some(lambda) = self.lambda {
-            s.insert("lambda".into(), json!(lambda));
-        }
-        s.insert("entropy".into(), json!(self.entropy));
-        if let Some(rate) = self.normalise {
-            s.insert("normalise".into(), json!(rate));
-        }
+    /// The settings as the JSON summary records them, for `runs` runs.
+    pub(crate) fn record(&self, runs: usize) -> SettingsRecord {
         let decay = |schedule| match schedule {
-            Schedule::Constant => Value::Null,
-            Schedule::StepDecay { factor, every } => json!({ "factor": factor, "every": every }),
+            Schedule::Constant => None,
+            Schedule::StepDecay { factor, every } => Some(Decay { factor, every }),
         };
-        s.insert("decay".into(), decay(self.schedule));
-        s.insert("entropy_decay".into(), decay(self.entropy_schedule));
-        if let Some(coder) = self.tiles {
-            let shape = coder.shape();
-            s.insert("tilings".into(), json!(shape.tilings));
-            s.insert("tiles".into(), json!(shape.tiles));
-            s.insert("table_size".into(), json!(shape.table_size));
-            let span = coder.velocity_span().map(|w| w / PI);
-            s.insert("velocity_span_pi".into(), json!(span));
-            s.insert("eval".into(), json!(self.eval));
-        } else {
-            let starts = if uniform_starts(self.env) {
-                "uniform"
-            } else {
-                "layout"
-            };
-            s.insert("training_starts".into(), json!(starts));
+        let c = &self.common;
+        SettingsRecord {
+            episodes: self.episodes,
+            runs,
+            seed: self.seed,
+            gamma: c.gamma,
+            alpha_policy: c.alpha_policy,
+            alpha_value: c.alpha_value,
+            lambda: self.lambda,
+            entropy: c.entropy,
+            normalise: self.normalise,
+            decay: decay(c.schedule),
+            entropy_decay: decay(c.entropy_schedule),
+            features: match self.tiles {
+                Some(coder) => {
+                    let shape = coder.shape();
+                    FeaturesRecord::Tiles {
+                        tilings: shape.tilings,
+                        tiles: shape.tiles,
+                        table_size: shape.table_size,
+                        velocity_span_pi: coder.velocity_span().map(|w| w / PI),
+                        eval: self.eval,
+                    }
+                }
+                None => FeaturesRecord::Grid {
+                    training_starts: if uniform_starts(self.env) {
+                        "uniform"
+                    } else {
+                        "layout"
+                    },
+                },
+            },
         }
-        Value::Object(s)
     }
+}
+
+/// [`Settings`] as the JSON summary records them; λ and the normalise rate only where the
+/// algorithm has them.
+#[derive(Debug, Serialize)]
+pub(crate) struct SettingsRecord {
+    episodes: u32,
+    runs: usize,
+    seed: u64,
+    gamma: f64,
+    alpha_policy: f64,
+    alpha_value: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lambda: Option<f64>,
+    entropy: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    normalise: Option<f64>,
+    /// `null` for constant step sizes.
+    decay: Option<Decay>,
+    entropy_decay: Option<Decay>,
+    #[serde(flatten)]
+    features: FeaturesRecord,
+}
+
+/// A step decay: × `factor` every `every` episodes.
+#[derive(Debug, Serialize)]
+struct Decay {
+    factor: f64,
+    every: u32,
+}
+
+/// The features: Acrobot's tile coder (and its evaluation episodes), or the grids' starts.
+#[derive(Debug, Serialize)]
+#[serde(untagged)]
+enum FeaturesRecord {
+    Tiles {
+        tilings: u32,
+        tiles: u32,
+        table_size: u32,
+        velocity_span_pi: [f64; 2],
+        eval: u32,
+    },
+    Grid {
+        training_starts: &'static str,
+    },
 }
 
 fn describe_schedule(schedule: Schedule) -> String {

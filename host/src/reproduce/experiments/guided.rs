@@ -4,7 +4,7 @@
 
 use super::Experiment;
 use super::learning;
-use crate::commands::train::{Algo, run_one};
+use crate::commands::train::{Algo, Judgement, run_one};
 use crate::planning::{Plan, Preset, SearchArgs, episode};
 use crate::reproduce::{Report, Results, Settings, result};
 use crate::stats::mean_interval;
@@ -250,20 +250,23 @@ pub(crate) fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(St
                     )
                 })
             })
-            .flat_map(|v| v["returns"].as_array().cloned().unwrap_or_default())
-            .filter_map(|x| x.as_f64())
+            // Every result was checked against its record type when the journal was read.
+            .flat_map(|v| Chunk::deserialize(v).map_or(Vec::new(), |c| c.returns))
             .collect()
     };
-    let learned: Vec<f64> = (0..runs)
-        .filter_map(|r| {
-            let key = format!("acrobot/actor-critic-lambda/run-{r}");
-            result(results, learning::NAME, &key)?["judgement"]["acrobot"]["greedy"].as_f64()
-        })
-        .collect();
+    let learned: Vec<f64> =
+        learning::outcome(settings, results, EnvId::Acrobot, Algo::ActorCriticLambda)
+            .map(|o| o.runs)
+            .unwrap_or_default()
+            .iter()
+            .filter_map(|r| match r.judgement {
+                Judgement::Acrobot(a) => Some(a.greedy),
+                Judgement::Grid(_) => None,
+            })
+            .collect();
     let guided: Vec<f64> = (0..runs)
         .filter_map(|r| result(results, NAME, &format!("acrobot/run-{r}")))
-        .flat_map(|v| v["returns"].as_array().cloned().unwrap_or_default())
-        .filter_map(|x| x.as_f64())
+        .flat_map(|v| Run::deserialize(v).map_or(Vec::new(), |r| r.returns))
         .collect();
     let (study, best) = (sweep("study"), sweep("best"));
     vec![

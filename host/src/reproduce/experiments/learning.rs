@@ -5,7 +5,7 @@
 use super::Experiment;
 use crate::commands::solve;
 use crate::commands::train::{
-    Algo, Judgement, RunOutcome, Settings as TrainSettings, TrainOutcome, run_one,
+    Algo, Judgement, Medians, RunOutcome, Settings as TrainSettings, TrainOutcome, run_one,
 };
 use crate::dispatch::AnyEnv;
 use crate::plot::{BandChart, band_chart_svg};
@@ -183,7 +183,7 @@ pub(crate) fn outcome(
         .collect();
     let reference = env
         .grid()
-        .map(|_| solve::solve(env, s.gamma, Tolerance::default()))
+        .map(|_| solve::solve(env, s.common.gamma, Tolerance::default()))
         .transpose()?;
     Ok(TrainOutcome {
         settings: s,
@@ -295,18 +295,20 @@ impl Experiment for Learning {
                 report.figure(&name, &band_chart_svg(&chart)?, &caption, &data)?;
             }
             for (algo, o) in &outcomes {
-                let summary = o.summary();
-                let m = &summary["medians"];
-                let (v, reference, stochastic) = match AnyEnv::of(env) {
-                    AnyEnv::Grid(_) => (
-                        m["v_greedy_start"].as_f64(),
-                        o.v_star_start(),
-                        m["v_stochastic_start"].as_f64(),
-                    ),
-                    AnyEnv::Acrobot(_) => (
-                        m["eval_mean_return_greedy"].as_f64(),
+                // Acrobot's reference: Gymnasium's threshold for solving it.
+                let (v, reference, stochastic) = match o.summary().medians {
+                    Medians::Grid {
+                        v_greedy_start,
+                        v_stochastic_start,
+                        ..
+                    } => (v_greedy_start, o.v_star_start(), v_stochastic_start),
+                    Medians::Acrobot {
+                        eval_mean_return_greedy,
+                        eval_mean_return_stochastic,
+                    } => (
+                        eval_mean_return_greedy,
                         Some(-100.0),
-                        m["eval_mean_return_stochastic"].as_f64(),
+                        eval_mean_return_stochastic,
                     ),
                 };
                 let min = o

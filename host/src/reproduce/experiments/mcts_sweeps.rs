@@ -163,7 +163,7 @@ impl Experiment for MctsSweeps {
                 let mut series = Vec::new();
                 let mut rows = Vec::new();
                 for preset in PRESETS {
-                    let get = |field: &str| -> Vec<Vec<f64>> {
+                    let get = |field: fn(&Record) -> f64| -> Vec<Vec<f64>> {
                         (0..n)
                             .map(|run| {
                                 (0..xs.len())
@@ -172,13 +172,14 @@ impl Experiment for MctsSweeps {
                                             "{env}/{vary}/{}/v{i}/run-{run}",
                                             preset.name()
                                         );
-                                        result(results, self.name(), &key)?[field].as_f64()
+                                        let value = result(results, self.name(), &key)?;
+                                        Record::deserialize(value).ok().as_ref().map(field)
                                     })
                                     .collect()
                             })
                             .collect()
                     };
-                    let (root, policy) = (get("v_root"), get("v_policy"));
+                    let (root, policy) = (get(|r| r.v_root), get(|r| r.v_policy));
                     let name = preset.name();
                     series.push(Band::from_runs(
                         format!("{name}: estimated V(S0)"),

@@ -160,7 +160,7 @@ impl Experiment for Policies {
                 };
                 judged.push(Judged {
                     title: format!("{} (median run)", algo.name()),
-                    gamma: o.settings.gamma,
+                    gamma: o.settings.common.gamma,
                     actions: g.greedy.iter().map(|a| a.unwrap_or(0) as u8).collect(),
                     v_start: g.v_greedy_start,
                 });

@@ -89,13 +89,14 @@ impl Experiment for ValueIteration {
             .units(settings)
             .iter()
             .filter_map(|env| {
-                let r = result(results, self.name(), env)?;
+                // Checked against its record type when the journal was read.
+                let r = Record::deserialize(result(results, self.name(), env)?).ok()?;
                 Some(vec![
                     env.clone(),
-                    r["gamma"].to_string(),
-                    r["states"].to_string(),
-                    format!("{:.4}", r["v_star_start"].as_f64()?),
-                    format!("{:.4}", r["v_random_start"].as_f64()?),
+                    serde_json::to_string(&r.gamma).ok()?,
+                    r.states.to_string(),
+                    format!("{:.4}", r.v_star_start),
+                    format!("{:.4}", r.v_random_start),
                 ])
             })
             .collect();
