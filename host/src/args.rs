@@ -109,6 +109,15 @@ pub(crate) fn count(text: &str) -> Result<u32, String> {
     checked(text, "it must be a whole number >= 1", |n: u32| n >= 1)
 }
 
+/// A whole number that fits in 32 bits, for sizes the core checks further (tilings, tiles).
+pub(crate) fn whole(text: &str) -> Result<u32, String> {
+    checked(
+        text,
+        "it must be a whole number from 0 to 4294967295",
+        |_: u32| true,
+    )
+}
+
 /// A base seed: any whole number that fits in 64 bits.
 pub(crate) fn seed(text: &str) -> Result<u64, String> {
     checked(

@@ -94,31 +94,38 @@ fn parse_acrobot(text: &str) -> anyhow::Result<AcrobotState> {
     }
 }
 
-/// Steps `env` from `start` (given as `from` on the command line, if it was) through
-/// `actions`; returns the steps and how many actions were left when the episode ended.
+/// Steps `env` through the actions of `args` (each parsed by `action`) from the start
+/// `--from` gives (parsed by `parse`) or one drawn with `--seed`; returns the start and the
+/// steps as `show` prints states, and how many actions were left when the episode ended.
 ///
 /// # Errors
 ///
-/// A usage error, the same on every environment, for a terminal start.
+/// A usage error for bad actions or a bad start, the same on every environment for a
+/// terminal start.
 fn roll<E: Environment>(
     env: &E,
-    from: Option<&str>,
-    start: E::State,
-    limit: u32,
-    actions: &[usize],
-    seed: u64,
+    args: &Args,
+    action: fn(&str) -> Result<usize, String>,
+    parse: impl Fn(&str) -> anyhow::Result<E::State>,
     show: impl Fn(&E::State) -> Value,
-) -> anyhow::Result<(Vec<StepRecord>, usize)> {
+) -> anyhow::Result<(Value, Vec<StepRecord>, usize)> {
+    let actions = args::list(&args.actions, action)
+        .map_err(|e| args::UsageError(format!("--actions: {e}")))?;
+    let start = match &args.from {
+        Some(text) => parse(text)?,
+        None => env.initial_state(&mut tinyrl::rng::stream(args.seed, 0)),
+    };
     if env.is_terminal(&start) {
         crate::args::usage!(
             "--from {} is terminal: no step can follow it; give a non-terminal start",
-            from.unwrap_or("(the drawn start)")
+            args.from.as_deref().unwrap_or("(the drawn start)")
         );
     }
-    let mut rng = tinyrl::rng::stream(seed, 1);
+    let limit = args.time_limit.unwrap_or(env.time_limit());
+    let mut rng = tinyrl::rng::stream(args.seed, 1);
     let mut episode = Episode::new(env, start, limit);
     let mut steps = Vec::new();
-    for &action in actions {
+    for &action in &actions {
         if episode.is_over() {
             break;
         }
@@ -134,57 +141,25 @@ fn roll<E: Environment>(
         });
     }
     let left = actions.len() - steps.len();
-    Ok((steps, left))
+    Ok((show(&start), steps, left))
 }
 
 pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
-    let mut start_rng = tinyrl::rng::stream(args.seed, 0);
-    let parse_actions = |item: fn(&str) -> Result<usize, String>| {
-        args::list(&args.actions, item).map_err(|e| args::UsageError(format!("--actions: {e}")))
-    };
-    let (start, (steps, left)) = match AnyEnv::of(args.env) {
-        AnyEnv::Grid(world) => {
-            let actions = parse_actions(grid_action)?;
-            let start = match &args.from {
-                Some(text) => parse_cell(world, text)?,
-                None => world.initial_state(&mut start_rng),
-            };
-            let limit = args.time_limit.unwrap_or(world.time_limit());
-            let show = |c: &Cell| json!([c.row, c.col]);
-            (
-                show(&start),
-                roll(
-                    world,
-                    args.from.as_deref(),
-                    start,
-                    limit,
-                    &actions,
-                    args.seed,
-                    show,
-                )?,
-            )
-        }
-        AnyEnv::Acrobot(acrobot) => {
-            let actions = parse_actions(acrobot_action)?;
-            let start = match &args.from {
-                Some(text) => parse_acrobot(text)?,
-                None => acrobot.initial_state(&mut start_rng),
-            };
-            let limit = args.time_limit.unwrap_or(acrobot.time_limit());
-            let show = |s: &AcrobotState| json!([s.theta1, s.theta2, s.omega1, s.omega2]);
-            (
-                show(&start),
-                roll(
-                    &acrobot,
-                    args.from.as_deref(),
-                    start,
-                    limit,
-                    &actions,
-                    args.seed,
-                    show,
-                )?,
-            )
-        }
+    let (start, steps, left) = match AnyEnv::of(args.env) {
+        AnyEnv::Grid(world) => roll(
+            world,
+            args,
+            grid_action,
+            |text| parse_cell(world, text),
+            |c: &Cell| json!([c.row, c.col]),
+        )?,
+        AnyEnv::Acrobot(acrobot) => roll(
+            &acrobot,
+            args,
+            acrobot_action,
+            parse_acrobot,
+            |s: &AcrobotState| json!([s.theta1, s.theta2, s.omega1, s.omega2]),
+        )?,
     };
     if args.json {
         return output::print_json(

@@ -111,14 +111,14 @@ pub(crate) struct Args {
     #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
     pub(crate) entropy_decay: Option<Schedule>,
     /// Acrobot: number of offset tilings, 1 to 32 [default: 8].
-    #[arg(long, value_name = "T", value_parser = args::count)]
+    #[arg(long, value_name = "T", value_parser = args::whole)]
     pub(crate) tilings: Option<u32>,
     /// Acrobot: tiles per dimension in each tiling, ≥ 1 [default: 6].
-    #[arg(long, value_name = "K", value_parser = args::count)]
+    #[arg(long, value_name = "K", value_parser = args::whole)]
     pub(crate) tiles: Option<u32>,
     /// Acrobot: entries of the hashed tile table, from the number of tilings to 2^24
     /// [default: 65536].
-    #[arg(long, value_name = "M", value_parser = args::count)]
+    #[arg(long, value_name = "M", value_parser = args::whole)]
     pub(crate) table_size: Option<u32>,
     /// Acrobot: the tiles span ω1 in ±W1·π and ω2 in ±W2·π, faster velocities in the end
     /// tiles; 4,9 is the clip ranges [default: 2.5,5].

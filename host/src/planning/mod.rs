@@ -1,0 +1,333 @@
+//! MCTS in the host: the search options every MCTS command shares, the `study` and `best`
+//! presets, and the three things the commands do with a search — decide once, play an
+//! episode, find a policy for every state of a grid world.
+
+mod search;
+
+pub(crate) use search::{
+    EpisodeOutcome, PlanEnv, PoolUse, Workspace, episode, play_episode, search_once,
+};
+pub use search::{PolicyFinding, find_policy};
+
+use crate::args;
+use crate::dispatch::AnyEnv;
+use serde::Serialize;
+use tinyrl::env::EnvId;
+use tinyrl::mcts::{Backup, Settings, WhenFull};
+use tinyrl::model::{TabularModel, Tolerance};
+
+/// Which settings the options start from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub(crate) enum Preset {
+    /// The study's parameters, from its figure captions.
+    Study,
+    /// The best settings found here (see the README's table).
+    Best,
+}
+
+impl Preset {
+    /// The preset's name on the command line.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Preset::Study => "study",
+            Preset::Best => "best",
+        }
+    }
+
+    /// The preset named `name`.
+    ///
+    /// # Errors
+    ///
+    /// An unknown name, named with the names allowed.
+    pub(crate) fn from_name(name: &str) -> anyhow::Result<Preset> {
+        [Preset::Study, Preset::Best]
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| anyhow::anyhow!("unknown preset '{name}': allowed are study, best"))
+    }
+}
+
+/// The leaf value of a newly added state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub(crate) enum Leaf {
+    /// A uniformly random rollout to the depth limit (the study).
+    Rollout,
+    /// Acrobot only: the pendulum's mechanical energy, scaled to steps of return.
+    Energy,
+    /// An upper bound on the return (optimism drives the search to unexplored states).
+    Optimistic,
+    /// Zero.
+    Zero,
+}
+
+/// How values are backed up.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub(crate) enum BackupArg {
+    /// Mean of Monte Carlo returns (the study).
+    MonteCarlo,
+    /// MaxUCT / DP-UCT Bellman backups.
+    Bellman,
+}
+
+/// What a full node pool does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub(crate) enum WhenFullArg {
+    /// The tree stops growing; its frontier keeps counting.
+    Keep,
+    /// The least recently visited leaf gives its slot to the new node.
+    Recycle,
+}
+
+/// The default pool never holds more nodes than this (80 bytes each for a grid, 112 for
+/// Acrobot: at most 117 MB), so a huge `--budget` runs with a bounded pool instead of asking
+/// for memory the machine does not have; `--pool` sets any size explicitly.
+pub(crate) const DEFAULT_POOL_CAP: u32 = 1 << 20;
+
+/// The best preset's pool on Acrobot. With tree reuse a larger pool keeps more of the old
+/// tree, and the search decides worse: at budget 500, 100 episodes each on seeds 100 and 101,
+/// 512 nodes gave a mean return of −76.1 ± 1.7 (95 %), 4096 and 262 144 nodes (never full)
+/// −84.4 ± 4.2 with 5 % of episodes below −150; on seeds 0 and 1 (not tuned on) 512 nodes
+/// gave −74.4 ± 1.5 against −79.0 ± 3.7 for the pool of 1001 nodes this replaced.
+pub(crate) const ACROBOT_BEST_POOL: u32 = 512;
+
+/// The search options shared by `tinyrl mcts`, `sweep` and `policy`. Every option left out
+/// comes from the preset.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SearchArgs {
+    /// Start from the study's settings or from the best ones found here.
+    #[arg(long, value_enum, default_value = "study")]
+    pub(crate) preset: Preset,
+    /// Iterations per decision (≥ 1).
+    #[arg(long, value_name = "N", value_parser = args::count)]
+    pub(crate) budget: Option<u32>,
+    /// Depth limit from the root, tree plus rollout (≥ 1).
+    #[arg(long, value_name = "N", value_parser = args::count)]
+    pub(crate) depth: Option<u32>,
+    /// UCT exploration constant c (finite, ≥ 0).
+    #[arg(long, value_name = "C", value_parser = args::non_negative)]
+    pub(crate) c: Option<f64>,
+    /// Discount factor in (0, 1].
+    #[arg(long, value_name = "G", value_parser = args::gamma)]
+    pub(crate) gamma: Option<f64>,
+    /// Node pool capacity (≥ 1); default: enough never to fill (one node per iteration, or
+    /// per state with transpositions), at most 1048576; 512 for Acrobot's best preset.
+    #[arg(long, value_name = "N", value_parser = args::count)]
+    pub(crate) pool: Option<u32>,
+    /// What a full pool does: keep the tree as it is, or recycle its least recently visited
+    /// leaves.
+    #[arg(long, value_enum, value_name = "POLICY")]
+    pub(crate) when_full: Option<WhenFullArg>,
+    /// Leaf value of new states.
+    #[arg(long, value_enum)]
+    pub(crate) leaf: Option<Leaf>,
+    /// Value backups.
+    #[arg(long, value_enum)]
+    pub(crate) backup: Option<BackupArg>,
+    /// Normalise action values to [0, 1] before adding the exploration term.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    pub(crate) normalize: Option<bool>,
+    /// Keep the subtree of the taken action for the next decision.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    pub(crate) reuse: Option<bool>,
+    /// Grids only: share statistics between nodes of the same state.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    pub(crate) transpositions: Option<bool>,
+    /// Grids only: weight outcomes by the model's probabilities in Bellman backups.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    pub(crate) model: Option<bool>,
+    /// Base seed; unit of work i (episode, run, state) uses stream (seed, i).
+    #[arg(long, value_name = "S", default_value_t = 0, value_parser = crate::args::seed)]
+    pub(crate) seed: u64,
+}
+
+/// Fully resolved search settings, as printed in JSON.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Plan {
+    pub(crate) preset: Preset,
+    /// MCTS iterations per decision.
+    pub budget: u32,
+    pub(crate) depth: u32,
+    pub(crate) c: f64,
+    /// The search's discount γ.
+    pub gamma: f64,
+    pub(crate) pool: u32,
+    pub(crate) when_full: WhenFullArg,
+    pub(crate) leaf: Leaf,
+    pub(crate) backup: BackupArg,
+    pub(crate) normalize: bool,
+    pub(crate) reuse: bool,
+    pub(crate) transpositions: bool,
+    pub(crate) model: bool,
+    pub(crate) seed: u64,
+}
+
+/// How closely a searched policy is evaluated: MCTS policies can be slow to converge at
+/// γ = 0.99, so more iterations than [`Tolerance::default`] allows.
+pub(crate) const POLICY_TOLERANCE: Tolerance = Tolerance {
+    tol: 1e-10,
+    max_iterations: 1_000_000,
+};
+
+/// The study's (c, γ, depth, budget) for each environment, from its figure captions.
+fn study(env: EnvId) -> (f64, f64, u32, u32) {
+    match env {
+        EnvId::Gridworld => (2.0, 0.99, 200, 10_000),
+        EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (5.0, 0.9, 50, 10_000),
+        EnvId::CatMonsters | EnvId::CatMonstersCs687 => (4.0, 0.925, 200, 10_000),
+        EnvId::Acrobot => (2.0, 1.0, 100, 500),
+    }
+}
+
+impl SearchArgs {
+    /// Options that leave everything to `preset`, with base seed `seed`.
+    pub(crate) fn preset(preset: Preset, seed: u64) -> SearchArgs {
+        SearchArgs {
+            preset,
+            budget: None,
+            depth: None,
+            c: None,
+            gamma: None,
+            pool: None,
+            when_full: None,
+            leaf: None,
+            backup: None,
+            normalize: None,
+            reuse: None,
+            transpositions: None,
+            model: None,
+            seed,
+        }
+    }
+
+    /// The preset for `env` with every given option applied.
+    ///
+    /// # Errors
+    ///
+    /// A usage error for an option the environment cannot take.
+    pub fn resolve(&self, env: EnvId) -> anyhow::Result<Plan> {
+        let (c, gamma, depth, budget) = study(env);
+        let world = match AnyEnv::of(env) {
+            AnyEnv::Grid(world) => Some(world),
+            AnyEnv::Acrobot(_) => None,
+        };
+        let grid = world.is_some();
+        let mut plan = Plan {
+            preset: self.preset,
+            budget,
+            depth,
+            c,
+            gamma,
+            pool: 0,
+            when_full: WhenFullArg::Keep,
+            leaf: Leaf::Rollout,
+            backup: BackupArg::MonteCarlo,
+            normalize: false,
+            reuse: false,
+            transpositions: false,
+            model: false,
+            seed: self.seed,
+        };
+        if self.preset == Preset::Best {
+            if grid {
+                plan.backup = BackupArg::Bellman;
+                plan.leaf = Leaf::Optimistic;
+                plan.transpositions = true;
+                plan.model = true;
+                plan.c = 1.0;
+            } else {
+                plan.leaf = Leaf::Energy;
+                plan.reuse = true;
+                plan.c = 10.0;
+            }
+        }
+        plan.budget = self.budget.unwrap_or(plan.budget);
+        plan.depth = self.depth.unwrap_or(plan.depth);
+        plan.c = self.c.unwrap_or(plan.c);
+        plan.gamma = self.gamma.unwrap_or(plan.gamma);
+        plan.when_full = self.when_full.unwrap_or(plan.when_full);
+        plan.leaf = self.leaf.unwrap_or(plan.leaf);
+        plan.backup = self.backup.unwrap_or(plan.backup);
+        plan.normalize = self.normalize.unwrap_or(plan.normalize);
+        plan.reuse = self.reuse.unwrap_or(plan.reuse);
+        plan.transpositions = self.transpositions.unwrap_or(plan.transpositions);
+        plan.model = self.model.unwrap_or(plan.model);
+        if plan.leaf == Leaf::Energy && grid {
+            crate::args::usage!(
+                "--leaf energy is for acrobot only: use rollout, optimistic or zero"
+            )
+        }
+        if !grid && plan.transpositions {
+            crate::args::usage!("--transpositions is for the grid worlds only")
+        }
+        if !grid && plan.model {
+            crate::args::usage!("--model is for the grid worlds only: acrobot has no tabular model")
+        }
+        plan.pool = match self.pool {
+            Some(p) => p,
+            // One node per iteration, and room for the kept subtree under reuse; with
+            // transpositions one node per state is enough.
+            None if self.preset == Preset::Best && !grid => ACROBOT_BEST_POOL,
+            None => {
+                let per_iteration = plan
+                    .budget
+                    .saturating_mul(if plan.reuse { 2 } else { 1 })
+                    .saturating_add(1);
+                let per_state = match world {
+                    Some(world) if plan.transpositions => world.num_states() as u32,
+                    _ => u32::MAX,
+                };
+                per_iteration.min(per_state).min(DEFAULT_POOL_CAP)
+            }
+        };
+        plan.settings()
+            .validate()
+            .map_err(|e| args::UsageError(e.to_string()))?;
+        Ok(plan)
+    }
+}
+
+impl Plan {
+    /// The core's settings.
+    pub(crate) fn settings(&self) -> Settings {
+        Settings {
+            budget: self.budget,
+            depth: self.depth,
+            c: self.c,
+            gamma: self.gamma,
+            normalize: self.normalize,
+            backup: match self.backup {
+                BackupArg::MonteCarlo => Backup::MonteCarlo,
+                BackupArg::Bellman => Backup::Bellman,
+            },
+            when_full: match self.when_full {
+                WhenFullArg::Keep => WhenFull::Keep,
+                WhenFullArg::Recycle => WhenFull::Recycle,
+            },
+        }
+    }
+
+    /// One line describing the settings, for text output.
+    pub(crate) fn describe(&self) -> String {
+        format!(
+            "preset {:?}: budget {}, depth {}, c {}, γ {}, leaf {:?}, {:?} backups{}{}{}{}, pool {} ({:?} when full)",
+            self.preset,
+            self.budget,
+            self.depth,
+            self.c,
+            self.gamma,
+            self.leaf,
+            self.backup,
+            if self.normalize { ", normalised" } else { "" },
+            if self.reuse { ", tree reuse" } else { "" },
+            if self.transpositions { ", transpositions" } else { "" },
+            if self.model { ", model weights" } else { "" },
+            self.pool,
+            self.when_full
+        )
+        .to_lowercase()
+    }
+}
