@@ -3,7 +3,6 @@
 use crate::dispatch::AnyEnv;
 use crate::{args, output};
 use serde::Serialize;
-use serde_json::{Value, json};
 use std::io::Write;
 use tinyrl::env::{AcrobotState, Action, Cell, EnvId, Environment, Episode, GridWorld};
 
@@ -30,10 +29,18 @@ pub(crate) struct Args {
     pub(crate) json: bool,
 }
 
+/// `rollout --json`: the start and every step taken, states as `show` gives them.
 #[derive(Serialize)]
-struct StepRecord {
+struct Rollout<S> {
+    env: &'static str,
+    start: S,
+    steps: Vec<StepRecord<S>>,
+}
+
+#[derive(Serialize)]
+struct StepRecord<S> {
     action: usize,
-    state: Value,
+    state: S,
     reward: f64,
     terminated: bool,
     truncated: bool,
@@ -96,19 +103,20 @@ fn parse_acrobot(text: &str) -> anyhow::Result<AcrobotState> {
 
 /// Steps `env` through the actions of `args` (each parsed by `action`) from the start
 /// `--from` gives (parsed by `parse`) or one drawn with `--seed`; returns the start and the
-/// steps as `show` prints states, and how many actions were left when the episode ended.
+/// steps with states as `show` records them, and how many actions were left when the episode
+/// ended.
 ///
 /// # Errors
 ///
 /// A usage error for bad actions or a bad start, the same on every environment for a
 /// terminal start.
-fn roll<E: Environment>(
+fn roll<E: Environment, S>(
     env: &E,
     args: &Args,
     action: fn(&str) -> Result<usize, String>,
     parse: impl Fn(&str) -> anyhow::Result<E::State>,
-    show: impl Fn(&E::State) -> Value,
-) -> anyhow::Result<(Value, Vec<StepRecord>, usize)> {
+    show: impl Fn(&E::State) -> S,
+) -> anyhow::Result<(Rollout<S>, usize)> {
     let actions = args::list(&args.actions, action)
         .map_err(|e| args::UsageError(format!("--actions: {e}")))?;
     let start = match &args.from {
@@ -141,47 +149,65 @@ fn roll<E: Environment>(
         });
     }
     let left = actions.len() - steps.len();
-    Ok((show(&start), steps, left))
+    let rollout = Rollout {
+        env: args.env.name(),
+        start: show(&start),
+        steps,
+    };
+    Ok((rollout, left))
 }
 
 pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
-    let (start, steps, left) = match AnyEnv::of(args.env) {
-        AnyEnv::Grid(world) => roll(
-            world,
-            args,
-            grid_action,
-            |text| parse_cell(world, text),
-            |c: &Cell| json!([c.row, c.col]),
-        )?,
-        AnyEnv::Acrobot(acrobot) => roll(
-            &acrobot,
-            args,
-            acrobot_action,
-            parse_acrobot,
-            |s: &AcrobotState| json!([s.theta1, s.theta2, s.omega1, s.omega2]),
-        )?,
-    };
-    if args.json {
-        return output::print_json(
-            out,
-            &json!({ "env": args.env.name(), "start": start, "steps": steps }),
-        );
+    match AnyEnv::of(args.env) {
+        AnyEnv::Grid(world) => {
+            let (rollout, left) = roll(
+                world,
+                args,
+                grid_action,
+                |text| parse_cell(world, text),
+                |c: &Cell| [c.row, c.col],
+            )?;
+            print(args, out, &rollout, left)
+        }
+        AnyEnv::Acrobot(acrobot) => {
+            let (rollout, left) = roll(
+                &acrobot,
+                args,
+                acrobot_action,
+                parse_acrobot,
+                |s: &AcrobotState| [s.theta1, s.theta2, s.omega1, s.omega2],
+            )?;
+            print(args, out, &rollout, left)
+        }
     }
-    writeln!(out, "{} from {}", args.env, start)?;
-    for (i, step) in steps.iter().enumerate() {
+}
+
+/// Prints `rollout` as JSON or as text, states in both as their JSON arrays.
+fn print<S: Serialize>(
+    args: &Args,
+    out: &mut dyn Write,
+    rollout: &Rollout<S>,
+    left: usize,
+) -> anyhow::Result<()> {
+    if args.json {
+        return output::print_json(out, rollout);
+    }
+    let state = |s: &S| serde_json::to_string(s);
+    writeln!(out, "{} from {}", args.env, state(&rollout.start)?)?;
+    for (i, step) in rollout.steps.iter().enumerate() {
         writeln!(
             out,
             "{:>4}  action {}  state {}  reward {}  terminated {}  truncated {}",
             i + 1,
             step.action,
-            step.state,
+            state(&step.state)?,
             step.reward,
             step.terminated,
             step.truncated
         )?;
     }
-    let total: f64 = steps.iter().map(|s| s.reward).sum();
-    writeln!(out, "return {total} over {} steps", steps.len())?;
+    let total: f64 = rollout.steps.iter().map(|s| s.reward).sum();
+    writeln!(out, "return {total} over {} steps", rollout.steps.len())?;
     if left > 0 {
         writeln!(
             out,

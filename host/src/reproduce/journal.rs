@@ -2,6 +2,7 @@
 //! run loses at most the units that were in flight, and shards run on other machines can be
 //! gathered by copying their files into one directory.
 
+use super::SettingsRecord;
 use crate::output;
 use anyhow::Context;
 use serde_json::Value;
@@ -28,21 +29,22 @@ impl Journal {
     }
 
     /// The settings recorded by an earlier run, if any.
-    pub(crate) fn settings(&self) -> anyhow::Result<Option<Value>> {
+    pub(crate) fn settings(&self) -> anyhow::Result<Option<SettingsRecord>> {
         let path = self.dir.join("settings.json");
         match std::fs::read_to_string(&path) {
-            Ok(text) => {
-                Ok(Some(serde_json::from_str(&text).with_context(|| {
-                    format!("{} is corrupt", path.display())
-                })?))
-            }
+            Ok(text) => Ok(Some(serde_json::from_str(&text).with_context(|| {
+                format!(
+                    "{} is not a settings record (quick, seed, version)",
+                    path.display()
+                )
+            })?)),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
             Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
         }
     }
 
     /// Records the settings of this run.
-    pub(crate) fn record_settings(&self, settings: &Value) -> anyhow::Result<()> {
+    pub(crate) fn record_settings(&self, settings: &SettingsRecord) -> anyhow::Result<()> {
         output::write_json(&self.dir.join("settings.json"), settings)
     }
 

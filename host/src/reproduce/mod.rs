@@ -20,7 +20,8 @@ use crate::args::usage;
 use crate::runs;
 use journal::Journal;
 use rayon::prelude::*;
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -36,9 +37,22 @@ pub(crate) struct Settings {
     pub(crate) seed: u64,
 }
 
+/// The journal's `settings.json`: the [`Settings`] and the version that computed with them.
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct SettingsRecord {
+    quick: bool,
+    seed: u64,
+    version: String,
+}
+
 impl Settings {
-    fn to_json(&self) -> Value {
-        json!({ "quick": self.quick, "seed": self.seed, "version": env!("CARGO_PKG_VERSION") })
+    fn record(&self) -> SettingsRecord {
+        SettingsRecord {
+            quick: self.quick,
+            seed: self.seed,
+            version: env!("CARGO_PKG_VERSION").to_string(),
+        }
     }
 
     /// "quick" or "full", for captions.
@@ -121,11 +135,12 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     crate::output::check_dir("--out", &args.out)?;
     let journal = Journal::at(&args.out);
     if let Some(recorded) = journal.settings()?
-        && recorded != settings.to_json()
+        && recorded != settings.record()
     {
         usage!(
-            "{} holds results computed with other settings ({recorded}): choose another --out or remove it",
-            args.out.display()
+            "{} holds results computed with other settings ({}): choose another --out or remove it",
+            args.out.display(),
+            serde_json::to_string(&recorded)?
         );
     }
     let finished = checked(&settings, &journal, &plan);
@@ -149,7 +164,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             todo.len()
         );
     }
-    journal.record_settings(&settings.to_json())?;
+    journal.record_settings(&settings.record())?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.jobs.map_or(0, |j| j as usize))
         .build()?;
