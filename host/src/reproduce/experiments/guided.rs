@@ -10,6 +10,8 @@ use crate::reproduce::{Report, Results, Settings, result};
 use crate::stats::mean_interval;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use std::fmt;
+use std::str::FromStr;
 use tinyrl::env::{Acrobot, AcrobotState, EnvId, Environment, Episode};
 use tinyrl::features::Features;
 use tinyrl::mcts::{
@@ -65,7 +67,56 @@ fn mcts_episodes(settings: &Settings) -> usize {
 }
 /// Episodes per unit of the plain MCTS rows.
 const CHUNK: usize = 4;
-const PRESETS: [(Preset, &str); 2] = [(Preset::Study, "study"), (Preset::Best, "best")];
+const PRESETS: [Preset; 2] = [Preset::Study, Preset::Best];
+
+/// The key of one unit: a guided run, `acrobot/run-R`, or a chunk of plain MCTS episodes,
+/// `acrobot-mcts/PRESET/seed-K/chunk-C`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum GuidedKey {
+    Run(u32),
+    Mcts {
+        preset: Preset,
+        seed: u64,
+        chunk: usize,
+    },
+}
+
+impl fmt::Display for GuidedKey {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            GuidedKey::Run(run) => write!(f, "acrobot/run-{run}"),
+            GuidedKey::Mcts {
+                preset,
+                seed,
+                chunk,
+            } => write!(
+                f,
+                "acrobot-mcts/{}/seed-{seed}/chunk-{chunk}",
+                preset.name()
+            ),
+        }
+    }
+}
+
+impl FromStr for GuidedKey {
+    type Err = anyhow::Error;
+
+    fn from_str(key: &str) -> anyhow::Result<GuidedKey> {
+        if let Some(run) = key.strip_prefix("acrobot/") {
+            let run = super::number_word(run, "run-")?;
+            return Ok(GuidedKey::Run(u32::try_from(run)?));
+        }
+        let shape = "acrobot/run-R or acrobot-mcts/PRESET/seed-K/chunk-C";
+        let ["acrobot-mcts", preset, seed, chunk] = super::words(key, shape)? else {
+            anyhow::bail!("'{key}' is not a unit key of the shape {shape}");
+        };
+        Ok(GuidedKey::Mcts {
+            preset: Preset::from_name(preset)?,
+            seed: super::number_word(seed, "seed-")? as u64,
+            chunk: super::number_word(chunk, "chunk-")?,
+        })
+    }
+}
 
 /// The plain MCTS search of `preset` on Acrobot for base seed offset `k`: the study's budget
 /// of 500 (30 in a quick run).
@@ -130,12 +181,17 @@ impl Experiment for Guided {
 
     fn units(&self, settings: &Settings) -> Vec<String> {
         let mut keys: Vec<String> = (0..learning::runs(settings))
-            .map(|r| format!("acrobot/run-{r}"))
+            .map(|r| GuidedKey::Run(r).to_string())
             .collect();
-        for (_, preset) in PRESETS {
-            for k in 0..MCTS_SEEDS {
-                for c in 0..mcts_episodes(settings).div_ceil(CHUNK) {
-                    keys.push(format!("acrobot-mcts/{preset}/seed-{k}/chunk-{c}"));
+        for preset in PRESETS {
+            for seed in 0..MCTS_SEEDS {
+                for chunk in 0..mcts_episodes(settings).div_ceil(CHUNK) {
+                    let key = GuidedKey::Mcts {
+                        preset,
+                        seed,
+                        chunk,
+                    };
+                    keys.push(key.to_string());
                 }
             }
         }
@@ -143,42 +199,40 @@ impl Experiment for Guided {
     }
 
     fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value> {
-        if let Some(rest) = key.strip_prefix("acrobot-mcts/") {
-            // Episodes chunk·CHUNK.. of `tinyrl mcts --env acrobot --preset P --seed S+k`.
-            let parts: Vec<&str> = rest.split('/').collect();
-            let [preset, k, chunk] = parts[..] else {
-                anyhow::bail!("malformed key {key}")
-            };
-            let preset = Preset::from_name(preset)?;
-            let k: u64 = k.trim_start_matches("seed-").parse()?;
-            let chunk: usize = chunk.trim_start_matches("chunk-").parse()?;
-            let plan = mcts_plan(settings, preset, k)?;
-            let end = ((chunk + 1) * CHUNK).min(mcts_episodes(settings));
-            let returns = (chunk * CHUNK..end)
-                .map(|i| Ok(episode(&Acrobot::default(), &plan, i as u64)?.total))
-                .collect::<anyhow::Result<Vec<f64>>>()?;
-            return Ok(serde_json::to_value(Chunk { returns })?);
-        }
-        let run: u32 = key.trim_start_matches("acrobot/run-").parse()?;
+        let run = match key.parse()? {
+            GuidedKey::Mcts {
+                preset,
+                seed,
+                chunk,
+            } => {
+                // Episodes chunk·CHUNK.. of `tinyrl mcts --env acrobot --preset P --seed S+k`.
+                let plan = mcts_plan(settings, preset, seed)?;
+                let end = ((chunk + 1) * CHUNK).min(mcts_episodes(settings));
+                let returns = (chunk * CHUNK..end)
+                    .map(|i| Ok(episode(&Acrobot::default(), &plan, i as u64)?.total))
+                    .collect::<anyhow::Result<Vec<f64>>>()?;
+                return Ok(serde_json::to_value(Chunk { returns })?);
+            }
+            GuidedKey::Run(run) => run,
+        };
         let returns = play(settings, run)?;
         let mean = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
         Ok(serde_json::to_value(Run { returns, mean })?)
     }
 
     fn check(&self, settings: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
-        let (recorded, expected) = if let Some(rest) = key.strip_prefix("acrobot-mcts/") {
-            let chunk = rest
-                .rsplit_once("/chunk-")
-                .and_then(|(_, c)| c.parse::<usize>().ok())
-                .ok_or_else(|| anyhow::anyhow!("'{key}' is not a guided-mcts unit"))?;
-            let total = mcts_episodes(settings);
-            let expected = ((chunk + 1) * CHUNK)
-                .min(total)
-                .saturating_sub(chunk * CHUNK);
-            (Chunk::deserialize(value)?.returns.len(), expected)
-        } else {
-            let run = Run::deserialize(value)?;
-            (run.returns.len(), episodes(settings) as usize)
+        let (recorded, expected) = match key.parse()? {
+            GuidedKey::Mcts { chunk, .. } => {
+                let total = mcts_episodes(settings);
+                let expected = ((chunk + 1) * CHUNK)
+                    .min(total)
+                    .saturating_sub(chunk * CHUNK);
+                (Chunk::deserialize(value)?.returns.len(), expected)
+            }
+            GuidedKey::Run(_) => {
+                let run = Run::deserialize(value)?;
+                (run.returns.len(), episodes(settings) as usize)
+            }
         };
         anyhow::ensure!(
             recorded == expected,
@@ -239,15 +293,16 @@ pub(crate) const ACROBOT_REFERENCES: [(&str, f64); 4] = [
 pub(crate) fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(String, Vec<f64>)> {
     let runs = learning::runs(settings);
     let budget = if settings.quick { 30 } else { 500 };
-    let sweep = |preset: &str| -> Vec<f64> {
+    let sweep = |preset: Preset| -> Vec<f64> {
         (0..MCTS_SEEDS)
-            .flat_map(|k| {
-                (0..mcts_episodes(settings).div_ceil(CHUNK)).filter_map(move |c| {
-                    result(
-                        results,
-                        NAME,
-                        &format!("acrobot-mcts/{preset}/seed-{k}/chunk-{c}"),
-                    )
+            .flat_map(|seed| {
+                (0..mcts_episodes(settings).div_ceil(CHUNK)).filter_map(move |chunk| {
+                    let key = GuidedKey::Mcts {
+                        preset,
+                        seed,
+                        chunk,
+                    };
+                    result(results, NAME, &key.to_string())
                 })
             })
             // Every result was checked against its record type when the journal was read.
@@ -265,10 +320,10 @@ pub(crate) fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(St
             })
             .collect();
     let guided: Vec<f64> = (0..runs)
-        .filter_map(|r| result(results, NAME, &format!("acrobot/run-{r}")))
+        .filter_map(|r| result(results, NAME, &GuidedKey::Run(r).to_string()))
         .flat_map(|v| Run::deserialize(v).map_or(Vec::new(), |r| r.returns))
         .collect();
-    let (study, best) = (sweep("study"), sweep("best"));
+    let (study, best) = (sweep(Preset::Study), sweep(Preset::Best));
     vec![
         (
             format!("MCTS, random rollouts (study, budget {budget})"),

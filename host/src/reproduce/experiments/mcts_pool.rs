@@ -13,6 +13,8 @@ use crate::reproduce::{Report, Results, Settings, result};
 use crate::stats::mean_interval;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use std::fmt;
+use std::str::FromStr;
 use tinyrl::env::{AcrobotState, Cell, EnvId};
 use tinyrl::mcts::Node;
 use tinyrl::model::TabularModel;
@@ -25,10 +27,7 @@ const ENVS: [EnvId; 4] = [
     EnvId::CliffWalking,
     EnvId::Acrobot,
 ];
-const MODES: [(WhenFullArg, &str); 2] = [
-    (WhenFullArg::Keep, "keep"),
-    (WhenFullArg::Recycle, "recycle"),
-];
+const MODES: [WhenFullArg; 2] = [WhenFullArg::Keep, WhenFullArg::Recycle];
 
 /// Pool sizes; `None` is the default pool, which never fills.
 fn pools(settings: &Settings) -> Vec<Option<u32>> {
@@ -43,10 +42,10 @@ fn pools(settings: &Settings) -> Vec<Option<u32>> {
 /// Presets drawn for `env`. Acrobot's study preset is left out: every one of its episodes is
 /// truncated at −500 whatever the pool (see the README), and 100 episodes of it per point
 /// would take hours.
-fn presets(env: EnvId) -> &'static [(Preset, &'static str)] {
+fn presets(env: EnvId) -> &'static [Preset] {
     match AnyEnv::of(env) {
-        AnyEnv::Grid(_) => &[(Preset::Study, "study"), (Preset::Best, "best")],
-        AnyEnv::Acrobot(_) => &[(Preset::Best, "best")],
+        AnyEnv::Grid(_) => &[Preset::Study, Preset::Best],
+        AnyEnv::Acrobot(_) => &[Preset::Best],
     }
 }
 
@@ -107,8 +106,57 @@ struct AcrobotRecord {
     used: PoolUse,
 }
 
-fn key(env: EnvId, preset: &str, mode: &str, pool: usize, chunk: usize) -> String {
-    format!("{env}/{preset}/{mode}/p{pool}/chunk-{chunk}")
+/// The key of one unit: `ENV/PRESET/MODE/pP/chunk-C`, with `P` the index of the pool size in
+/// [`pools`] and `C` the chunk of episodes (always 0 on the grids).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct PoolKey {
+    env: EnvId,
+    preset: Preset,
+    mode: WhenFullArg,
+    pool: usize,
+    chunk: usize,
+}
+
+/// The name of `mode` in keys.
+fn mode_name(mode: WhenFullArg) -> &'static str {
+    match mode {
+        WhenFullArg::Keep => "keep",
+        WhenFullArg::Recycle => "recycle",
+    }
+}
+
+impl fmt::Display for PoolKey {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let PoolKey {
+            env,
+            preset,
+            mode,
+            pool,
+            chunk,
+        } = *self;
+        let (preset, mode) = (preset.name(), mode_name(mode));
+        write!(f, "{env}/{preset}/{mode}/p{pool}/chunk-{chunk}")
+    }
+}
+
+impl FromStr for PoolKey {
+    type Err = anyhow::Error;
+
+    fn from_str(key: &str) -> anyhow::Result<PoolKey> {
+        let [env, preset, mode, pool, chunk] = super::words(key, "ENV/PRESET/MODE/pP/chunk-C")?;
+        Ok(PoolKey {
+            env: super::env_word(env)?,
+            preset: Preset::from_name(preset)?,
+            mode: MODES
+                .into_iter()
+                .find(|&m| mode_name(m) == mode)
+                .ok_or_else(|| {
+                    anyhow::anyhow!("unknown mode '{mode}' in '{key}': keep or recycle")
+                })?,
+            pool: super::number_word(pool, "p")?,
+            chunk: super::number_word(chunk, "chunk-")?,
+        })
+    }
 }
 
 impl Experiment for MctsPool {
@@ -124,11 +172,18 @@ impl Experiment for MctsPool {
             } else {
                 1
             };
-            for (_, preset) in presets(env) {
-                for (_, mode) in MODES {
-                    for p in 0..pools(settings).len() {
-                        for c in 0..chunks {
-                            keys.push(key(env, preset, mode, p, c));
+            for &preset in presets(env) {
+                for mode in MODES {
+                    for pool in 0..pools(settings).len() {
+                        for chunk in 0..chunks {
+                            let key = PoolKey {
+                                env,
+                                preset,
+                                mode,
+                                pool,
+                                chunk,
+                            };
+                            keys.push(key.to_string());
                         }
                     }
                 }
@@ -138,20 +193,16 @@ impl Experiment for MctsPool {
     }
 
     fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value> {
-        let parts: Vec<&str> = key.split('/').collect();
-        let [env, preset, mode, pool, chunk] = parts[..] else {
-            anyhow::bail!("malformed key {key}")
-        };
-        let env =
-            EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment in {key}"))?;
-        let preset = Preset::from_name(preset)?;
-        let mode = if mode == "recycle" {
-            WhenFullArg::Recycle
-        } else {
-            WhenFullArg::Keep
-        };
-        let pool = pools(settings)[pool.trim_start_matches('p').parse::<usize>()?];
-        let chunk: usize = chunk.trim_start_matches("chunk-").parse()?;
+        let PoolKey {
+            env,
+            preset,
+            mode,
+            pool,
+            chunk,
+        } = key.parse()?;
+        let pool = *pools(settings)
+            .get(pool)
+            .ok_or_else(|| anyhow::anyhow!("'{key}': no pool size {pool} in these settings"))?;
         let plan = plan(settings, env, preset, mode, pool)?;
         match AnyEnv::of(env) {
             AnyEnv::Grid(world) => {
@@ -181,8 +232,7 @@ impl Experiment for MctsPool {
     }
 
     fn check(&self, _: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
-        let env = key.split('/').next().and_then(EnvId::from_name);
-        let env = env.ok_or_else(|| anyhow::anyhow!("'{key}' names no environment"))?;
+        let PoolKey { env, .. } = key.parse()?;
         match AnyEnv::of(env) {
             AnyEnv::Grid(_) => GridRecord::deserialize(value).map(|_| ())?,
             AnyEnv::Acrobot(_) => {
@@ -217,8 +267,8 @@ impl Experiment for MctsPool {
             let mut series = Vec::new();
             let mut rows = Vec::new();
             let mut last_pool = 1.0f64;
-            for (preset, name) in presets(env) {
-                for (_, mode) in MODES {
+            for &preset in presets(env) {
+                for mode in MODES {
                     let (mut x, mut mean, mut lo, mut hi) =
                         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
                     for (p, size) in sizes.iter().enumerate() {
@@ -230,8 +280,15 @@ impl Experiment for MctsPool {
                         // Every result was checked against its record type when the journal
                         // was read.
                         let units: Vec<&Value> = (0..chunks)
-                            .filter_map(|c| {
-                                result(results, self.name(), &key(env, name, mode, p, c))
+                            .filter_map(|chunk| {
+                                let key = PoolKey {
+                                    env,
+                                    preset,
+                                    mode,
+                                    pool: p,
+                                    chunk,
+                                };
+                                result(results, self.name(), &key.to_string())
                             })
                             .collect();
                         if units.is_empty() {
@@ -263,7 +320,7 @@ impl Experiment for MctsPool {
                         hi.push(h);
                         rows.push(vec![
                             preset.name().to_string(),
-                            mode.to_string(),
+                            mode_name(mode).to_string(),
                             if size.is_some() {
                                 pool.to_string()
                             } else {
@@ -279,7 +336,7 @@ impl Experiment for MctsPool {
                         ]);
                     }
                     series.push(Band {
-                        label: format!("{name}, {mode}"),
+                        label: format!("{}, {}", preset.name(), mode_name(mode)),
                         x,
                         mean,
                         min: lo,

@@ -10,6 +10,8 @@ use crate::plot::{Band, BandChart, band_chart_svg};
 use crate::reproduce::{Report, Results, Settings, result};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use std::fmt;
+use std::str::FromStr;
 use tinyrl::env::EnvId;
 
 pub(crate) struct MctsSweeps;
@@ -72,17 +74,46 @@ fn search(settings: &Settings, env: EnvId, preset: Preset, vary: &str, value: u3
     search
 }
 
-fn parse_key(key: &str) -> anyhow::Result<(EnvId, Preset, &str, usize, usize)> {
-    let parts: Vec<&str> = key.split('/').collect();
-    let [env, vary, preset, index, run] = parts[..] else {
-        anyhow::bail!("malformed key {key}")
-    };
-    let env =
-        EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment in {key}"))?;
-    let preset = Preset::from_name(preset)?;
-    let index = index.trim_start_matches('v').parse()?;
-    let run = run.trim_start_matches("run-").parse()?;
-    Ok((env, preset, vary, index, run))
+/// The key of one unit: `ENV/VARY/PRESET/vI/run-R`, with `I` the index of the swept value in
+/// [`values`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct SweepKey {
+    env: EnvId,
+    vary: &'static str,
+    preset: Preset,
+    index: usize,
+    run: usize,
+}
+
+impl fmt::Display for SweepKey {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let SweepKey {
+            env,
+            vary,
+            preset,
+            index,
+            run,
+        } = *self;
+        write!(f, "{env}/{vary}/{}/v{index}/run-{run}", preset.name())
+    }
+}
+
+impl FromStr for SweepKey {
+    type Err = anyhow::Error;
+
+    fn from_str(key: &str) -> anyhow::Result<SweepKey> {
+        let [env, vary, preset, index, run] = super::words(key, "ENV/VARY/PRESET/vI/run-R")?;
+        Ok(SweepKey {
+            env: super::env_word(env)?,
+            vary: VARY
+                .into_iter()
+                .find(|&v| v == vary)
+                .ok_or_else(|| anyhow::anyhow!("'{key}' varies '{vary}', not budget or depth"))?,
+            preset: Preset::from_name(preset)?,
+            index: super::number_word(index, "v")?,
+            run: super::number_word(run, "run-")?,
+        })
+    }
 }
 
 /// One run of one sweep point, as the journal records it.
@@ -107,7 +138,14 @@ impl Experiment for MctsSweeps {
                 for preset in PRESETS {
                     for index in 0..values(settings, env, vary).len() {
                         for run in 0..runs(settings) {
-                            keys.push(format!("{env}/{vary}/{}/v{index}/run-{run}", preset.name()));
+                            let key = SweepKey {
+                                env,
+                                vary,
+                                preset,
+                                index,
+                                run,
+                            };
+                            keys.push(key.to_string());
                         }
                     }
                 }
@@ -117,8 +155,16 @@ impl Experiment for MctsSweeps {
     }
 
     fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value> {
-        let (env, preset, vary, index, run) = parse_key(key)?;
-        let value = values(settings, env, vary)[index];
+        let SweepKey {
+            env,
+            vary,
+            preset,
+            index,
+            run,
+        } = key.parse()?;
+        let value = *values(settings, env, vary)
+            .get(index)
+            .ok_or_else(|| anyhow::anyhow!("'{key}': no value {index} in these settings"))?;
         let plan = search(settings, env, preset, vary, value).resolve(env)?;
         // The unit index of `tinyrl sweep`, so the same command line gives the same numbers.
         let unit = sweep_unit(env, &plan, (index * runs(settings) + run) as u64)?;
@@ -130,7 +176,9 @@ impl Experiment for MctsSweeps {
     }
 
     fn check(&self, settings: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
-        let (env, _, vary, index, _) = parse_key(key)?;
+        let SweepKey {
+            env, vary, index, ..
+        } = key.parse()?;
         let swept = values(settings, env, vary).get(index).copied();
         let record = Record::deserialize(value)?;
         anyhow::ensure!(
@@ -167,12 +215,15 @@ impl Experiment for MctsSweeps {
                         (0..n)
                             .map(|run| {
                                 (0..xs.len())
-                                    .filter_map(|i| {
-                                        let key = format!(
-                                            "{env}/{vary}/{}/v{i}/run-{run}",
-                                            preset.name()
-                                        );
-                                        let value = result(results, self.name(), &key)?;
+                                    .filter_map(|index| {
+                                        let key = SweepKey {
+                                            env,
+                                            vary,
+                                            preset,
+                                            index,
+                                            run,
+                                        };
+                                        let value = result(results, self.name(), &key.to_string())?;
                                         Record::deserialize(value).ok().as_ref().map(field)
                                     })
                                     .collect()

@@ -9,6 +9,7 @@ mod value_iteration;
 
 use super::{Report, Results, Settings};
 use serde_json::Value;
+use tinyrl::env::EnvId;
 
 /// One experiment: its units of work, how to compute one, and how to render the results.
 pub(crate) trait Experiment: Sync {
@@ -47,4 +48,82 @@ pub(crate) fn all() -> Vec<Box<dyn Experiment>> {
         Box::new(policies::Policies),
         Box::new(guided::Guided),
     ]
+}
+
+/// The `N` `/`-separated words of unit key `key`, or an error showing the `shape` it must have.
+fn words<'k, const N: usize>(key: &'k str, shape: &str) -> anyhow::Result<[&'k str; N]> {
+    let words: Vec<&str> = key.split('/').collect();
+    words
+        .try_into()
+        .map_err(|_| anyhow::anyhow!("'{key}' is not a unit key of the shape {shape}"))
+}
+
+/// The environment a key's word names.
+fn env_word(word: &str) -> anyhow::Result<EnvId> {
+    EnvId::from_name(word).ok_or_else(|| anyhow::anyhow!("unknown environment '{word}' in a key"))
+}
+
+/// The whole number after `prefix` in a key's word (`run-3` with prefix `run-`).
+fn number_word(word: &str, prefix: &str) -> anyhow::Result<usize> {
+    word.strip_prefix(prefix)
+        .and_then(|n| n.parse().ok())
+        .ok_or_else(|| anyhow::anyhow!("'{word}' in a key is not {prefix}N"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A key that names an unknown preset or environment is an error naming it, never a
+    /// default's result.
+    #[test]
+    fn unknown_words_in_keys_are_errors() {
+        let settings = Settings {
+            quick: true,
+            seed: 0,
+        };
+        let cases: [(&dyn Experiment, &str, &str); 6] = [
+            (
+                &mcts_sweeps::MctsSweeps,
+                "gridworld/budget/fast/v0/run-0",
+                "'fast'",
+            ),
+            (
+                &mcts_pool::MctsPool,
+                "gridworld/fast/keep/p0/chunk-0",
+                "'fast'",
+            ),
+            (
+                &mcts_pool::MctsPool,
+                "gridworld/best/drop/p0/chunk-0",
+                "'drop'",
+            ),
+            (&policies::Policies, "gridworld/mcts-fast", "'fast'"),
+            (&policies::Policies, "maze/mcts-best", "'maze'"),
+            (
+                &guided::Guided,
+                "acrobot-mcts/fast/seed-0/chunk-0",
+                "'fast'",
+            ),
+        ];
+        for (experiment, key, named) in cases {
+            let error = experiment.compute(&settings, key).unwrap_err().to_string();
+            assert!(error.contains(named), "{key}: {error}");
+        }
+    }
+
+    /// Every unit key an experiment plans parses back (the check reaches the record, which
+    /// `null` is not, rather than stopping at the key).
+    #[test]
+    fn planned_keys_parse() {
+        for quick in [true, false] {
+            let settings = Settings { quick, seed: 0 };
+            for experiment in all() {
+                for key in experiment.units(&settings) {
+                    let error = experiment.check(&settings, &key, &Value::Null).unwrap_err();
+                    assert!(!error.to_string().contains("key"), "{key}: {error}");
+                }
+            }
+        }
+    }
 }

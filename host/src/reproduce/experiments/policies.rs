@@ -12,6 +12,8 @@ use crate::reproduce::{Report, Results, Settings, result};
 use crate::{grid_view, output};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use std::fmt;
+use std::str::FromStr;
 use tinyrl::env::{EnvId, GridWorld};
 use tinyrl::model::{
     DeterministicPolicy, TabularModel, Tolerance, evaluate_policy, reaches_terminal,
@@ -20,7 +22,37 @@ use tinyrl::model::{
 pub(crate) struct Policies;
 
 const ENVS: [EnvId; 3] = [EnvId::Gridworld, EnvId::CatMonsters, EnvId::CliffWalking];
-const PRESETS: [(Preset, &str); 2] = [(Preset::Study, "study"), (Preset::Best, "best")];
+const PRESETS: [Preset; 2] = [Preset::Study, Preset::Best];
+
+/// The key of one unit: `ENV/mcts-PRESET`, a grid world and a preset.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct PolicyKey {
+    env: EnvId,
+    preset: Preset,
+}
+
+impl fmt::Display for PolicyKey {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/mcts-{}", self.env, self.preset.name())
+    }
+}
+
+impl FromStr for PolicyKey {
+    type Err = anyhow::Error;
+
+    fn from_str(key: &str) -> anyhow::Result<PolicyKey> {
+        let [env, preset] = super::words(key, "ENV/mcts-PRESET")?;
+        let env = super::env_word(env)?;
+        anyhow::ensure!(env.grid().is_some(), "'{key}' names no grid world");
+        let preset = preset
+            .strip_prefix("mcts-")
+            .ok_or_else(|| anyhow::anyhow!("'{key}' is not of the shape ENV/mcts-PRESET"))?;
+        Ok(PolicyKey {
+            env,
+            preset: Preset::from_name(preset)?,
+        })
+    }
+}
 
 fn search(settings: &Settings, preset: Preset) -> SearchArgs {
     SearchArgs {
@@ -68,24 +100,15 @@ impl Experiment for Policies {
 
     fn units(&self, _: &Settings) -> Vec<String> {
         ENVS.iter()
-            .flat_map(|env| PRESETS.map(|(_, p)| format!("{env}/mcts-{p}")))
+            .flat_map(|&env| PRESETS.map(|preset| PolicyKey { env, preset }.to_string()))
             .collect()
     }
 
     fn compute(&self, settings: &Settings, key: &str) -> anyhow::Result<Value> {
-        let (env, preset) = key
-            .split_once("/mcts-")
-            .ok_or_else(|| anyhow::anyhow!("malformed key {key}"))?;
-        let env =
-            EnvId::from_name(env).ok_or_else(|| anyhow::anyhow!("unknown environment {env}"))?;
+        let PolicyKey { env, preset } = key.parse()?;
         let world = env
             .grid()
             .ok_or_else(|| anyhow::anyhow!("{env} is not a grid world"))?;
-        let preset = PRESETS
-            .iter()
-            .find(|(_, p)| *p == preset)
-            .map(|(p, _)| *p)
-            .unwrap_or(Preset::Study);
         let plan = search(settings, preset).resolve(env)?;
         let found = find_policy(world, &plan, plan.seed, false)?;
         Ok(serde_json::to_value(Record {
@@ -97,10 +120,10 @@ impl Experiment for Policies {
     }
 
     fn check(&self, _: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
-        let world = key
-            .split_once("/mcts-")
-            .and_then(|(env, _)| EnvId::from_name(env)?.grid())
-            .ok_or_else(|| anyhow::anyhow!("'{key}' names no grid world"))?;
+        let PolicyKey { env, .. } = key.parse()?;
+        let world = env
+            .grid()
+            .ok_or_else(|| anyhow::anyhow!("{env} is not a grid world"))?;
         let record = Record::deserialize(value)?;
         anyhow::ensure!(
             record.actions.len() == world.num_states(),
@@ -128,14 +151,15 @@ impl Experiment for Policies {
         for env in ENVS {
             let Some(world) = env.grid() else { continue };
             let mut judged = Vec::new();
-            for (_, p) in PRESETS {
-                let Some(r) = result(results, self.name(), &format!("{env}/mcts-{p}")) else {
+            for preset in PRESETS {
+                let key = PolicyKey { env, preset }.to_string();
+                let Some(r) = result(results, self.name(), &key) else {
                     continue;
                 };
                 // Checked against its record type when the journal was read.
                 let r = Record::deserialize(r)?;
                 judged.push(Judged {
-                    title: format!("MCTS ({p}, budget {})", r.budget),
+                    title: format!("MCTS ({}, budget {})", preset.name(), r.budget),
                     gamma: r.gamma,
                     actions: r.actions,
                     v_start: r.v_start,
