@@ -223,7 +223,7 @@ impl<'a> PolicyPanel<'a> {
     }
 }
 
-/// `text` safe inside SVG or HTML text and attribute values.
+/// `text` safe inside SVG text and attribute values (the report page escapes with maud).
 pub(crate) fn escape(text: &str) -> String {
     text.replace('&', "&amp;")
         .replace('<', "&lt;")

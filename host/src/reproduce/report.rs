@@ -2,8 +2,7 @@
 //! it written beside it, rendered at the end as one self-contained HTML page.
 
 use crate::output;
-use crate::plot::escape;
-use std::fmt::Write as _;
+use maud::{DOCTYPE, Markup, PreEscaped, html};
 use std::path::{Path, PathBuf};
 
 enum Item {
@@ -38,19 +37,13 @@ pub(crate) struct Report {
     tables: usize,
 }
 
-/// Escaped prose in which `backticked` spans (command lines) are set as code.
-fn prose(text: &str) -> String {
-    escape(text)
-        .split('`')
-        .enumerate()
-        .map(|(i, part)| {
-            if i % 2 == 1 {
-                format!("<code>{part}</code>")
-            } else {
-                part.to_string()
-            }
-        })
-        .collect()
+/// Prose in which `backticked` spans (command lines) are set as code.
+fn prose(text: &str) -> Markup {
+    html! {
+        @for (i, part) in text.split('`').enumerate() {
+            @if i % 2 == 1 { code { (part) } } @else { (part) }
+        }
+    }
 }
 
 impl Report {
@@ -140,97 +133,96 @@ impl Report {
         Ok(number)
     }
 
-    /// Writes `index.html`: one page, no external scripts, fonts or styles.
+    /// Writes `index.html`: one page, no external scripts, fonts or styles. The page is built
+    /// with maud, which checks the markup at compile time and escapes every value it inserts;
+    /// the `"\n"` literals keep one element a line, so the page reads as source too.
     pub(crate) fn write(&self) -> anyhow::Result<PathBuf> {
-        let mut html = String::new();
-        let _ = write!(
-            html,
-            "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>{}</style>\n</head>\n<body>\n<h1>{}</h1>\n<p class=\"subtitle\">{}</p>\n",
-            escape(&self.title),
-            STYLE,
-            escape(&self.title),
-            escape(&self.subtitle)
-        );
-        html.push_str("<nav><ol>\n");
-        for (i, section) in self.sections.iter().enumerate() {
-            let _ = writeln!(
-                html,
-                "<li><a href=\"#s{}\">{}</a></li>",
-                i + 1,
-                escape(&section.title)
-            );
-        }
-        html.push_str("</ol></nav>\n");
-        for (i, section) in self.sections.iter().enumerate() {
-            let _ = writeln!(
-                html,
-                "<section id=\"s{}\">\n<h2>{}. {}</h2>",
-                i + 1,
-                i + 1,
-                escape(&section.title)
-            );
-            for item in &section.items {
-                render_item(&mut html, item);
+        let page = html! {
+            (DOCTYPE) "\n"
+            html lang="en" {
+                "\n"
+                head {
+                    "\n" meta charset="utf-8"; "\n"
+                    title { (self.title) } "\n"
+                    style { (PreEscaped(STYLE)) } "\n"
+                }
+                "\n"
+                body {
+                    "\n" h1 { (self.title) } "\n"
+                    p.subtitle { (self.subtitle) } "\n"
+                    nav { ol {
+                        "\n"
+                        @for (i, section) in self.sections.iter().enumerate() {
+                            li { a href={ "#s" (i + 1) } { (section.title) } } "\n"
+                        }
+                    } } "\n"
+                    @for (i, section) in self.sections.iter().enumerate() {
+                        section id={ "s" (i + 1) } {
+                            "\n" h2 { (i + 1) ". " (section.title) } "\n"
+                            @for item in &section.items { (render_item(item)) }
+                        } "\n"
+                    }
+                }
+                "\n"
             }
-            html.push_str("</section>\n");
-        }
-        html.push_str("</body>\n</html>\n");
+            "\n"
+        };
         let path = self.out.join("index.html");
-        output::write_atomic(&path, html.as_bytes())?;
+        output::write_atomic(&path, page.into_string().as_bytes())?;
         Ok(path)
     }
 }
 
-fn data_links(data: &[String]) -> String {
-    data.iter()
-        .map(|d| format!("<a href=\"{0}\">{0}</a>", escape(d)))
-        .collect::<Vec<_>>()
-        .join(", ")
+/// Links to the data files of a figure or table, comma-separated.
+fn data_links(data: &[String]) -> Markup {
+    html! {
+        @for (i, d) in data.iter().enumerate() {
+            @if i > 0 { ", " }
+            a href=(d) { (d) }
+        }
+    }
 }
 
-fn render_item(html: &mut String, item: &Item) {
+fn render_item(item: &Item) -> Markup {
     match item {
-        Item::Text(text) => {
-            let _ = writeln!(html, "<p>{}</p>", prose(text));
-        }
+        Item::Text(text) => html! { p { (prose(text)) } "\n" },
         Item::Figure {
             number,
             file,
             caption,
             data,
-        } => {
-            let _ = writeln!(
-                html,
-                "<figure id=\"fig{number}\">\n<img src=\"{}\" alt=\"Figure {number}\">\n<figcaption><b>Figure {number}.</b> {} <span class=\"data\">Data: {}</span></figcaption>\n</figure>",
-                escape(file),
-                prose(caption),
-                data_links(data)
-            );
-        }
+        } => html! {
+            figure id={ "fig" (number) } {
+                "\n" img src=(file) alt={ "Figure " (number) }; "\n"
+                figcaption {
+                    b { "Figure " (number) "." } " " (prose(caption)) " "
+                    span.data { "Data: " (data_links(data)) }
+                }
+                "\n"
+            }
+            "\n"
+        },
         Item::Table {
             number,
             caption,
             header,
             rows,
             data,
-        } => {
-            let _ = writeln!(
-                html,
-                "<table id=\"tab{number}\">\n<caption><b>Table {number}.</b> {} <span class=\"data\">Data: {}</span></caption>",
-                prose(caption),
-                data_links(std::slice::from_ref(data))
-            );
-            let cells = |row: &[String], tag: &str| {
-                row.iter()
-                    .map(|c| format!("<{tag}>{}</{tag}>", escape(c)))
-                    .collect::<String>()
-            };
-            let _ = writeln!(html, "<tr>{}</tr>", cells(header, "th"));
-            for row in rows {
-                let _ = writeln!(html, "<tr>{}</tr>", cells(row, "td"));
+        } => html! {
+            table id={ "tab" (number) } {
+                "\n"
+                caption {
+                    b { "Table " (number) "." } " " (prose(caption)) " "
+                    span.data { "Data: " (data_links(std::slice::from_ref(data))) }
+                }
+                "\n"
+                tr { @for h in header { th { (h) } } } "\n"
+                @for row in rows {
+                    tr { @for c in row { td { (c) } } } "\n"
+                }
             }
-            html.push_str("</table>\n");
-        }
+            "\n"
+        },
     }
 }
 
