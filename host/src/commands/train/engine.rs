@@ -245,3 +245,27 @@ pub(crate) fn train(settings: &Settings, runs: u32) -> anyhow::Result<TrainOutco
         reference,
     })
 }
+
+impl TrainOutcome {
+    /// The judgements of the grid runs (none on Acrobot), shared by the summary and the text.
+    pub(super) fn grid_runs(&self) -> impl Iterator<Item = &GridJudgement> {
+        self.runs.iter().filter_map(|r| match &r.judgement {
+            Judgement::Grid(g) => Some(g),
+            Judgement::Acrobot(_) => None,
+        })
+    }
+
+    /// The judgements of the Acrobot runs (none on a grid).
+    pub(super) fn acrobot_runs(&self) -> impl Iterator<Item = &AcrobotJudgement> {
+        self.runs.iter().filter_map(|r| match &r.judgement {
+            Judgement::Acrobot(a) => Some(a),
+            Judgement::Grid(_) => None,
+        })
+    }
+
+    /// V*(start) at the training γ (grids).
+    pub(crate) fn v_star_start(&self) -> Option<f64> {
+        let world = self.settings.env.grid()?;
+        Some(self.reference.as_ref()?.values[world.start_index()])
+    }
+}

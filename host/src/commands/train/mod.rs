@@ -10,10 +10,11 @@
 mod engine;
 mod report;
 mod settings;
+mod summary;
 
 pub(crate) use engine::{GridJudgement, Judgement, RunOutcome, TrainOutcome, run_one, train};
-pub(crate) use report::Medians;
 pub(crate) use settings::{Settings, uniform_starts};
+pub(crate) use summary::Medians;
 
 use crate::{args, output};
 use clap::ValueEnum;

@@ -1,43 +1,21 @@
-//! What `tinyrl train` prints and writes: the JSON summary, the text report, the CSV of
-//! every episode and the SVG figures.
+//! What `tinyrl train` prints and writes for people: the text report, the CSV of every
+//! episode and the SVG figures (the JSON summary is in `summary`).
 
 use super::engine::RunOutcome;
-use super::engine::{AcrobotJudgement, GridJudgement, Judgement, TrainOutcome};
-use super::settings::SettingsRecord;
+use super::engine::{GridJudgement, TrainOutcome};
 use super::{Algo, BUFFER, CURVE_POINTS};
 use crate::commands::solve::Solution;
 use crate::plot::{Band, BandChart, PolicyPanel};
 use crate::stats::median;
 use crate::{grid_view, output, plot};
-use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use tinyrl::actor_critic::TRACE_CAPACITY;
-use tinyrl::env::{Action, GridWorld};
-use tinyrl::model::{ActionSet, TabularModel};
+use tinyrl::env::GridWorld;
+use tinyrl::model::ActionSet;
 use tinyrl::policy::EpisodeStats;
 
 impl TrainOutcome {
-    fn grid_runs(&self) -> impl Iterator<Item = &GridJudgement> {
-        self.runs.iter().filter_map(|r| match &r.judgement {
-            Judgement::Grid(g) => Some(g),
-            Judgement::Acrobot(_) => None,
-        })
-    }
-
-    fn acrobot_runs(&self) -> impl Iterator<Item = &AcrobotJudgement> {
-        self.runs.iter().filter_map(|r| match &r.judgement {
-            Judgement::Acrobot(a) => Some(a),
-            Judgement::Grid(_) => None,
-        })
-    }
-
-    /// V*(start) at the training γ (grids).
-    pub(crate) fn v_star_start(&self) -> Option<f64> {
-        let world = self.settings.env.grid()?;
-        Some(self.reference.as_ref()?.values[world.start_index()])
-    }
-
     /// The run whose greedy start value is the median (the upper one for an even count).
     fn median_run(&self) -> Option<(usize, &GridJudgement)> {
         let mut runs: Vec<(usize, &GridJudgement)> = self.grid_runs().enumerate().collect();
@@ -47,133 +25,6 @@ impl TrainOutcome {
         });
         runs.get(runs.len() / 2).copied()
     }
-
-    /// The JSON summary: env, algo, settings, V*(start) (grids), one entry per run, and the
-    /// medians of the per-run figures.
-    pub(crate) fn summary(&self) -> Summary {
-        let s = &self.settings;
-        let runs = self
-            .runs
-            .iter()
-            .map(|r| RunSummary {
-                run: r.run,
-                seed: s.seed,
-                judged: match (&r.judgement, s.env.grid()) {
-                    (Judgement::Grid(g), Some(world)) => {
-                        let name = |i: usize| Action::from_index(i).map(Action::name);
-                        Some(Judged::Grid {
-                            policy: grid_view::json_rows(world, |i| g.greedy[i].and_then(name)),
-                            v_greedy_start: g.v_greedy_start,
-                            v_stochastic_start: g.v_stochastic_start,
-                            optimal_actions: g.optimal,
-                            states: g.states,
-                            greedy_ends_everywhere: g.ends_everywhere,
-                        })
-                    }
-                    (Judgement::Acrobot(a), _) => Some(Judged::Acrobot {
-                        eval_mean_return_stochastic: a.stochastic,
-                        eval_mean_return_greedy: a.greedy,
-                    }),
-                    (Judgement::Grid(_), None) => None,
-                },
-                overflow: r.overflow(),
-            })
-            .collect();
-        let (reference, medians) = if s.env.grid().is_some() {
-            let grid = || self.grid_runs();
-            let reference = GridReference {
-                v_star_start: self.v_star_start(),
-                runs_greedy_ends_everywhere: grid().filter(|g| g.ends_everywhere).count(),
-            };
-            let medians = Medians::Grid {
-                v_greedy_start: median(grid().map(|g| g.v_greedy_start)),
-                v_stochastic_start: median(grid().map(|g| g.v_stochastic_start)),
-                optimal_actions: median(grid().map(|g| Some(g.optimal as f64))),
-            };
-            (Some(reference), medians)
-        } else {
-            let acro = || self.acrobot_runs();
-            let medians = Medians::Acrobot {
-                eval_mean_return_stochastic: median(acro().map(|a| Some(a.stochastic))),
-                eval_mean_return_greedy: median(acro().map(|a| Some(a.greedy))),
-            };
-            (None, medians)
-        };
-        Summary {
-            env: s.env.name(),
-            algo: s.algo.name(),
-            settings: s.record(self.runs.len()),
-            reference,
-            runs,
-            medians,
-        }
-    }
-}
-
-/// The JSON summary of `tinyrl train`: env, algo, settings, V*(start) (grids), one entry per
-/// run, and the medians of the per-run figures.
-#[derive(Debug, Serialize)]
-pub(crate) struct Summary {
-    env: &'static str,
-    algo: &'static str,
-    settings: SettingsRecord,
-    #[serde(flatten)]
-    reference: Option<GridReference>,
-    runs: Vec<RunSummary>,
-    pub(crate) medians: Medians,
-}
-
-/// What the grid runs are judged against.
-#[derive(Debug, Serialize)]
-struct GridReference {
-    v_star_start: Option<f64>,
-    runs_greedy_ends_everywhere: usize,
-}
-
-/// One run in the summary.
-#[derive(Debug, Serialize)]
-struct RunSummary {
-    run: u32,
-    seed: u64,
-    #[serde(flatten)]
-    judged: Option<Judged>,
-    overflow: u64,
-}
-
-/// How one run's final policy does.
-#[derive(Debug, Serialize)]
-#[serde(untagged)]
-enum Judged {
-    Grid {
-        policy: Vec<Vec<Option<&'static str>>>,
-        v_greedy_start: Option<f64>,
-        v_stochastic_start: Option<f64>,
-        optimal_actions: usize,
-        states: usize,
-        greedy_ends_everywhere: bool,
-    },
-    Acrobot {
-        eval_mean_return_stochastic: f64,
-        eval_mean_return_greedy: f64,
-    },
-}
-
-/// The medians over runs of the per-run figures.
-#[derive(Debug, Serialize)]
-#[serde(untagged)]
-pub(crate) enum Medians {
-    /// Exact start values of the greedy and the stochastic policy, and states where the greedy
-    /// action is optimal.
-    Grid {
-        v_greedy_start: Option<f64>,
-        v_stochastic_start: Option<f64>,
-        optimal_actions: Option<f64>,
-    },
-    /// Mean evaluation returns of the stochastic and the greedy policy.
-    Acrobot {
-        eval_mean_return_stochastic: Option<f64>,
-        eval_mean_return_greedy: Option<f64>,
-    },
 }
 
 /// Formats an exact value, or says it did not converge.
