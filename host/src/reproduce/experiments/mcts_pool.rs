@@ -127,15 +127,9 @@ fn mode_name(mode: WhenFullArg) -> &'static str {
 
 impl fmt::Display for PoolKey {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let PoolKey {
-            env,
-            preset,
-            mode,
-            pool,
-            chunk,
-        } = *self;
-        let (preset, mode) = (preset.name(), mode_name(mode));
-        write!(f, "{env}/{preset}/{mode}/p{pool}/chunk-{chunk}")
+        let k = self;
+        let (preset, mode) = (k.preset.name(), mode_name(k.mode));
+        write!(f, "{}/{preset}/{mode}/p{}/chunk-{}", k.env, k.pool, k.chunk)
     }
 }
 

@@ -87,14 +87,13 @@ struct SweepKey {
 
 impl fmt::Display for SweepKey {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let SweepKey {
-            env,
-            vary,
-            preset,
-            index,
-            run,
-        } = *self;
-        write!(f, "{env}/{vary}/{}/v{index}/run-{run}", preset.name())
+        let k = self;
+        let preset = k.preset.name();
+        write!(
+            f,
+            "{}/{}/{preset}/v{}/run-{}",
+            k.env, k.vary, k.index, k.run
+        )
     }
 }
 
