@@ -295,3 +295,37 @@ fn compute(settings: &Settings, journal: &Journal, todo: &[&Unit<'_>]) -> anyhow
     }
     result
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A journal file that does not parse as its unit's record is left out of the results.
+    #[test]
+    fn a_bad_record_in_the_journal_is_not_a_result() {
+        let dir = std::env::temp_dir().join(format!("tinyrl-journal-{}", std::process::id()));
+        let settings = Settings {
+            quick: true,
+            seed: 0,
+        };
+        let experiments = experiments::all();
+        let plan: Vec<Unit<'_>> = experiments
+            .iter()
+            .map(|e| Unit {
+                experiment: e.as_ref(),
+                key: format!("{}/{}", e.name(), e.units(&settings)[0]),
+            })
+            .collect();
+        let journal = Journal::at(&dir);
+        let bogus: Value = serde_json::from_str(r#"{"return": [1.0], "bogus": 1}"#).unwrap();
+        for unit in &plan {
+            journal.record(&unit.key, &bogus).unwrap();
+        }
+        assert_eq!(
+            journal.finished(plan.iter().map(|u| u.key.as_str())).len(),
+            plan.len()
+        );
+        assert!(checked(&settings, &journal, &plan).is_empty());
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}

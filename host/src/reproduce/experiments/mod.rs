@@ -126,4 +126,44 @@ mod tests {
             }
         }
     }
+
+    /// The two records the issue tried, an unknown field alone and one beside a real field,
+    /// are refused by every unit, so they are computed again and never rendered.
+    #[test]
+    fn records_with_unknown_fields_are_refused() {
+        let settings = Settings {
+            quick: true,
+            seed: 0,
+        };
+        let bogus: Value = serde_json::from_str(r#"{"bogus": 1}"#).unwrap();
+        let beside: Value = serde_json::from_str(r#"{"return": [1.0], "bogus": 1}"#).unwrap();
+        for experiment in all() {
+            for key in experiment.units(&settings) {
+                for value in [&bogus, &beside] {
+                    assert!(
+                        experiment.check(&settings, &key, value).is_err(),
+                        "{key}: {value}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// A record each unit computed passes its check, and fails it with one field more.
+    #[test]
+    fn computed_records_pass_and_an_extra_field_fails() {
+        let settings = Settings {
+            quick: true,
+            seed: 0,
+        };
+        for experiment in all() {
+            let key = experiment.units(&settings)[0].clone();
+            let value = experiment.compute(&settings, &key).unwrap();
+            experiment.check(&settings, &key, &value).unwrap();
+            let text = serde_json::to_string(&value).unwrap();
+            let extra = text.replacen('{', r#"{"bogus":1,"#, 1);
+            let extra: Value = serde_json::from_str(&extra).unwrap();
+            assert!(experiment.check(&settings, &key, &extra).is_err(), "{key}");
+        }
+    }
 }
