@@ -32,8 +32,8 @@ use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::{Active, Features, MAX_ACTIVE};
 use crate::policy::{
     ActionValues, EpisodeStats, HALVE_EVERY_250, HALVE_EVERY_400, LearnError, Learner, Linear,
-    LinearValue, MAX_ACTIONS, Schedule, SoftmaxPolicy, check_common, finite_scale, learning_gamma,
-    linear_pair, nudge, policy_loss,
+    LinearValue, MAX_ACTIONS, Rates, Schedule, SoftmaxPolicy, check_common, finite_scale,
+    learning_gamma, linear_pair, nudge, policy_loss, saturate,
 };
 use rand_core::RngCore;
 
@@ -118,6 +118,19 @@ impl ActorCriticConfig {
             self.schedule,
         )?;
         self.entropy_schedule.check()
+    }
+
+    fn rates(&self, episode: u32) -> Rates {
+        let steps = (self.alpha_policy, self.alpha_value);
+        let (schedule, entropy_schedule) = (self.schedule, self.entropy_schedule);
+        Rates::at(
+            self.gamma,
+            steps,
+            schedule,
+            self.entropy,
+            entropy_schedule,
+            episode,
+        )
     }
 }
 
@@ -209,6 +222,19 @@ impl ActorCriticLambdaConfig {
         }
         Ok(())
     }
+
+    fn rates(&self, episode: u32) -> Rates {
+        let steps = (self.alpha_policy, self.alpha_value);
+        let (schedule, entropy_schedule) = (self.schedule, self.entropy_schedule);
+        Rates::at(
+            self.gamma,
+            steps,
+            schedule,
+            self.entropy,
+            entropy_schedule,
+            episode,
+        )
+    }
 }
 
 /// What the online learners share with the episode loop.
@@ -225,10 +251,10 @@ trait Online<S> {
         x: &Active,
         p: &ActionValues,
         action: usize,
-        reward: f64,
+        reward: f32,
         x_next: &Active,
         ending: Ending,
-    ) -> (f64, f64, u32);
+    ) -> (f32, f32, u32);
     fn end_episode(&mut self);
     /// Makes the weights exact (an episode stopped by an error).
     fn flush(&mut self) {}
@@ -264,11 +290,11 @@ where
             Ending::Continues
         };
         let (policy_loss, value_loss, evicted) =
-            learner.learn(&x, &p, action, step.reward, &x_next, ending);
+            learner.learn(&x, &p, action, saturate(step.reward), &x_next, ending);
         stats.total_reward += step.reward;
         stats.length += 1;
-        stats.policy_loss += policy_loss;
-        stats.value_loss += value_loss;
+        stats.policy_loss += f64::from(policy_loss);
+        stats.value_loss += f64::from(value_loss);
         stats.overflow = stats.overflow.saturating_add(evicted);
         stats.truncated = step.truncated;
         x = x_next;
@@ -305,12 +331,10 @@ pub struct ActorCritic<'w, F> {
     policy: SoftmaxPolicy<&'w mut [f32]>,
     value: LinearValue<&'w mut [f32]>,
     episodes: u32,
-    /// γ^t within the episode.
-    discount: f64,
-    /// The schedule's multiplier for the current episode.
-    multiplier: f64,
-    /// β for the current episode (the entropy schedule applied).
-    entropy: f64,
+    /// I = γ^t within the episode.
+    discount: f32,
+    /// The step sizes and β of the current episode.
+    rates: Rates,
 }
 
 impl<'w, F> ActorCritic<'w, F> {
@@ -339,16 +363,14 @@ impl<'w, F> ActorCritic<'w, F> {
             value,
             episodes: 0,
             discount: 1.0,
-            multiplier: config.schedule.multiplier(0),
-            entropy: config.entropy * config.entropy_schedule.multiplier(0),
+            rates: config.rates(0),
         })
     }
 
     /// Starts an episode: I ← 1, and the step sizes of the schedule for this episode.
     pub fn begin_episode(&mut self) {
         self.discount = 1.0;
-        self.multiplier = self.config.schedule.multiplier(self.episodes);
-        self.entropy = self.config.entropy * self.config.entropy_schedule.multiplier(self.episodes);
+        self.rates = self.config.rates(self.episodes);
     }
 
     /// One update from the transition `state`, `action`, `reward`, `next`, and returns its
@@ -368,8 +390,8 @@ impl<'w, F> ActorCritic<'w, F> {
         let p = self.policy.probabilities(&x);
         let x_next = self.features.active(next);
         let (policy_loss, value_loss, _) =
-            Online::<S>::learn(self, &x, &p, action, reward, &x_next, ending);
-        (policy_loss, value_loss)
+            Online::<S>::learn(self, &x, &p, action, saturate(reward), &x_next, ending);
+        (f64::from(policy_loss), f64::from(value_loss))
     }
 }
 
@@ -397,25 +419,26 @@ impl<S, F: Features<S>> Online<S> for ActorCritic<'_, F> {
         x: &Active,
         p: &ActionValues,
         action: usize,
-        reward: f64,
+        reward: f32,
         x_next: &Active,
         ending: Ending,
-    ) -> (f64, f64, u32) {
-        let gamma = self.config.gamma;
+    ) -> (f32, f32, u32) {
+        let Rates { gamma, .. } = self.rates;
         let future = match ending {
             Ending::Terminated => 0.0,
             Ending::Continues | Ending::Truncated => self.value.value(x_next),
         };
-        let delta = reward + gamma * future - self.value.value(x);
+        // Finite even where f32 overflows (v(S′) of saturated weights), so no ∞·0 follows.
+        let delta = finite_scale(reward + gamma * future - self.value.value(x));
         if !x.is_empty() {
-            let n = x.len() as f64;
-            let alpha_w = self.config.alpha_value * self.multiplier / n;
-            let alpha_theta = self.config.alpha_policy * self.multiplier / n;
+            let n = x.len() as f32;
+            let alpha_w = self.rates.alpha_value / n;
+            let alpha_theta = self.rates.alpha_policy / n;
             self.value.step(x, alpha_w * delta);
             self.policy
                 .step(x, action, p, alpha_theta * self.discount * delta);
-            if self.entropy > 0.0 {
-                let scale = alpha_theta * self.discount * self.entropy;
+            if self.rates.entropy > 0.0 {
+                let scale = alpha_theta * self.discount * self.rates.entropy;
                 self.policy.entropy_step(x, p, scale);
             }
         }
@@ -478,10 +501,13 @@ impl TraceEntry {
     }
 }
 
-/// The scale below which [`Traces`] folds its global decay back into the entries (2⁻²⁰: every
-/// ⌈20·ln 2 / −ln γλ⌉ steps, 62 at γλ = 0.8). Entries are at most 2²⁰·(1 + trace) in storage,
-/// far inside `f32`'s range, and keep `f32`'s relative precision.
-const MIN_SCALE: f64 = 1.0 / 1_048_576.0;
+/// The scale below which [`Traces`] folds its global decay back into the entries (2⁻⁶: every
+/// ⌈6·ln 2 / −ln γλ⌉ steps, 19 at γλ = 0.8). It is small for the sake of `f32`: an entry owes
+/// α·ẑ·(A − A₀) with ẑ up to 1/s, and A − A₀ is a difference of sums of up to that many terms,
+/// so its rounding error is about 1/s times `f32`'s epsilon relative to the update. At 2⁻⁶
+/// that is a few 10⁻⁶; at 2⁻²⁰ (fine in `f64`) it was a tenth and missed the dense traces by
+/// 1.6 %.
+const MIN_SCALE: f32 = 1.0 / 64.0;
 
 /// No entry in a slot of [`Traces`]' index.
 const EMPTY: u32 = u32::MAX;
@@ -492,28 +518,27 @@ const EMPTY: u32 = u32::MAX;
 /// A step must not cost a pass over the list, so the list stores three things lazily:
 ///
 /// - **decay**: the traces are z = s·ẑ with one global scale s; z ← γλ·z is s ← γλ·s, and a
-///   gradient g is added as ẑ ← ẑ + g/s. When s falls below 2⁻²⁰ it is folded into the
+///   gradient g is added as ẑ ← ẑ + g/s. When s falls below 2⁻⁶ it is folded into the
 ///   entries (s ← 1), and entries below the threshold are dropped then (so they may linger a
-///   few dozen steps past the threshold, which only makes the traces more exact);
+///   few steps past the threshold, until the next fold, which only makes the traces more exact);
 /// - **weight updates**: w ← w + α·δ·z for every entry is a running sum A ← A + δ·s/n;
 ///   an entry's weights owe α·ẑ·(A − A₀) since its mark A₀, and are paid when its feature is
 ///   active (before ẑ changes), at the fold, and at the end of the episode;
 /// - **lookup**: an open-addressing index of `N` slots (linear probing) finds a feature's entry in
 ///   O(1); the list is kept at most ¾ full so probes stay short.
 ///
-/// These change only the rounding: the pending update is added once in `f64` instead of step by
-/// step in `f32`.
+/// These change only the rounding: the pending update is added once instead of step by step.
 #[derive(Clone, Debug)]
 pub struct Traces<const N: usize> {
     entries: heapless::Vec<TraceEntry, N>,
     /// A at each entry's last payment.
-    marks: [f64; N],
+    marks: [f32; N],
     /// Slot → position in `entries`, or [`EMPTY`].
     index: [u32; N],
     /// The global decay s.
-    scale: f64,
-    /// The running sum A of δ·s/n (times the schedule's multiplier).
-    total: f64,
+    scale: f32,
+    /// The running sum A of δ·s/n.
+    total: f32,
 }
 
 impl<const N: usize> Default for Traces<N> {
@@ -540,7 +565,7 @@ impl<const N: usize> Traces<N> {
     }
 
     /// The global scale s: an entry's trace is s times its stored value.
-    pub fn scale(&self) -> f64 {
+    pub fn scale(&self) -> f32 {
         self.scale
     }
 
@@ -630,11 +655,11 @@ impl<const N: usize> Traces<N> {
         }
         let f = e.feature as usize;
         if let Some(w) = weights.w.get_mut(f) {
-            nudge(w, weights.alpha_w * owed * f64::from(e.critic));
+            nudge(w, weights.alpha_w * owed * e.critic);
         }
         for (b, &z) in e.actor.iter().enumerate().take(weights.actions) {
             if let Some(theta) = weights.theta.get_mut(b * weights.features + f) {
-                nudge(theta, weights.alpha_theta * owed * f64::from(z));
+                nudge(theta, weights.alpha_theta * owed * z);
             }
         }
     }
@@ -650,7 +675,7 @@ impl<const N: usize> Traces<N> {
     /// (ẑ·(A − A₀) is unchanged with ẑ ← s·ẑ, A₀ ← (A₀ − A)/s), and pays and drops the entries
     /// below `threshold`.
     fn fold(&mut self, mut weights: Weights<'_>, threshold: f32) {
-        let scale = self.scale as f32;
+        let scale = self.scale;
         let mut at = 0;
         while at < self.entries.len() {
             let m = self.entries[at].magnitude() * scale;
@@ -715,8 +740,8 @@ struct Weights<'a> {
     theta: &'a mut [f32],
     features: usize,
     actions: usize,
-    alpha_w: f64,
-    alpha_theta: f64,
+    alpha_w: f32,
+    alpha_theta: f32,
 }
 
 impl Weights<'_> {
@@ -762,12 +787,14 @@ pub struct ActorCriticLambda<'w, F, const N: usize> {
     /// The entries of the current state's features (from [`Online::prepare`]).
     slots: [Option<u32>; MAX_ACTIVE],
     episodes: u32,
-    /// γ^t within the episode.
-    discount: f64,
-    /// The schedule's multiplier for the current episode.
-    multiplier: f64,
-    /// β for the current episode (the entropy schedule applied).
-    entropy: f64,
+    /// I = γ^t within the episode.
+    discount: f32,
+    /// The step sizes and β of the current episode.
+    rates: Rates,
+    /// γλ, the traces' decay per step.
+    decay: f32,
+    /// The trace threshold.
+    threshold: f32,
 }
 
 impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
@@ -798,8 +825,9 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
             slots: [None; MAX_ACTIVE],
             episodes: 0,
             discount: 1.0,
-            multiplier: config.schedule.multiplier(0),
-            entropy: config.entropy * config.entropy_schedule.multiplier(0),
+            rates: config.rates(0),
+            decay: (config.gamma * config.lambda) as f32,
+            threshold: config.trace_threshold as f32,
         })
     }
 
@@ -809,8 +837,7 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
         self.flush();
         self.discount = 1.0;
         self.traces.clear();
-        self.multiplier = self.config.schedule.multiplier(self.episodes);
-        self.entropy = self.config.entropy * self.config.entropy_schedule.multiplier(self.episodes);
+        self.rates = self.config.rates(self.episodes);
     }
 
     /// The current traces.
@@ -837,9 +864,9 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
         let p = Online::<S>::prepare(self, &x);
         let x_next = self.features.active(next);
         let (policy_loss, value_loss, _) =
-            Online::<S>::learn(self, &x, &p, action, reward, &x_next, ending);
+            Online::<S>::learn(self, &x, &p, action, saturate(reward), &x_next, ending);
         self.flush();
-        (policy_loss, value_loss)
+        (f64::from(policy_loss), f64::from(value_loss))
     }
 
     /// The weights and step sizes the traces pay into.
@@ -851,8 +878,8 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
             theta: self.policy.weights_mut(),
             features,
             actions,
-            alpha_w: self.config.alpha_value,
-            alpha_theta: self.config.alpha_policy,
+            alpha_w: self.rates.alpha_value,
+            alpha_theta: self.rates.alpha_policy,
         };
         (&mut self.traces, weights)
     }
@@ -864,14 +891,14 @@ impl<'w, F, const N: usize> ActorCriticLambda<'w, F, N> {
     }
 
     /// v(x) including the updates the traces still owe.
-    fn pending_value(&self, x: &[u32]) -> f64 {
-        let alpha = self.config.alpha_value;
+    fn pending_value(&self, x: &[u32]) -> f32 {
+        let alpha = self.rates.alpha_value;
         let t = &self.traces;
         self.value.value(x)
             + x.iter()
                 .filter_map(|&i| t.find(i))
-                .map(|at| alpha * (t.total - t.marks[at]) * f64::from(t.entries[at].critic))
-                .sum::<f64>()
+                .map(|at| alpha * (t.total - t.marks[at]) * t.entries[at].critic)
+                .sum::<f32>()
     }
 }
 
@@ -910,22 +937,22 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
         x: &Active,
         p: &ActionValues,
         action: usize,
-        reward: f64,
+        reward: f32,
         x_next: &Active,
         ending: Ending,
-    ) -> (f64, f64, u32) {
-        let gamma = self.config.gamma;
+    ) -> (f32, f32, u32) {
+        let Rates { gamma, .. } = self.rates;
         let actions = self.policy.num_actions();
         let future = match ending {
             Ending::Terminated => 0.0,
             Ending::Continues | Ending::Truncated => self.pending_value(x_next),
         };
         // x's entries were paid in `prepare`: its weights are exact.
-        let delta = reward + gamma * future - self.value.value(x);
-        let n = x.len().max(1) as f64;
-        if self.entropy > 0.0 {
-            let scale =
-                self.config.alpha_policy * self.multiplier / n * self.discount * self.entropy;
+        // Finite even where f32 overflows (v(S′) of saturated weights), so no ∞·0 follows.
+        let delta = finite_scale(reward + gamma * future - self.value.value(x));
+        let n = x.len().max(1) as f32;
+        if self.rates.entropy > 0.0 {
+            let scale = self.rates.alpha_policy / n * self.discount * self.rates.entropy;
             self.policy.entropy_step(x, p, scale);
         }
 
@@ -936,12 +963,12 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
         let mut actor = [0.0f32; MAX_ACTIONS];
         for (b, z) in actor.iter_mut().enumerate().take(actions) {
             let indicator = if b == action { 1.0 } else { 0.0 };
-            *z = (self.discount * (indicator - p[b]) * inverse) as f32;
+            *z = self.discount * (indicator - p[b]) * inverse;
         }
         for slot in &self.slots[..x.len()] {
             match slot.and_then(|at| traces.entries.get_mut(at as usize)) {
                 Some(e) => {
-                    e.critic += inverse as f32;
+                    e.critic += inverse;
                     for (z, g) in e.actor.iter_mut().zip(&actor).take(actions) {
                         *z += g;
                     }
@@ -951,9 +978,9 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
         }
 
         // w ← w + α_w·δ·z_w, θ ← θ + α_θ·δ·z_θ (owed through A); then z ← γλ·z.
-        traces.total += finite_scale(self.multiplier / n * delta * traces.scale);
-        traces.scale *= gamma * self.config.lambda;
-        let threshold = self.config.trace_threshold as f32;
+        traces.total += finite_scale(delta / n * traces.scale);
+        traces.scale *= self.decay;
+        let threshold = self.threshold;
         if self.traces.scale < MIN_SCALE {
             let (traces, weights) = self.weights();
             traces.fold(weights, threshold);
@@ -1067,10 +1094,12 @@ mod tests {
                 let s = GRIDWORLD.index_of(episode.state()).unwrap();
                 let mut h = [0.0; MAX_ACTIONS];
                 for (b, slot) in h.iter_mut().enumerate().take(4) {
-                    *slot = f64::from(dense_theta[b * 23 + s] as f32);
+                    *slot = dense_theta[b * 23 + s] as f32;
                 }
-                let p = crate::policy::softmax(&h, 4);
-                let a = crate::rng::categorical(&mut r2, &p[..4]).unwrap();
+                // The learner's f32 softmax, so both draw the same actions.
+                let p32 = crate::policy::softmax(&h, 4);
+                let a = crate::rng::categorical(&mut r2, &p32[..4]).unwrap();
+                let p = p32.map(f64::from);
                 let step = episode.step(a, &mut r2).unwrap();
                 let next = GRIDWORLD.index_of(step.state).unwrap();
                 let future = if step.terminated { 0.0 } else { dense_w[next] };
@@ -1093,7 +1122,7 @@ mod tests {
         let (policy, value) = (lazy.policy(), lazy.value());
         let (theta, w) = (policy.weights(), value.weights());
         for (x, y) in theta.iter().zip(&dense_theta).chain(w.iter().zip(&dense_w)) {
-            assert!((f64::from(*x) - y).abs() < 1e-3, "{x} vs {y}");
+            assert!((f64::from(*x) - y).abs() < 1e-4, "{x} vs {y}");
         }
         assert!(w.iter().any(|&x| x != 0.0));
     }

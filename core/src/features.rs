@@ -15,6 +15,12 @@ use core::fmt;
 /// The most features one state may activate (and so the most tilings a [`TileCoder`] has).
 pub const MAX_ACTIVE: usize = 32;
 
+/// The most tiles per dimension a [`TileShape`] may have (2¹⁶). With at most [`MAX_ACTIVE`]
+/// tilings a dimension is then cut into at most 2²¹ steps, well inside the 2²⁴ that an `f32`
+/// coordinate resolves, and coding stays in `u32` arithmetic, which a Cortex-M3 or M4 does in
+/// hardware (64-bit division is a software routine there).
+pub const MAX_TILES: u32 = 1 << 16;
+
 /// The active feature indices of one state, in a fixed-capacity list. Indices may repeat (two
 /// tilings hashed to one entry); the learners then count that entry twice, as the gradient of a
 /// linear function with a feature value of 2 would.
@@ -94,7 +100,8 @@ pub struct TileShape {
     /// Number of offset tilings, 1 to [`MAX_ACTIVE`]: the number of active features per state.
     /// More tilings give finer resolution and smoother generalisation at the same tile width.
     pub tilings: u32,
-    /// Tiles per dimension in each tiling (the tile width is the range divided by this).
+    /// Tiles per dimension in each tiling (the tile width is the range divided by this), 1 to
+    /// [`MAX_TILES`].
     pub tiles: u32,
     /// Entries of the table the tiles are hashed into: the length of the feature vector.
     /// It must be at least `tilings` (so one state's tiles can all be distinct).
@@ -122,6 +129,8 @@ pub enum TileError {
     TooManyTilings(u32),
     /// There must be at least one tile per dimension.
     ZeroTiles,
+    /// At most [`MAX_TILES`] tiles per dimension.
+    TooManyTiles(u32),
     /// The table needs at least one entry per tiling.
     TableTooSmall {
         /// Entries asked for.
@@ -141,6 +150,7 @@ impl fmt::Display for TileError {
                 write!(f, "tilings {n} is not allowed: at most {MAX_ACTIVE}")
             }
             Self::ZeroTiles => f.write_str("tiles 0 is not allowed: it must be at least 1"),
+            Self::TooManyTiles(n) => write!(f, "tiles {n} is not allowed: at most {MAX_TILES}"),
             Self::TableTooSmall {
                 table_size,
                 tilings,
@@ -157,6 +167,11 @@ impl fmt::Display for TileError {
 }
 
 impl core::error::Error for TileError {}
+
+/// `span` rounded to `f32`.
+const fn to_f32(span: [f64; 2]) -> [f32; 2] {
+    [span[0] as f32, span[1] as f32]
+}
 
 /// A tile coder in the spirit of Sutton's `tiles3`: several tilings of the unit cube, each
 /// displaced by its own asymmetric offset (tiling `t` is shifted by `t·(1, 3, 5, 7, …)/tilings`
@@ -185,6 +200,8 @@ pub struct TileCoder {
     shape: TileShape,
     /// Half-widths of the ω1 and ω2 ranges the tiles span.
     velocity_span: [f64; 2],
+    /// The same, rounded to `f32` once, for [`Features::active`]'s scaling.
+    span_f32: [f32; 2],
 }
 
 impl TileCoder {
@@ -192,8 +209,8 @@ impl TileCoder {
     ///
     /// # Errors
     ///
-    /// [`TileError`] for zero or more than [`MAX_ACTIVE`] tilings, zero tiles, or a table
-    /// smaller than the number of tilings.
+    /// [`TileError`] for zero or more than [`MAX_ACTIVE`] tilings, zero or more than
+    /// [`MAX_TILES`] tiles, or a table smaller than the number of tilings.
     pub const fn new(shape: TileShape) -> Result<Self, TileError> {
         if shape.tilings == 0 {
             return Err(TileError::ZeroTilings);
@@ -204,6 +221,9 @@ impl TileCoder {
         if shape.tiles == 0 {
             return Err(TileError::ZeroTiles);
         }
+        if shape.tiles > MAX_TILES {
+            return Err(TileError::TooManyTiles(shape.tiles));
+        }
         if shape.table_size < shape.tilings {
             return Err(TileError::TableTooSmall {
                 table_size: shape.table_size,
@@ -213,6 +233,7 @@ impl TileCoder {
         Ok(Self {
             shape,
             velocity_span: CLIP_VELOCITY_SPAN,
+            span_f32: to_f32(CLIP_VELOCITY_SPAN),
         })
     }
 
@@ -228,6 +249,7 @@ impl TileCoder {
         Self {
             shape: TileShape::ACROBOT,
             velocity_span: NARROW_VELOCITY_SPAN,
+            span_f32: to_f32(NARROW_VELOCITY_SPAN),
         }
     }
 
@@ -250,6 +272,7 @@ impl TileCoder {
             Some(&v) => Err(TileError::VelocitySpan(v)),
             None => Ok(Self {
                 velocity_span: span,
+                span_f32: to_f32(span),
                 ..self
             }),
         }
@@ -268,35 +291,37 @@ impl TileCoder {
     /// The active tiles of point `unit`, each coordinate in units of its range (0 and 1 are the
     /// ends). A coordinate with `wrap[d]` is taken modulo 1; one without is clamped to [0, 1].
     /// NaN counts as 0 and infinities as the nearest end, so every input gives `tilings`
-    /// indices inside the table.
-    pub fn code<const D: usize>(&self, unit: [f64; D], wrap: [bool; D]) -> Active {
-        let tilings = i64::from(self.shape.tilings);
-        let tiles = i64::from(self.shape.tiles);
-        // Quantise once to 1/tilings of a tile: q ∈ [0, tiles·tilings].
-        let mut q = [0i64; D];
+    /// indices inside the table. The coordinates are `f32`, which resolves a tile of the
+    /// finest coding (1/32 of 1/32 of a range) about 16 000 times over.
+    pub fn code<const D: usize>(&self, unit: [f32; D], wrap: [bool; D]) -> Active {
+        let tilings = self.shape.tilings;
+        let tiles = self.shape.tiles;
+        // Quantise once to 1/tilings of a tile: q ∈ [0, tiles·tilings], at most 2²¹ (`new`).
+        let steps = tiles * tilings;
+        let mut q = [0u32; D];
         for d in 0..D {
             let mut u = unit[d];
             if !u.is_finite() {
-                u = if u == f64::INFINITY && !wrap[d] {
+                u = if u == f32::INFINITY && !wrap[d] {
                     1.0
                 } else {
                     0.0
                 };
             }
             u = if wrap[d] {
-                u - libm::floor(u)
+                u - libm::floorf(u)
             } else {
                 u.clamp(0.0, 1.0)
             };
             // u ∈ [0, 1] (a wrapped u can round up to 1.0; the wrap below folds it back).
-            let scaled = libm::floor(u * (tiles * tilings) as f64) as i64;
-            q[d] = scaled.clamp(0, tiles * tilings);
+            // u ≥ 0, so the cast (saturating) loses nothing.
+            q[d] = (libm::floorf(u * steps as f32) as u32).min(steps);
         }
         // Tiling t's coordinate in dimension d is c = ⌊(q + t·(2d + 1)) / tilings⌋ (mod tiles
         // when wrapped). It is kept as c and its remainder r and stepped from one tiling to the
         // next by adding 2d + 1 to r, so coding takes no division.
-        let mut c = [0i64; D];
-        let mut r = [0i64; D];
+        let mut c = [0u32; D];
+        let mut r = [0u32; D];
         for d in 0..D {
             c[d] = q[d] / tilings;
             r[d] = q[d] % tilings;
@@ -304,13 +329,23 @@ impl TileCoder {
                 c[d] -= tiles;
             }
         }
+        let size = u64::from(self.shape.table_size);
+        // A power-of-two table (the defaults) is indexed by a mask: the same index as `h % size`
+        // without a 64-bit division, which a Cortex-M does in software.
+        let index = |h: u64| {
+            if size.is_power_of_two() {
+                h & (size - 1)
+            } else {
+                h % size
+            }
+        };
         let mut active = Active::new();
         for t in 0..tilings {
-            let mut h = rng::splitmix64(t as u64);
+            let mut h = rng::splitmix64(u64::from(t));
             for d in 0..D {
-                h = rng::splitmix64(h ^ c[d] as u64);
+                h = rng::splitmix64(h ^ u64::from(c[d]));
                 // Step to tiling t + 1.
-                r[d] += 2 * d as i64 + 1;
+                r[d] += 2 * d as u32 + 1;
                 while r[d] >= tilings {
                     r[d] -= tilings;
                     c[d] += 1;
@@ -320,7 +355,7 @@ impl TileCoder {
                 }
             }
             // tilings ≤ MAX_ACTIVE, checked in `new`.
-            let _ = active.push((h % u64::from(self.shape.table_size)) as u32);
+            let _ = active.push(index(h) as u32);
         }
         active
     }
@@ -331,15 +366,18 @@ impl Features<AcrobotState> for TileCoder {
         self.shape.table_size as usize
     }
 
+    /// The state is rounded to `f32` first: the dynamics are `f64` (checked against
+    /// Gymnasium), the features need not be.
     fn active(&self, s: &AcrobotState) -> Active {
-        let angle = |x: f64| (x + PI) / (2.0 * PI);
-        let speed = |x: f64, max: f64| (x + max) / (2.0 * max);
+        use core::f32::consts::PI;
+        let angle = |x: f64| (x as f32 + PI) / (2.0 * PI);
+        let speed = |x: f64, max: f32| (x as f32 + max) / (2.0 * max);
         self.code(
             [
                 angle(s.theta1),
                 angle(s.theta2),
-                speed(s.omega1, self.velocity_span[0]),
-                speed(s.omega2, self.velocity_span[1]),
+                speed(s.omega1, self.span_f32[0]),
+                speed(s.omega2, self.span_f32[1]),
             ],
             [true, true, false, false],
         )
@@ -362,7 +400,7 @@ mod tests {
     #[test]
     fn nearby_points_share_most_tiles_and_far_points_few() {
         let c = coder(8, 4);
-        let shared = |a: [f64; 2], b: [f64; 2]| {
+        let shared = |a: [f32; 2], b: [f32; 2]| {
             let (x, y) = (c.code(a, [false; 2]), c.code(b, [false; 2]));
             x.iter().zip(y.iter()).filter(|(p, q)| p == q).count()
         };
@@ -448,6 +486,21 @@ mod tests {
         assert_eq!(
             TileCoder::new(TileShape { tiles: 0, ..ok }),
             Err(TileError::ZeroTiles)
+        );
+        assert!(
+            TileCoder::new(TileShape {
+                tiles: MAX_TILES,
+                tilings: 32,
+                ..ok
+            })
+            .is_ok()
+        );
+        assert_eq!(
+            TileCoder::new(TileShape {
+                tiles: MAX_TILES + 1,
+                ..ok
+            }),
+            Err(TileError::TooManyTiles(MAX_TILES + 1))
         );
         assert!(matches!(
             TileCoder::new(TileShape {

@@ -8,11 +8,14 @@
 //!   action b;
 //! - value: v(s) = w · x(s), whose gradient is x(s).
 //!
-//! Weights are `f32`: a table of them is what a microcontroller has to hold, and single
-//! precision is far finer than the noise of a stochastic-gradient step. Everything computed
-//! from them (preferences, probabilities, TD errors) is `f64`, so a sum of extreme weights cannot
-//! overflow and the softmax stays finite. Updates saturate at ±`f32::MAX` instead of becoming
-//! infinite, so finite inputs never produce NaN.
+//! Weights, and everything computed from them (preferences, probabilities, TD errors, step
+//! sizes), are `f32`: a table of weights is what a microcontroller has to hold, single
+//! precision is far finer than the noise of a stochastic-gradient step, and a Cortex-M4F's FPU
+//! computes in `f32` only (`f64` is a software routine there, several times slower). The
+//! hyperparameters stay `f64` in the configs and are rounded once when a learner is built or an
+//! episode begins. The softmax subtracts the largest preference, so it stays finite even where
+//! a sum of extreme weights overflows to ±∞, and updates saturate at ±`f32::MAX` instead of
+//! becoming infinite, so finite inputs never produce NaN.
 //!
 //! Weight storage is anything that is `AsRef<[f32]>` (and `AsMut` to learn): a slice the caller
 //! owns, a const-generic array, or a `Vec` on a host.
@@ -27,7 +30,7 @@ use rand_core::RngCore;
 pub const MAX_ACTIONS: usize = 8;
 
 /// Action probabilities or preferences, one per action; entries past the number of actions are 0.
-pub type ActionValues = [f64; MAX_ACTIONS];
+pub type ActionValues = [f32; MAX_ACTIONS];
 
 /// Why a learner or a function approximator refused its settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -180,6 +183,41 @@ pub const fn learning_gamma(id: EnvId) -> f64 {
     }
 }
 
+/// A learner's hyperparameters for one episode, in its `f32`: the configs keep `f64` and
+/// their schedules change the step sizes only between episodes, so each is rounded once an
+/// episode instead of converted at every step (a software routine on a Cortex-M4F).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Rates {
+    /// γ.
+    pub(crate) gamma: f32,
+    /// α_θ times the schedule's multiplier for the episode.
+    pub(crate) alpha_policy: f32,
+    /// α_w times the schedule's multiplier for the episode.
+    pub(crate) alpha_value: f32,
+    /// β times the entropy schedule's multiplier for the episode.
+    pub(crate) entropy: f32,
+}
+
+impl Rates {
+    /// The rates of episode `episode` (from 0).
+    pub(crate) fn at(
+        gamma: f64,
+        (alpha_policy, alpha_value): (f64, f64),
+        schedule: Schedule,
+        entropy: f64,
+        entropy_schedule: Schedule,
+        episode: u32,
+    ) -> Self {
+        let multiplier = schedule.multiplier(episode);
+        Self {
+            gamma: gamma as f32,
+            alpha_policy: saturate(alpha_policy * multiplier),
+            alpha_value: saturate(alpha_value * multiplier),
+            entropy: saturate(entropy * entropy_schedule.multiplier(episode)),
+        }
+    }
+}
+
 /// Checks the hyperparameters every learner shares.
 pub(crate) fn check_common(
     gamma: f64,
@@ -237,8 +275,8 @@ pub struct EpisodeStats {
 
 /// Clamps an update's scale into the finite range, so `scale × gradient` (gradient in
 /// [−2·MAX_ACTIVE, 2·MAX_ACTIVE]) can never be infinite or NaN.
-pub(crate) fn finite_scale(x: f64) -> f64 {
-    const LIMIT: f64 = 1e300;
+pub(crate) fn finite_scale(x: f32) -> f32 {
+    const LIMIT: f32 = 1e36;
     if x.is_nan() {
         0.0
     } else {
@@ -247,21 +285,27 @@ pub(crate) fn finite_scale(x: f64) -> f64 {
 }
 
 /// The policy surrogate loss −scale·ln p of one update (p floored at the smallest positive
-/// `f64`, so the loss stays finite).
-pub(crate) fn policy_loss(scale: f64, p: f64) -> f64 {
-    -scale * libm::log(p.max(f64::MIN_POSITIVE))
+/// `f32`, so the loss stays finite).
+pub(crate) fn policy_loss(scale: f32, p: f32) -> f32 {
+    -scale * libm::logf(p.max(f32::MIN_POSITIVE))
+}
+
+/// `x` in the learners' `f32`, saturating at ±`f32::MAX`, so a finite reward or step size stays
+/// finite (NaN stays NaN).
+pub(crate) fn saturate(x: f64) -> f32 {
+    const MAX: f64 = f32::MAX as f64;
+    x.clamp(-MAX, MAX) as f32
 }
 
 /// `w += delta`, saturating at ±`f32::MAX`.
-pub(crate) fn nudge(w: &mut f32, delta: f64) {
-    const MAX: f64 = f32::MAX as f64;
-    let sum = f64::from(*w) + delta;
+pub(crate) fn nudge(w: &mut f32, delta: f32) {
+    let sum = *w + delta;
     // The common case first; NaN fails every comparison and leaves w alone.
-    if (-MAX..=MAX).contains(&sum) {
-        *w = sum as f32;
-    } else if sum > MAX {
+    if sum.is_finite() {
+        *w = sum;
+    } else if sum > 0.0 {
         *w = f32::MAX;
-    } else if sum < -MAX {
+    } else if sum < 0.0 {
         *w = -f32::MAX;
     }
 }
@@ -273,7 +317,7 @@ pub(crate) fn nudge(w: &mut f32, delta: f64) {
 /// let theta = [0.0f32, 1.0, 0.0, 0.0, 0.0, 0.0]; // 2 actions × 3 features
 /// let policy = SoftmaxPolicy::new(&theta[..], 2)?;
 /// let p = policy.probabilities(&[1]);
-/// assert!((p[0] + p[1] - 1.0).abs() < 1e-12);
+/// assert!((p[0] + p[1] - 1.0).abs() < 1e-6);
 /// assert!(p[0] > p[1]);
 /// assert_eq!(policy.greedy(&[1]), 0);
 /// # Ok::<(), tinyrl::policy::LearnError>(())
@@ -334,7 +378,7 @@ impl<W: AsRef<[f32]>> SoftmaxPolicy<W> {
             let block = &theta[a * self.features..(a + 1) * self.features];
             for &i in active {
                 if let Some(&w) = block.get(i as usize) {
-                    *slot += f64::from(w);
+                    *slot += w;
                 }
             }
         }
@@ -365,7 +409,7 @@ impl<W: AsRef<[f32]> + AsMut<[f32]>> SoftmaxPolicy<W> {
         active: &[u32],
         action: usize,
         probabilities: &ActionValues,
-        scale: f64,
+        scale: f32,
     ) {
         let scale = finite_scale(scale);
         let features = self.features;
@@ -384,15 +428,15 @@ impl<W: AsRef<[f32]> + AsMut<[f32]>> SoftmaxPolicy<W> {
 
     /// θ ← θ + scale · ∇H(π(· | x)), the gradient of the policy's entropy, given
     /// `probabilities` = π(· | x): ∂H/∂h_b = −π_b·(ln π_b + H).
-    pub fn entropy_step(&mut self, active: &[u32], probabilities: &ActionValues, scale: f64) {
+    pub fn entropy_step(&mut self, active: &[u32], probabilities: &ActionValues, scale: f32) {
         let scale = finite_scale(scale);
         let features = self.features;
         let actions = self.actions;
-        let log = |p: f64| libm::log(p.max(f64::MIN_POSITIVE));
-        let entropy: f64 = -probabilities[..actions]
+        let log = |p: f32| libm::logf(p.max(f32::MIN_POSITIVE));
+        let entropy: f32 = -probabilities[..actions]
             .iter()
             .map(|&p| p * log(p))
-            .sum::<f64>();
+            .sum::<f32>();
         let theta = self.theta.as_mut();
         for (b, &p) in probabilities.iter().enumerate().take(actions) {
             let delta = scale * (-p * (log(p) + entropy));
@@ -430,20 +474,20 @@ pub fn softmax(preferences: &ActionValues, n: usize) -> ActionValues {
         .iter()
         .copied()
         .filter(|h| !h.is_nan())
-        .fold(f64::NEG_INFINITY, f64::max);
+        .fold(f32::NEG_INFINITY, f32::max);
     let mut p = [0.0; MAX_ACTIONS];
     if max.is_infinite() {
         // All −∞/NaN: uniform. Some +∞: uniform over those.
-        let hits = |h: f64| if max == f64::INFINITY { h == max } else { true };
+        let hits = |h: f32| if max == f32::INFINITY { h == max } else { true };
         let count = preferences[..n].iter().filter(|&&h| hits(h)).count().max(1);
         for (slot, &h) in p.iter_mut().zip(&preferences[..n]) {
-            *slot = if hits(h) { 1.0 / count as f64 } else { 0.0 };
+            *slot = if hits(h) { 1.0 / count as f32 } else { 0.0 };
         }
         return p;
     }
     let mut total = 0.0;
     for (slot, &h) in p.iter_mut().zip(&preferences[..n]) {
-        *slot = if h.is_nan() { 0.0 } else { libm::exp(h - max) };
+        *slot = if h.is_nan() { 0.0 } else { libm::expf(h - max) };
         total += *slot;
     }
     // total ≥ 1: the maximum contributes exp(0).
@@ -460,7 +504,7 @@ fn sample<R: RngCore + ?Sized>(p: &ActionValues, n: usize, rng: &mut R) -> usize
 }
 
 /// The index of the largest value, the lowest among ties; NaN never wins.
-fn argmax(values: &[f64]) -> usize {
+fn argmax(values: &[f32]) -> usize {
     let mut best = 0;
     for (i, &v) in values.iter().enumerate() {
         if v > values[best] || values[best].is_nan() {
@@ -502,19 +546,15 @@ impl<W: AsRef<[f32]>> LinearValue<W> {
     }
 
     /// w · x. Indices out of range contribute nothing.
-    pub fn value(&self, active: &[u32]) -> f64 {
+    pub fn value(&self, active: &[u32]) -> f32 {
         let w = self.w.as_ref();
-        active
-            .iter()
-            .filter_map(|&i| w.get(i as usize))
-            .map(|&x| f64::from(x))
-            .sum()
+        active.iter().filter_map(|&i| w.get(i as usize)).sum()
     }
 }
 
 impl<W: AsRef<[f32]> + AsMut<[f32]>> LinearValue<W> {
     /// w ← w + scale · ∇v(x), i.e. `scale` added to each active weight.
-    pub fn step(&mut self, active: &[u32], scale: f64) {
+    pub fn step(&mut self, active: &[u32], scale: f32) {
         let scale = finite_scale(scale);
         let w = self.w.as_mut();
         for &i in active {
@@ -711,7 +751,16 @@ impl<W: AsRef<[f32]>> TabularPolicy for GridPolicy<'_, '_, W> {
         }
         let x = self.features.active(&cell);
         match self.mode {
-            Mode::Stochastic => self.policy.probabilities(&x)[action],
+            Mode::Stochastic => {
+                // The f32 softmax sums to 1 within about 1e-7; exact policy evaluation wants a
+                // distribution to f64 precision, so the probabilities are renormalised here.
+                let p = self.policy.probabilities(&x);
+                let total: f64 = p[..self.policy.num_actions()]
+                    .iter()
+                    .map(|&q| f64::from(q))
+                    .sum();
+                f64::from(p[action]) / total
+            }
             Mode::Greedy => {
                 if self.policy.greedy(&x) == action {
                     1.0
@@ -739,15 +788,15 @@ mod tests {
     #[test]
     fn softmax_survives_extreme_preferences() {
         let mut h = [0.0; MAX_ACTIONS];
-        h[..3].copy_from_slice(&[1e308, -1e308, 1e308]);
+        h[..3].copy_from_slice(&[3e38, -3e38, 3e38]);
         let p = softmax(&h, 3);
         assert_eq!(&p[..3], &[0.5, 0.0, 0.5]);
-        h[..3].copy_from_slice(&[f64::INFINITY, 0.0, f64::NAN]);
+        h[..3].copy_from_slice(&[f32::INFINITY, 0.0, f32::NAN]);
         let p = softmax(&h, 3);
         assert_eq!(&p[..3], &[1.0, 0.0, 0.0]);
-        h[..3].copy_from_slice(&[f64::NAN; 3]);
+        h[..3].copy_from_slice(&[f32::NAN; 3]);
         let p = softmax(&h, 3);
-        assert!((p[..3].iter().sum::<f64>() - 1.0).abs() < 1e-15);
+        assert!((p[..3].iter().sum::<f32>() - 1.0).abs() < 1e-6);
     }
 
     #[test]
@@ -765,9 +814,9 @@ mod tests {
     fn saturating_updates_stay_finite() {
         let mut w = [f32::MAX; 2];
         let mut v = LinearValue::new(&mut w[..]);
-        v.step(&[0, 1], f64::MAX);
+        v.step(&[0, 1], f32::MAX);
         assert_eq!(v.weights(), &[f32::MAX; 2]);
-        v.step(&[0], f64::NAN);
+        v.step(&[0], f32::NAN);
         assert_eq!(v.weights()[0], f32::MAX);
     }
 }

@@ -25,8 +25,8 @@
 use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::Features;
 use crate::policy::{
-    EpisodeStats, HALVE_EVERY_250, LearnError, Learner, Linear, LinearValue, Schedule,
-    SoftmaxPolicy, check_common, learning_gamma, linear_pair, policy_loss,
+    EpisodeStats, HALVE_EVERY_250, LearnError, Learner, Linear, LinearValue, Rates, Schedule,
+    SoftmaxPolicy, check_common, finite_scale, learning_gamma, linear_pair, policy_loss, saturate,
 };
 use rand_core::RngCore;
 
@@ -116,12 +116,12 @@ impl ReinforceConfig {
 }
 
 /// One stored step of an episode: the state, the action, and the reward (replaced by the
-/// return G_t once the episode is over).
+/// return G_t once the episode is over), in the learner's `f32`.
 #[derive(Clone, Copy, Debug)]
 struct Stored<S> {
     state: S,
     action: u8,
-    reward: f64,
+    reward: f32,
 }
 
 /// REINFORCE with baseline, with an episode buffer of `N` steps.
@@ -187,24 +187,24 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
 #[derive(Clone, Copy, Debug)]
 struct DeltaScale {
     /// σ², 0 until the first nonzero δ.
-    square: f64,
+    square: f32,
 }
 
 impl DeltaScale {
     /// δ as the policy step uses it: δ/σ after updating σ² at `rate`, or δ itself at rate 0.
-    fn apply(&mut self, delta: f64, rate: f64) -> f64 {
+    fn apply(&mut self, delta: f32, rate: f32) -> f32 {
         if rate == 0.0 {
             return delta;
         }
         // Clamped so a huge δ saturates σ² instead of making ∞ − ∞ = NaN later.
-        let square = (delta * delta).min(f64::MAX);
+        let square = (delta * delta).min(f32::MAX);
         self.square = if self.square == 0.0 {
             square
         } else {
-            (self.square + rate * (square - self.square)).min(f64::MAX)
+            (self.square + rate * (square - self.square)).min(f32::MAX)
         };
         if self.square > 0.0 {
-            delta / libm::sqrt(self.square)
+            delta / libm::sqrtf(self.square)
         } else {
             0.0
         }
@@ -231,7 +231,16 @@ where
         env: &E,
         rng: &mut R,
     ) -> Result<EpisodeStats, StepError> {
-        let gamma = self.config.gamma;
+        let c = &self.config;
+        let rates = Rates::at(
+            c.gamma,
+            (c.alpha_policy, c.alpha_value),
+            c.schedule,
+            c.entropy,
+            c.entropy_schedule,
+            self.episodes,
+        );
+        let (gamma, rate) = (rates.gamma, c.normalise as f32);
         let mut stats = EpisodeStats::default();
 
         // 1. Roll out one episode into the buffer.
@@ -253,7 +262,7 @@ where
             let _ = self.buffer.push(Stored {
                 state,
                 action: action as u8,
-                reward: step.reward,
+                reward: saturate(step.reward),
             });
             if step.truncated {
                 stats.truncated = true;
@@ -270,30 +279,27 @@ where
         }
 
         // 3. Updates, forwards, with γ^t on the policy step.
-        let multiplier = self.config.schedule.multiplier(self.episodes);
-        let (alpha_theta, alpha_w) = (
-            self.config.alpha_policy * multiplier,
-            self.config.alpha_value * multiplier,
-        );
-        let entropy = self.config.entropy * self.config.entropy_schedule.multiplier(self.episodes);
-        let mut discount = 1.0;
+        let (alpha_theta, alpha_w, entropy) =
+            (rates.alpha_policy, rates.alpha_value, rates.entropy);
+        let mut discount = 1.0f32;
         for stored in &self.buffer {
             let x = self.features.active(&stored.state);
             if !x.is_empty() {
-                let n = x.len() as f64;
-                let delta = stored.reward - self.value.value(&x);
+                let n = x.len() as f32;
+                // Finite even where f32 overflows, so no ∞·0 follows.
+                let delta = finite_scale(stored.reward - self.value.value(&x));
                 self.value.step(&x, alpha_w / n * delta);
                 let p = self.policy.probabilities(&x);
                 let action = usize::from(stored.action);
-                let policy_delta = self.scale.apply(delta, self.config.normalise);
+                let policy_delta = self.scale.apply(delta, rate);
                 self.policy
                     .step(&x, action, &p, alpha_theta / n * discount * policy_delta);
                 if entropy > 0.0 {
                     let scale = alpha_theta / n * discount * entropy;
                     self.policy.entropy_step(&x, &p, scale);
                 }
-                stats.value_loss += 0.5 * delta * delta;
-                stats.policy_loss += policy_loss(discount * policy_delta, p[action]);
+                stats.value_loss += f64::from(0.5 * delta * delta);
+                stats.policy_loss += f64::from(policy_loss(discount * policy_delta, p[action]));
             }
             discount *= gamma;
         }

@@ -50,27 +50,62 @@ pub fn below<R: RngCore + ?Sized>(rng: &mut R, n: u32) -> u32 {
     }
 }
 
-/// Draws an index with probability proportional to `weights[i]` (one `next_u64`).
+/// A float type [`categorical`] draws with: `f64`, or `f32` where only single precision is
+/// fast (the learners' softmax on a Cortex-M4F).
+pub trait Weight:
+    Copy + PartialOrd + core::ops::Add<Output = Self> + core::ops::Mul<Output = Self>
+{
+    /// 0 in this type.
+    const ZERO: Self;
+    /// Whether the value is neither infinite nor NaN.
+    fn is_finite(self) -> bool;
+    /// A uniform draw from `[0, 1)` (one `next_u64`, its top bits).
+    fn uniform<R: RngCore + ?Sized>(rng: &mut R) -> Self;
+}
+
+impl Weight for f64 {
+    const ZERO: Self = 0.0;
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+    fn uniform<R: RngCore + ?Sized>(rng: &mut R) -> Self {
+        uniform_f64(rng)
+    }
+}
+
+impl Weight for f32 {
+    const ZERO: Self = 0.0;
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
+    fn uniform<R: RngCore + ?Sized>(rng: &mut R) -> Self {
+        // The top 24 bits of one word, as `uniform_f64` takes the top 53.
+        (rng.next_u64() >> 40) as f32 * (1.0 / (1u32 << 24) as f32)
+    }
+}
+
+/// Draws an index with probability proportional to `weights[i]` (one `next_u64`), in the
+/// weights' own precision.
 ///
 /// Negative and NaN weights count as zero. Returns `None` when no weight is positive.
 ///
 /// ```
 /// let mut rng = tinyrl::rng::seeded(3);
 /// assert_eq!(tinyrl::rng::categorical(&mut rng, &[0.0, 2.0, 0.0]), Some(1));
-/// assert_eq!(tinyrl::rng::categorical(&mut rng, &[0.0, -1.0]), None);
+/// assert_eq!(tinyrl::rng::categorical(&mut rng, &[0.0f32, -1.0]), None);
 /// ```
-pub fn categorical<R: RngCore + ?Sized>(rng: &mut R, weights: &[f64]) -> Option<usize> {
-    let positive = |w: f64| if w > 0.0 { w } else { 0.0 };
-    let total: f64 = weights.iter().map(|&w| positive(w)).sum();
-    if !(total > 0.0 && total.is_finite()) {
+pub fn categorical<R: RngCore + ?Sized, W: Weight>(rng: &mut R, weights: &[W]) -> Option<usize> {
+    let positive = |w: W| if w > W::ZERO { w } else { W::ZERO };
+    let total = weights.iter().fold(W::ZERO, |sum, &w| sum + positive(w));
+    if !(total > W::ZERO && total.is_finite()) {
         return None;
     }
-    let target = uniform_f64(rng) * total;
-    let mut cumulative = 0.0;
+    let target = W::uniform(rng) * total;
+    let mut cumulative = W::ZERO;
     let mut last = None;
     for (i, &w) in weights.iter().enumerate() {
-        if positive(w) > 0.0 {
-            cumulative += positive(w);
+        if positive(w) > W::ZERO {
+            cumulative = cumulative + positive(w);
             last = Some(i);
             if target < cumulative {
                 return last;
@@ -109,7 +144,9 @@ pub fn stream(seed: u64, index: u64) -> Xoshiro256PlusPlus {
 }
 
 /// One round of SplitMix64, a bijective mixer of 64-bit words (also the tile coder's fixed
-/// hash).
+/// hash). Always inlined: the tile coder calls it five times per tiling, and inlining saved
+/// about 5 % of a tile-coded action's instructions on the Cortex-M boards.
+#[inline(always)]
 pub(crate) const fn splitmix64(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);

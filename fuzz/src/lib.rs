@@ -26,7 +26,7 @@ use tinyrl::env::{
     Acrobot, AcrobotState, Cell, CellKind, CliffRule, EnvId, Environment, Episode, GridWorld, Step,
     StepError,
 };
-use tinyrl::features::{Features, MAX_ACTIVE, OneHot, TileCoder, TileError, TileShape};
+use tinyrl::features::{Features, MAX_ACTIVE, MAX_TILES, OneHot, TileCoder, TileError, TileShape};
 use tinyrl::policy::{LearnError, Linear, MAX_ACTIONS, Schedule};
 use tinyrl::rng::{self, Xoshiro256PlusPlus};
 
@@ -491,6 +491,8 @@ fn shape_error(shape: TileShape) -> Option<TileError> {
         Some(TileError::TooManyTilings(shape.tilings))
     } else if shape.tiles == 0 {
         Some(TileError::ZeroTiles)
+    } else if shape.tiles > MAX_TILES {
+        Some(TileError::TooManyTiles(shape.tiles))
     } else if shape.table_size < shape.tilings {
         Some(TileError::TableTooSmall {
             table_size: shape.table_size,
@@ -554,17 +556,17 @@ fn drive_tile_coder(u: &mut Unstructured) -> Result<()> {
         }
         match u.int_in_range(0u8..=3)? {
             0 => {
-                let point = [edgy_f64(u, 1.0)?];
+                let point = [edgy_f64(u, 1.0)? as f32];
                 let wrap = [u.arbitrary()?];
                 check_tiles(&coder, &coder.code(point, wrap), &(point, wrap));
             }
             1 => {
-                let point = [edgy_f64(u, 1.0)?, edgy_f64(u, 1.0)?];
+                let point = [edgy_f64(u, 1.0)? as f32, edgy_f64(u, 1.0)? as f32];
                 let wrap = [u.arbitrary()?, u.arbitrary()?];
                 check_tiles(&coder, &coder.code(point, wrap), &(point, wrap));
             }
             2 => {
-                let point = [0; 4].map(|_| edgy_f64(u, 1.0).unwrap_or(0.0));
+                let point = [0; 4].map(|_| edgy_f64(u, 1.0).unwrap_or(0.0) as f32);
                 let wrap: [bool; 4] = u.arbitrary()?;
                 let active = coder.code(point, wrap);
                 check_tiles(&coder, &active, &(point, wrap));

@@ -296,7 +296,7 @@ fn one_actor_critic_lambda_step_by_hand() {
     let mut critic: Vec<(u32, f64)> = traces
         .entries()
         .iter()
-        .map(|e| (e.feature, f64::from(e.critic) * traces.scale()))
+        .map(|e| (e.feature, f64::from(e.critic * traces.scale())))
         .collect();
     critic.sort_by_key(|&(f, _)| f);
     assert_eq!(critic, [(0, 0.0625), (1, 0.25), (2, 0.25)]);

@@ -307,6 +307,16 @@ fn any_f64() -> impl Strategy<Value = f64> {
     ]
 }
 
+fn any_f32() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        any::<f32>(),
+        -20.0..20.0f32,
+        Just(f32::NAN),
+        Just(f32::INFINITY),
+        Just(f32::NEG_INFINITY)
+    ]
+}
+
 proptest! {
     #[test]
     fn softmax_is_a_distribution_for_any_weights(
@@ -316,15 +326,15 @@ proptest! {
         let policy = SoftmaxPolicy::new(&theta[..], 3).unwrap();
         let p = policy.probabilities(&active);
         prop_assert!(p.iter().all(|x| x.is_finite() && *x >= 0.0));
-        prop_assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        prop_assert!((p.iter().sum::<f32>() - 1.0).abs() < 1e-6);
         prop_assert!(policy.greedy(&active) < 3);
     }
 
     #[test]
-    fn softmax_of_any_preferences_is_a_distribution(h in prop::array::uniform8(any_f64()), n in 1usize..=MAX_ACTIONS) {
+    fn softmax_of_any_preferences_is_a_distribution(h in prop::array::uniform8(any_f32()), n in 1usize..=MAX_ACTIONS) {
         let p = softmax(&h, n);
         prop_assert!(p.iter().all(|x| x.is_finite() && *x >= 0.0));
-        prop_assert!((p[..n].iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        prop_assert!((p[..n].iter().sum::<f32>() - 1.0).abs() < 1e-6);
     }
 
     #[test]

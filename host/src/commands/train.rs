@@ -526,7 +526,7 @@ fn learn_usage(e: LearnError) -> UsageError {
 fn tile_usage(e: TileError) -> UsageError {
     let flag = match e {
         TileError::ZeroTilings | TileError::TooManyTilings(_) => "--tilings",
-        TileError::ZeroTiles => "--tiles",
+        TileError::ZeroTiles | TileError::TooManyTiles(_) => "--tiles",
         TileError::TableTooSmall { .. } => "--table-size",
         TileError::VelocitySpan(_) => "--velocity-span",
     };

@@ -71,11 +71,11 @@ fn play(settings: &Settings, run: u32) -> anyhow::Result<Vec<f64>> {
         .ok_or_else(|| anyhow::anyhow!("acrobot settings have a tile coder"))?;
     let policy = SoftmaxPolicy::new(&trained.theta[..], acrobot.num_actions())?;
     let value = LinearValue::new(&trained.w[..]);
-    let leaf = Heuristic(|s: &AcrobotState| value.value(&coder.active(s)));
+    let leaf = Heuristic(|s: &AcrobotState| f64::from(value.value(&coder.active(s))));
     let prior = PolicyPrior(|s: &AcrobotState, out: &mut [f64]| {
         let p = policy.probabilities(&coder.active(s));
         for (o, p) in out.iter_mut().zip(p.iter()) {
-            *o = *p;
+            *o = f64::from(*p);
         }
     });
     let mcts = Mcts::new(&acrobot, SEARCH)?
