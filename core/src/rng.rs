@@ -170,6 +170,19 @@ mod tests {
         }
     }
 
+    /// Both precisions draw from the top bits of one word, so on dyadic weights (exact in
+    /// both) they pick the same index, and the streams stay in step.
+    #[test]
+    fn f32_and_f64_draws_agree_on_dyadic_weights() {
+        let (mut a, mut b) = (seeded(8), seeded(8));
+        for _ in 0..10_000 {
+            let i = categorical(&mut a, &[0.25f64, 0.5, 0.125, 0.125]);
+            let j = categorical(&mut b, &[0.25f32, 0.5, 0.125, 0.125]);
+            assert_eq!(i, j);
+        }
+        assert_eq!(a.next_u64(), b.next_u64());
+    }
+
     #[test]
     fn categorical_skips_non_positive_weights() {
         let mut rng = seeded(5);
