@@ -14,7 +14,7 @@
 #   instructions BOARD OPERATION N                              under qemu -icount shift=0
 # (flash = text + data, ram = data + bss, stack = peak measured on the device), and exits 0
 # only when every firmware exited 0, printed exactly the host's lines and kept within its flash
-# budget (the M4F self-test 60 KB, grid-agent 13 KB). The acrobot actor is
+# budget (the M4F self-test 60 KB, grid-agent 12 KB). The acrobot actor is
 # trained first: `tinyrl train --env acrobot --algo actor-critic-lambda --runs 1
 # --table-size 4096 --export FILE` (48 KB of weights, which fit every board's flash).
 # With TOP_SYMBOLS=N it also prints each firmware's N largest symbols in flash, as
@@ -109,12 +109,12 @@ footprint() {
   done < <(arm-none-eabi-nm --size-sort --print-size --demangle --reverse-sort "$2")
 }
 
-# Flash budgets that guard against growth: the M4F self-test within 60 KB (issue 13's goal),
-# grid-agent within 13 KB. Issue 13's goal for grid-agent is 12 KB; with the per-action
-# edges it is 12.6-13.0 KB, about 3.5 KB of which are the software f64 routines that the
-# f32 work is to remove.
-declare -A budget=([mps2-an386]=61440 [lm3s6965evb/grid-agent]=13312
-  [mps2-an386/grid-agent]=13312 [microbit/grid-agent]=13312)
+# Flash budgets that guard against growth: the M4F self-test within 60 KB and grid-agent
+# within 12 KB on every board (issue 13's goals). With the search in f32, grid-agent links no
+# software f64 routine but an addition, a conversion and a few comparisons (the episode's
+# return and the settings' checks).
+declare -A budget=([mps2-an386]=61440 [lm3s6965evb/grid-agent]=12288
+  [mps2-an386/grid-agent]=12288 [microbit/grid-agent]=12288)
 # over_budget NAME: true (and says so) when the firmware just measured exceeds its budget.
 over_budget() {
   [[ -n ${budget[$1]:-} && $flash -gt ${budget[$1]} ]] || return 1

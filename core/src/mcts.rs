@@ -246,8 +246,8 @@ impl Settings {
 
 /// One action of a node: its statistics and the outcomes sampled from it.
 ///
-/// `f32` statistics (memory; 24 bits of mantissa are far finer than the sampling noise of any
-/// estimate they hold); the arithmetic on them is `f64`.
+/// `f32` statistics, and `f32` arithmetic on them: 24 bits of mantissa are far finer than the
+/// sampling noise of any estimate they hold, and a Cortex-M4F's FPU computes in `f32` only.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Edge {
     visits: u32,
@@ -275,11 +275,16 @@ impl Edge {
     }
 
     /// Records one more return `g` through the action as a running mean.
-    fn add_return(&mut self, g: f64) {
-        self.visits = self.visits.saturating_add(1);
-        let v = f64::from(self.value);
-        self.value = (v + (g - v) / f64::from(self.visits)) as f32;
+    fn add_return(&mut self, g: f32) {
+        running_mean(&mut self.visits, &mut self.value, g);
     }
+}
+
+/// Counts one more sample `x` into `visits` and its running mean `mean`.
+#[inline]
+fn running_mean(visits: &mut u32, mean: &mut f32, x: f32) {
+    *visits = visits.saturating_add(1);
+    *mean += (x - *mean) / *visits as f32;
 }
 
 /// One node of the search tree: a state, its actions' [`Edge`]s, the links that place it in
@@ -398,10 +403,8 @@ impl<S: Copy> Node<S> {
     }
 
     /// Records one more return `g` through this node as a running mean.
-    fn add_return(&mut self, g: f64) {
-        self.visits = self.visits.saturating_add(1);
-        let v = f64::from(self.value);
-        self.value = (v + (g - v) / f64::from(self.visits)) as f32;
+    fn add_return(&mut self, g: f32) {
+        running_mean(&mut self.visits, &mut self.value, g);
     }
 
     /// The first stored outcome over all actions, in action order.
@@ -472,7 +475,7 @@ pub struct Tree<'p, S> {
     /// Iterations through the root since it became the root.
     iterations: u32,
     /// Smallest and largest action value seen, for [`Settings::normalize`].
-    bounds: (f64, f64),
+    bounds: (f32, f32),
     limited: bool,
     recycled: u32,
     shared: Option<Transpositions<'p, S>>,
@@ -497,7 +500,7 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
             newest: NONE,
             oldest: NONE,
             iterations: 0,
-            bounds: (f64::INFINITY, f64::NEG_INFINITY),
+            bounds: (f32::INFINITY, f32::NEG_INFINITY),
             limited: false,
             recycled: 0,
             shared: None,
@@ -575,7 +578,7 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
         }
         self.set_slot(&root, 0);
         self.iterations = 0;
-        self.bounds = (f64::INFINITY, f64::NEG_INFINITY);
+        self.bounds = (f32::INFINITY, f32::NEG_INFINITY);
         self.limited = false;
         self.recycled = 0;
     }
@@ -704,7 +707,7 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
         }
         self.root = found;
         self.iterations = self.pool[found as usize].visits;
-        self.bounds = (f64::INFINITY, f64::NEG_INFINITY);
+        self.bounds = (f32::INFINITY, f32::NEG_INFINITY);
         self.limited = false;
         self.recycled = 0;
         true
@@ -868,7 +871,7 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
         parent: u32,
         action: usize,
         tail: u32,
-        step: &Step<S>,
+        step: &Step<S, f32>,
         recycle: bool,
         path: &[Hop],
     ) -> u32 {
@@ -895,7 +898,7 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
         }
         let slot = &mut self.pool[i as usize];
         *slot = Node::vacant(step.state);
-        slot.reward = step.reward as f32;
+        slot.reward = step.reward;
         if step.terminated {
             slot.flags = TERMINAL;
         }
@@ -930,11 +933,11 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
 struct Hop {
     node: u32,
     action: u32,
-    reward: f64,
+    reward: f32,
 }
 
 /// A leaf evaluator: the value of a state just added to the tree (or where an iteration
-/// stops), in units of discounted return.
+/// stops), in units of discounted return. In `f32`, as the search computes.
 pub trait Evaluator<E: Environment + ?Sized> {
     /// The estimated return from `state` with `remaining` steps left before the depth limit.
     ///
@@ -946,13 +949,14 @@ pub trait Evaluator<E: Environment + ?Sized> {
         env: &E,
         state: &E::State,
         remaining: u32,
-        gamma: f64,
+        gamma: f32,
         rng: &mut R,
-    ) -> Result<f64, StepError>;
+    ) -> Result<f32, StepError>;
 }
 
 /// The study's leaf value: one uniformly random rollout to a terminal state or the depth
-/// limit, discounted by γ (0 when no steps remain).
+/// limit, discounted by γ (0 when no steps remain). Its steps are
+/// [`Environment::random_step_f32`] and its return is summed in `f32`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RandomRollout;
 
@@ -962,15 +966,15 @@ impl<E: Environment + ?Sized> Evaluator<E> for RandomRollout {
         env: &E,
         state: &E::State,
         remaining: u32,
-        gamma: f64,
+        gamma: f32,
         rng: &mut R,
-    ) -> Result<f64, StepError> {
+    ) -> Result<f32, StepError> {
         let (mut state, mut total, mut discount) = (*state, 0.0, 1.0);
         if env.is_terminal(&state) {
             return Ok(0.0);
         }
         for _ in 0..remaining {
-            let step = env.random_step(&state, rng)?;
+            let step = env.random_step_f32(&state, rng)?;
             total += discount * step.reward;
             if step.terminated {
                 break;
@@ -984,7 +988,7 @@ impl<E: Environment + ?Sized> Evaluator<E> for RandomRollout {
 
 /// A leaf value from any function of the state — a heuristic such as Acrobot's energy, or a
 /// learned value function. It replaces the rollout; it is not called on terminal states
-/// (their value is 0).
+/// (their value is 0). Its `f64` is rounded to the search's `f32`.
 ///
 /// ```
 /// use tinyrl::env::{Acrobot, AcrobotState};
@@ -1002,10 +1006,10 @@ impl<E: Environment + ?Sized, F: Fn(&E::State) -> f64> Evaluator<E> for Heuristi
         _env: &E,
         state: &E::State,
         _remaining: u32,
-        _gamma: f64,
+        _gamma: f32,
         _rng: &mut R,
-    ) -> Result<f64, StepError> {
-        Ok((self.0)(state))
+    ) -> Result<f32, StepError> {
+        Ok((self.0)(state) as f32)
     }
 }
 
@@ -1131,6 +1135,9 @@ pub struct SearchResult {
 pub struct Mcts<'e, E, V = RandomRollout, P = NoPrior, M = Empirical> {
     env: &'e E,
     settings: Settings,
+    /// `c` and γ in the search's `f32`, rounded once.
+    c: f32,
+    gamma: f32,
     evaluator: V,
     prior: P,
     model: M,
@@ -1152,6 +1159,8 @@ impl<'e, E: Environment> Mcts<'e, E> {
         Ok(Self {
             env,
             settings,
+            c: settings.c as f32,
+            gamma: settings.gamma as f32,
             evaluator: RandomRollout,
             prior: NoPrior,
             model: Empirical,
@@ -1167,6 +1176,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         Mcts {
             env: self.env,
             settings: self.settings,
+            c: self.c,
+            gamma: self.gamma,
             evaluator,
             prior: self.prior,
             model: self.model,
@@ -1178,6 +1189,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         Mcts {
             env: self.env,
             settings: self.settings,
+            c: self.c,
+            gamma: self.gamma,
             evaluator: self.evaluator,
             prior,
             model: self.model,
@@ -1189,6 +1202,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         Mcts {
             env: self.env,
             settings: self.settings,
+            c: self.c,
+            gamma: self.gamma,
             evaluator: self.evaluator,
             prior: self.prior,
             model,
@@ -1298,11 +1313,10 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         }
         let mut bounds = tree.bounds;
         for e in edges.iter().filter(|e| e.visits > 0) {
-            let q = e.value();
-            bounds = (bounds.0.min(q), bounds.1.max(q));
+            bounds = (bounds.0.min(e.value), bounds.1.max(e.value));
         }
         let (low, high) = bounds;
-        let scale = |q: f64| {
+        let scale = |q: f32| {
             if !self.settings.normalize {
                 q
             } else if high > low {
@@ -1312,20 +1326,21 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             }
         };
         let total: u32 = edges.iter().map(|e| e.visits).fold(0, u32::saturating_add);
-        let total = f64::from(total.max(1));
-        let log_total = libm::log(total);
-        let (mut best, mut best_score) = (0, f64::NEG_INFINITY);
+        let total = total.max(1) as f32;
+        // Once per node, not per action.
+        let (log_total, sqrt_total) = if puct {
+            (0.0, libm::sqrtf(total))
+        } else {
+            (libm::logf(total), 0.0)
+        };
+        let (mut best, mut best_score) = (0, f32::NEG_INFINITY);
         for (a, (e, &p)) in edges.iter().zip(&prior).enumerate() {
-            let visits = f64::from(e.visits);
-            let q = if e.visits > 0 {
-                scale(e.value())
-            } else {
-                scale(node.value())
-            };
+            let visits = e.visits as f32;
+            let q = scale(if e.visits > 0 { e.value } else { node.value });
             let bonus = if puct {
-                self.settings.c * p * libm::sqrt(total) / (1.0 + visits)
+                self.c * p as f32 * sqrt_total / (1.0 + visits)
             } else {
-                self.settings.c * libm::sqrt(log_total / visits)
+                self.c * libm::sqrtf(log_total / visits)
             };
             if q + bonus > best_score {
                 (best, best_score) = (a, q + bonus);
@@ -1360,11 +1375,11 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 break (
                     node,
                     self.evaluator
-                        .evaluate(self.env, &state, rest, s.gamma, rng)?,
+                        .evaluate(self.env, &state, rest, self.gamma, rng)?,
                 );
             }
             let action = self.select(tree, node);
-            let step = self.env.step(&state, action, rng)?;
+            let step = self.env.step_f32(&state, action, rng)?;
             depth += 1;
             path[len] = Hop {
                 node,
@@ -1381,7 +1396,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 0.0
             } else {
                 self.evaluator
-                    .evaluate(self.env, &step.state, s.depth - depth, s.gamma, rng)?
+                    .evaluate(self.env, &step.state, s.depth - depth, self.gamma, rng)?
             };
             break (
                 tree.add(node, action, tail, &step, recycle, &path[..len]),
@@ -1406,16 +1421,15 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
 
     /// Backpropagation along `path` of the return `g` from its end node `end` (or from an
     /// outcome that could not be stored, which still counts for the edge that sampled it).
-    fn backup(&self, tree: &mut Tree<'_, E::State>, path: &[Hop], end: u32, mut g: f64) {
+    fn backup(&self, tree: &mut Tree<'_, E::State>, path: &[Hop], end: u32, mut g: f32) {
         let bellman = self.settings.backup == Backup::Bellman;
         let shared = tree.shared.is_some();
         let mut entered = path.last().map(|h| h.reward);
-        let update = |tree: &mut Tree<'_, E::State>, index: u32, g: f64, reward: Option<f64>| {
+        let update = |tree: &mut Tree<'_, E::State>, index: u32, g: f32, reward: Option<f32>| {
             let node = &mut tree.pool[index as usize];
             node.add_return(g);
             if let (Some(r), false) = (reward, shared) {
-                let mean = f64::from(node.reward);
-                node.reward = (mean + (r - mean) / f64::from(node.visits)) as f32;
+                node.reward += (r - node.reward) / node.visits as f32;
             }
         };
         if end != NONE {
@@ -1425,7 +1439,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             }
         }
         for (i, hop) in path.iter().enumerate().rev() {
-            g = hop.reward + self.settings.gamma * g;
+            g = hop.reward + self.gamma * g;
             tree.pool[hop.node as usize].edges[hop.action as usize].add_return(g);
             entered = i.checked_sub(1).map(|j| path[j].reward);
             update(tree, hop.node, g, entered);
@@ -1439,12 +1453,12 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     /// outcomes (an edge not taken for a while would otherwise keep a value from when its
     /// outcomes were worse known), and the node's value is the best of them once each action
     /// has one (a max over some of them underestimates the state); its mean return before.
-    fn node_value(&self, tree: &mut Tree<'_, E::State>, index: u32) -> f64 {
+    fn node_value(&self, tree: &mut Tree<'_, E::State>, index: u32) -> f32 {
         let n = self.env.num_actions().min(MAX_ACTIONS);
         if tree.pool[index as usize].is_terminal() {
-            return tree.pool[index as usize].value();
+            return tree.pool[index as usize].value;
         }
-        let mut best = f64::NEG_INFINITY;
+        let mut best = f32::NEG_INFINITY;
         let mut complete = true;
         for a in 0..n {
             let q = self.bellman_q(tree, index, a);
@@ -1452,19 +1466,19 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             match q {
                 Some(q) => {
                     if edge.visits > 0 {
-                        edge.value = q as f32;
+                        edge.value = q;
                     }
                     best = best.max(q);
                 }
-                None if edge.visits > 0 => best = best.max(edge.value()),
+                None if edge.visits > 0 => best = best.max(edge.value),
                 None => complete = false,
             }
         }
         let node = &mut tree.pool[index as usize];
         if !complete {
-            return node.value();
+            return node.value;
         }
-        node.value = best as f32;
+        node.value = best;
         best
     }
 
@@ -1474,10 +1488,10 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     /// stands. A shared tree knows an outcome when its state has a node (or is terminal), and
     /// needs a model that lists outcomes; without one its edges keep the mean of `r + γ·V`
     /// over the sampled outcomes, a sampled Bellman backup.
-    fn bellman_q(&self, tree: &Tree<'_, E::State>, index: u32, action: usize) -> Option<f64> {
-        let gamma = self.settings.gamma;
+    fn bellman_q(&self, tree: &Tree<'_, E::State>, index: u32, action: usize) -> Option<f32> {
+        let gamma = self.gamma;
         let node = &tree.pool[index as usize];
-        let (mut total, mut weight) = (0.0, 0.0);
+        let (mut total, mut weight) = (0.0f32, 0.0f32);
         if tree.shared.is_some() {
             let mut add = |p: f64, next: &E::State, reward: f64, terminal: bool| {
                 let value = if terminal {
@@ -1485,11 +1499,12 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 } else {
                     match tree.lookup(next) {
                         NONE => None,
-                        j => Some(tree.pool[j as usize].value()),
+                        j => Some(tree.pool[j as usize].value),
                     }
                 };
                 if let Some(v) = value {
-                    total += p * (reward + gamma * v);
+                    let p = p as f32;
+                    total += p * (reward as f32 + gamma * v);
                     weight += p;
                 }
             };
@@ -1503,8 +1518,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 let w = self
                     .model
                     .probability(&node.state, action, &child.state)
-                    .unwrap_or(f64::from(child.visits));
-                total += w * (child.reward() + gamma * child.value());
+                    .map_or(child.visits as f32, |p| p as f32);
+                total += w * (child.reward + gamma * child.value);
                 weight += w;
                 c = child.next;
             }

@@ -416,12 +416,12 @@ impl<E: PlanEnv> Evaluator<E> for HostLeaf {
         env: &E,
         state: &E::State,
         remaining: u32,
-        gamma: f64,
+        gamma: f32,
         rng: &mut R,
-    ) -> Result<f64, tinyrl::env::StepError> {
+    ) -> Result<f32, tinyrl::env::StepError> {
         match self.0 {
             Leaf::Rollout => RandomRollout.evaluate(env, state, remaining, gamma, rng),
-            leaf => Ok(env.leaf_value(leaf, state, gamma)),
+            leaf => Ok(env.leaf_value(leaf, state, f64::from(gamma)) as f32),
         }
     }
 }

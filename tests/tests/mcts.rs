@@ -1,7 +1,8 @@
 //! MCTS: properties of the bounded-pool search (keep and recycle), re-rooting, UCB1 at a
 //! one-node pool against an independent implementation, convergence to Q* on a small MDP
 //! solved by value iteration, the best preset's policy finding against value iteration at
-//! small pools, and the CLI's errors.
+//! small pools, the search's `f32` steps against the environments' own, and the CLI's
+//! errors.
 
 use proptest::prelude::*;
 use tinyrl::env::{Acrobot, AcrobotState, Cell, EnvId, Environment, GridWorld, Step, StepError};
@@ -443,19 +444,20 @@ fn a_shared_tree_holds_one_node_per_state_and_finds_the_optimal_action() {
 
 /// UCB1 over the root's actions, written out here from its definition: untried actions
 /// first (lowest index), then the largest `Q + c·sqrt(ln N / n)`, each return `r + γ·G` with
-/// G from the same random rollout the search uses, means kept in `f32` as the search keeps
-/// them; the most visited action wins (ties: higher value, then lower index).
+/// G from the same random rollout the search uses, in `f32` as the search computes (with
+/// libm's `logf` and `sqrtf`); the most visited action wins (ties: higher value, then lower
+/// index).
 fn ucb1(world: &GridWorld, settings: Settings, seed: u64) -> ([u32; 4], [f32; 4], usize) {
     let root = world.start_cell();
     let mut rng = tinyrl::rng::seeded(seed);
+    let (c, gamma) = (settings.c as f32, settings.gamma as f32);
     let (mut n, mut q) = ([0u32; 4], [0f32; 4]);
     for _ in 0..settings.budget {
         let a = match (0..4).find(|&a| n[a] == 0) {
             Some(a) => a,
             None => {
-                let total = f64::from(n.iter().sum::<u32>()).ln();
-                let score =
-                    |a: usize| f64::from(q[a]) + settings.c * (total / f64::from(n[a])).sqrt();
+                let total = libm::logf(n.iter().sum::<u32>() as f32);
+                let score = |a: usize| q[a] + c * libm::sqrtf(total / n[a] as f32);
                 (1..4).fold(0, |best, a| if score(a) > score(best) { a } else { best })
             }
         };
@@ -464,18 +466,12 @@ fn ucb1(world: &GridWorld, settings: Settings, seed: u64) -> ([u32; 4], [f32; 4]
             0.0
         } else {
             RandomRollout
-                .evaluate(
-                    world,
-                    &step.state,
-                    settings.depth - 1,
-                    settings.gamma,
-                    &mut rng,
-                )
+                .evaluate(world, &step.state, settings.depth - 1, gamma, &mut rng)
                 .unwrap()
         };
-        let g = step.reward + settings.gamma * rest;
+        let g = step.reward as f32 + gamma * rest;
         n[a] += 1;
-        q[a] = (f64::from(q[a]) + (g - f64::from(q[a])) / f64::from(n[a])) as f32;
+        q[a] += (g - q[a]) / n[a] as f32;
     }
     let best = (1..4).fold(0, |b, a| {
         if n[a] > n[b] || (n[a] == n[b] && q[a] > q[b]) {
@@ -757,4 +753,35 @@ fn a_random_rollout_step_follows_the_uniform_action_mixture_of_the_model() {
         tested > 100 && failed <= 2,
         "{failed} of {tested} states fail"
     );
+}
+
+/// The search steps with [`Environment::step_f32`] and [`Environment::random_step_f32`]: on
+/// every grid, from every cell (valid or not, terminal or not) and with every action (valid or
+/// not), they make the same draws and reach the same successor as `step` and `random_step`,
+/// with the reward rounded to `f32` (the grids keep their rewards in `f32` for it).
+#[test]
+fn the_search_steps_are_the_environment_steps_with_f32_rewards() {
+    use rand_core::RngCore;
+    for world in EnvId::ALL.iter().filter_map(|id| id.grid()) {
+        let cells =
+            (0..world.rows() + 1).flat_map(|r| (0..world.cols() + 1).map(move |c| Cell::new(r, c)));
+        for cell in cells {
+            for seed in 0..8 {
+                for action in 0..5 {
+                    let (mut want_rng, mut got_rng) =
+                        (tinyrl::rng::seeded(seed), tinyrl::rng::seeded(seed));
+                    let want = world.step(&cell, action, &mut want_rng).map(Step::to_f32);
+                    let got = world.step_f32(&cell, action, &mut got_rng);
+                    assert_eq!(got, want, "{cell:?} action {action} seed {seed}");
+                    assert_eq!(got_rng.next_u64(), want_rng.next_u64());
+                }
+                let (mut want_rng, mut got_rng) =
+                    (tinyrl::rng::seeded(seed), tinyrl::rng::seeded(seed));
+                let want = world.random_step(&cell, &mut want_rng).map(Step::to_f32);
+                let got = world.random_step_f32(&cell, &mut got_rng);
+                assert_eq!(got, want, "{cell:?} random, seed {seed}");
+                assert_eq!(got_rng.next_u64(), want_rng.next_u64());
+            }
+        }
+    }
 }

@@ -273,6 +273,11 @@ pub struct GridWorld {
     thresholds: [u64; 4],
     /// The last slip outcome with a positive probability (rounding never picks past it).
     last_slip: u8,
+    /// The rewards (step, goal, hazard, cliff) rounded to `f32`, for the search's steps.
+    rewards_f32: [f32; 4],
+    /// Whether a move draws its slip (the intended move has probability below 1), decided
+    /// once: a comparison of `f64` in every step is a software routine on a Cortex-M4F.
+    slips: bool,
 }
 
 /// ⌈c·2⁵³⌉ for 0 ≤ c (saturating): the least 53-bit integer x with x·2⁻⁵³ ≥ c, the
@@ -447,6 +452,13 @@ impl GridWorld {
             cells: cells_at,
             thresholds,
             last_slip,
+            rewards_f32: [
+                r.step as f32,
+                r.goal as f32,
+                r.hazard as f32,
+                r.cliff as f32,
+            ],
+            slips: layout.slip.intended < 1.0,
         })
     }
 
@@ -520,6 +532,7 @@ impl GridWorld {
         ))
     }
 
+    #[inline(always)]
     const fn cell_offset(&self, cell: Cell) -> Option<usize> {
         if cell.row < self.rows && cell.col < self.cols {
             Some(cell.row as usize * self.cols as usize + cell.col as usize)
@@ -529,6 +542,7 @@ impl GridWorld {
     }
 
     /// The offset of `cell` if it is a state from which a step may be taken.
+    #[inline(always)]
     fn steppable(&self, cell: Cell) -> Result<usize, StepError> {
         let offset = self.cell_offset(cell).ok_or(StepError::InvalidState)?;
         if self.state_of_cell[offset] == NO_STATE {
@@ -543,6 +557,7 @@ impl GridWorld {
     /// The offset a move reaches from `offset` for slip outcome `slip` (0 intended, 1 veer
     /// right, 2 veer left, 3 stay) of `action`. Written without a branch on `slip`, which is
     /// random: a quarter turn clockwise per veer right, three per veer left.
+    #[inline(always)]
     fn target(&self, offset: usize, action: Action, slip: usize) -> usize {
         const TURNS: [usize; 4] = [0, 1, 3, 0];
         let direction = (action as usize + TURNS[slip & 3]) % 4;
@@ -551,18 +566,20 @@ impl GridWorld {
     }
 
     /// The outcome of arriving at the cell at `offset` (after a move or a bump): where the
-    /// agent ends up, the reward, and whether that ends the episode.
-    fn arrive(&self, offset: usize) -> Step<Cell> {
-        let rewards = &self.layout.rewards;
+    /// agent ends up, the reward from `rewards` (step, goal, hazard, cliff: the layout's in
+    /// `f64`, or their `f32` roundings for the search), and whether that ends the episode.
+    #[inline(always)]
+    fn arrive<T: Copy>(&self, offset: usize, rewards: &[T; 4]) -> Step<Cell, T> {
+        let [step, goal, hazard, cliff] = *rewards;
         let cell = self.cells[offset];
         let (state, reward, terminated) = match self.kinds[offset] {
-            CellKind::Goal => (cell, rewards.goal, true),
-            CellKind::Hazard => (cell, rewards.hazard, false),
+            CellKind::Goal => (cell, goal, true),
+            CellKind::Hazard => (cell, hazard, false),
             CellKind::Cliff => match self.layout.cliff {
-                CliffRule::BackToStart => (self.start, rewards.cliff, false),
-                CliffRule::EndsEpisode => (cell, rewards.cliff, true),
+                CliffRule::BackToStart => (self.start, cliff, false),
+                CliffRule::EndsEpisode => (cell, cliff, true),
             },
-            _ => (cell, rewards.step, false),
+            _ => (cell, step, false),
         };
         Step {
             state,
@@ -571,11 +588,53 @@ impl GridWorld {
         }
     }
 
+    /// The layout's rewards in the order [`GridWorld::arrive`] takes them.
+    const fn rewards(&self) -> [f64; 4] {
+        let r = &self.layout.rewards;
+        [r.step, r.goal, r.hazard, r.cliff]
+    }
+
+    /// The offset `action` in `state` reaches, drawing the slip (one `u64`) when the layout
+    /// is random.
+    fn move_from<R: RngCore + ?Sized>(
+        &self,
+        state: &Cell,
+        action: usize,
+        rng: &mut R,
+    ) -> Result<usize, StepError> {
+        let action =
+            Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
+        let offset = self.steppable(*state)?;
+        let slip = if self.slips {
+            self.slip(rng.next_u64() >> 11)
+        } else {
+            0
+        };
+        Ok(self.target(offset, action, slip))
+    }
+
+    /// The offset a uniformly random action reaches from `state`: one 64-bit draw for both
+    /// the action and the slip. Its lowest 2 bits are the action (uniform over the 4,
+    /// exactly) and its highest 53 the slip's uniform draw, as in [`Environment::step`]. The
+    /// two bit ranges are disjoint, so action and slip are independent and each has exactly
+    /// the distribution it has when drawn alone.
+    fn random_move<R: RngCore + ?Sized>(
+        &self,
+        state: &Cell,
+        rng: &mut R,
+    ) -> Result<usize, StepError> {
+        let offset = self.steppable(*state)?;
+        let x = rng.next_u64();
+        let action = Action::ALL[(x & 3) as usize];
+        let slip = if self.slips { self.slip(x >> 11) } else { 0 };
+        Ok(self.target(offset, action, slip))
+    }
+
     /// Which slip outcome the 53 random bits `x` of a uniform draw pick: the first whose
     /// cumulative probability exceeds u = x·2⁻⁵³. Counting the thresholds at or below `x`,
     /// rather than looping until one exceeds it, leaves no branch on `x` for a random walk to
     /// mispredict.
-    #[inline]
+    #[inline(always)]
     fn slip(&self, x: u64) -> usize {
         let below = self.thresholds.iter().filter(|&&t| x >= t).count();
         below.min(usize::from(self.last_slip))
@@ -600,7 +659,10 @@ impl GridWorld {
             .enumerate()
         {
             if p > 0.0 {
-                each(p, self.arrive(self.target(offset, action, slip)));
+                each(
+                    p,
+                    self.arrive(self.target(offset, action, slip), &self.rewards()),
+                );
             }
         }
     }
@@ -635,46 +697,47 @@ impl Environment for GridWorld {
         self.index_of(*state).is_some() && self.state_is_terminal(*state)
     }
 
-    /// Draws one `f64` when the move is random; none when the layout is deterministic.
+    /// Draws one `u64` when the move is random; none when the layout is deterministic.
     fn step<R: RngCore + ?Sized>(
         &self,
         state: &Cell,
         action: usize,
         rng: &mut R,
     ) -> Result<Step<Cell>, StepError> {
-        let action =
-            Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
-        let offset = self.steppable(*state)?;
-        let slip = if self.layout.slip.intended < 1.0 {
-            self.slip(rng.next_u64() >> 11)
-        } else {
-            0
-        };
-        Ok(self.arrive(self.target(offset, action, slip)))
+        Ok(self.arrive(self.move_from(state, action, rng)?, &self.rewards()))
     }
 
     fn time_limit(&self) -> u32 {
         self.layout.time_limit
     }
 
-    /// One 64-bit draw for both the action and the slip: its lowest 2 bits are the action
-    /// (uniform over the 4, exactly) and its highest 53 the slip's uniform draw, as in
-    /// [`Environment::step`]. The two bit ranges are disjoint, so action and slip are
-    /// independent and each has exactly the distribution it has when drawn alone.
+    /// One 64-bit draw for both the action and the slip, with exactly the joint distribution
+    /// of drawing them one after the other.
     fn random_step<R: RngCore + ?Sized>(
         &self,
         state: &Cell,
         rng: &mut R,
     ) -> Result<Step<Cell>, StepError> {
-        let offset = self.steppable(*state)?;
-        let x = rng.next_u64();
-        let action = Action::ALL[(x & 3) as usize];
-        let slip = if self.layout.slip.intended < 1.0 {
-            self.slip(x >> 11)
-        } else {
-            0
-        };
-        Ok(self.arrive(self.target(offset, action, slip)))
+        Ok(self.arrive(self.random_move(state, rng)?, &self.rewards()))
+    }
+
+    /// The rewards rounded to `f32` once, when the world was compiled.
+    fn step_f32<R: RngCore + ?Sized>(
+        &self,
+        state: &Cell,
+        action: usize,
+        rng: &mut R,
+    ) -> Result<Step<Cell, f32>, StepError> {
+        Ok(self.arrive(self.move_from(state, action, rng)?, &self.rewards_f32))
+    }
+
+    /// As [`GridWorld::random_step`], with the rewards rounded to `f32` once.
+    fn random_step_f32<R: RngCore + ?Sized>(
+        &self,
+        state: &Cell,
+        rng: &mut R,
+    ) -> Result<Step<Cell, f32>, StepError> {
+        Ok(self.arrive(self.random_move(state, rng)?, &self.rewards_f32))
     }
 }
 
@@ -716,7 +779,7 @@ impl TabularModel for GridWorld {
             if p <= 0.0 {
                 continue;
             }
-            let arrival = self.arrive(self.target(offset, action, slip));
+            let arrival = self.arrive(self.target(offset, action, slip), &self.rewards());
             let next = self.index_of(arrival.state).unwrap_or(state);
             let same = |t: &&mut Transition| {
                 t.next == next && t.reward == arrival.reward && t.terminal == arrival.terminated

@@ -26,15 +26,33 @@ pub use gridworld::GRIDWORLD;
 use core::fmt;
 use rand_core::RngCore;
 
-/// What one call of [`Environment::step`] produced.
+/// What one call of [`Environment::step`] produced. The reward is `f64`; the search's steps
+/// ([`Environment::step_f32`]) carry it as `f32`, the precision of its statistics.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Step<S> {
+pub struct Step<S, R = f64> {
     /// The state entered.
     pub state: S,
     /// The reward for this transition.
-    pub reward: f64,
+    pub reward: R,
     /// Whether `state` ends the episode (a terminal state: its value is 0).
     pub terminated: bool,
+}
+
+impl<S> Step<S> {
+    /// The same step with its reward rounded to `f32`.
+    ///
+    /// ```
+    /// use tinyrl::env::Step;
+    /// let step = Step { state: 3u8, reward: -0.05, terminated: false };
+    /// assert_eq!(step.to_f32().reward, -0.05f32);
+    /// ```
+    pub fn to_f32(self) -> Step<S, f32> {
+        Step {
+            state: self.state,
+            reward: self.reward as f32,
+            terminated: self.terminated,
+        }
+    }
 }
 
 /// Why a step was refused.
@@ -125,6 +143,37 @@ pub trait Environment {
     ) -> Result<Step<Self::State>, StepError> {
         let action = crate::rng::below(rng, self.num_actions() as u32) as usize;
         self.step(state, action, rng)
+    }
+
+    /// [`Environment::step`] with the reward in `f32`, as the search's statistics hold it:
+    /// the same draws and the same successor. The default rounds the `f64` reward; an
+    /// environment that knows its rewards in `f32` can skip the conversion, a software routine
+    /// on a Cortex-M4F (single-precision FPU) or an FPU-less core.
+    ///
+    /// # Errors
+    ///
+    /// As [`Environment::step`].
+    fn step_f32<R: RngCore + ?Sized>(
+        &self,
+        state: &Self::State,
+        action: usize,
+        rng: &mut R,
+    ) -> Result<Step<Self::State, f32>, StepError> {
+        self.step(state, action, rng).map(Step::to_f32)
+    }
+
+    /// [`Environment::random_step`] with the reward in `f32` (see [`Environment::step_f32`]):
+    /// the step of a random rollout.
+    ///
+    /// # Errors
+    ///
+    /// As [`Environment::step`].
+    fn random_step_f32<R: RngCore + ?Sized>(
+        &self,
+        state: &Self::State,
+        rng: &mut R,
+    ) -> Result<Step<Self::State, f32>, StepError> {
+        self.random_step(state, rng).map(Step::to_f32)
     }
 }
 
