@@ -955,8 +955,8 @@ pub trait Evaluator<E: Environment + ?Sized> {
 }
 
 /// The study's leaf value: one uniformly random rollout to a terminal state or the depth
-/// limit, discounted by γ (0 when no steps remain). Its steps are
-/// [`Environment::random_step_f32`] and its return is summed in `f32`.
+/// limit, discounted by γ (0 when no steps remain): [`Environment::random_return`], summed in
+/// `f32`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RandomRollout;
 
@@ -969,20 +969,7 @@ impl<E: Environment + ?Sized> Evaluator<E> for RandomRollout {
         gamma: f32,
         rng: &mut R,
     ) -> Result<f32, StepError> {
-        let (mut state, mut total, mut discount) = (*state, 0.0, 1.0);
-        if env.is_terminal(&state) {
-            return Ok(0.0);
-        }
-        for _ in 0..remaining {
-            let step = env.random_step_f32(&state, rng)?;
-            total += discount * step.reward;
-            if step.terminated {
-                break;
-            }
-            discount *= gamma;
-            state = step.state;
-        }
-        Ok(total)
+        env.random_return(state, remaining, gamma, rng)
     }
 }
 

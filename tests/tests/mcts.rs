@@ -755,13 +755,37 @@ fn a_random_rollout_step_follows_the_uniform_action_mixture_of_the_model() {
     );
 }
 
-/// The search steps with [`Environment::step_f32`] and [`Environment::random_step_f32`]: on
-/// every grid, from every cell (valid or not, terminal or not) and with every action (valid or
-/// not), they make the same draws and reach the same successor as `step` and `random_step`,
-/// with the reward rounded to `f32` (the grids keep their rewards in `f32` for it).
+/// The search's steps ([`Environment::step_f32`]) and rollouts
+/// ([`Environment::random_return`]) on the grids, which walk their own tables: on every grid,
+/// from every cell (valid or not, terminal or not), with every action (valid or not), they
+/// make the same draws as `step` and `random_step`, reach the same successor with the reward
+/// rounded to `f32`, and a rollout's return has the bits of the one written out here from
+/// `random_step`.
 #[test]
-fn the_search_steps_are_the_environment_steps_with_f32_rewards() {
+fn the_search_steps_and_rollouts_are_the_environment_steps_in_f32() {
     use rand_core::RngCore;
+    fn rollout(
+        world: &GridWorld,
+        cell: Cell,
+        steps: u32,
+        gamma: f32,
+        rng: &mut impl RngCore,
+    ) -> Result<f32, StepError> {
+        let (mut cell, mut total, mut discount) = (cell, 0.0f32, 1.0f32);
+        if steps == 0 || world.is_terminal(&cell) {
+            return Ok(0.0);
+        }
+        for _ in 0..steps {
+            let step = world.random_step(&cell, rng)?;
+            total += discount * step.reward as f32;
+            if step.terminated {
+                break;
+            }
+            discount *= gamma;
+            cell = step.state;
+        }
+        Ok(total)
+    }
     for world in EnvId::ALL.iter().filter_map(|id| id.grid()) {
         let cells =
             (0..world.rows() + 1).flat_map(|r| (0..world.cols() + 1).map(move |c| Cell::new(r, c)));
@@ -775,12 +799,16 @@ fn the_search_steps_are_the_environment_steps_with_f32_rewards() {
                     assert_eq!(got, want, "{cell:?} action {action} seed {seed}");
                     assert_eq!(got_rng.next_u64(), want_rng.next_u64());
                 }
-                let (mut want_rng, mut got_rng) =
-                    (tinyrl::rng::seeded(seed), tinyrl::rng::seeded(seed));
-                let want = world.random_step(&cell, &mut want_rng).map(Step::to_f32);
-                let got = world.random_step_f32(&cell, &mut got_rng);
-                assert_eq!(got, want, "{cell:?} random, seed {seed}");
-                assert_eq!(got_rng.next_u64(), want_rng.next_u64());
+                for (steps, gamma) in [(0, 0.9), (1, 0.9), (7, 1.0), (300, 0.99), (1000, 0.925)] {
+                    let (mut want_rng, mut got_rng) =
+                        (tinyrl::rng::seeded(seed), tinyrl::rng::seeded(seed));
+                    let want = rollout(world, cell, steps, gamma, &mut want_rng).map(f32::to_bits);
+                    let got = world
+                        .random_return(&cell, steps, gamma, &mut got_rng)
+                        .map(f32::to_bits);
+                    assert_eq!(got, want, "{cell:?} {steps} steps, seed {seed}");
+                    assert_eq!(got_rng.next_u64(), want_rng.next_u64());
+                }
             }
         }
     }

@@ -278,6 +278,18 @@ pub struct GridWorld {
     /// Whether a move draws its slip (the intended move has probability below 1), decided
     /// once: a comparison of `f64` in every step is a software routine on a Cortex-M4F.
     slips: bool,
+    /// What entering the cell at each offset does, so a step is table lookups.
+    arrivals: [Arrival; MAX_CELLS],
+}
+
+/// What entering a cell does: where the agent ends up (its offset: the start after a cliff
+/// that sends it back), which reward it is paid (an index into step, goal, hazard, cliff) and
+/// whether the episode ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Arrival {
+    landing: u8,
+    reward: u8,
+    terminated: bool,
 }
 
 /// ⌈c·2⁵³⌉ for 0 ≤ c (saturating): the least 53-bit integer x with x·2⁻⁵³ ≥ c, the
@@ -426,6 +438,29 @@ impl GridWorld {
             }
             c += 1;
         }
+        let mut arrivals = [Arrival {
+            landing: 0,
+            reward: 0,
+            terminated: false,
+        }; MAX_CELLS];
+        let mut c = 0;
+        while c < cells {
+            let (landing, reward, terminated) = match kinds[c] {
+                CellKind::Goal => (c, 1, true),
+                CellKind::Hazard => (c, 2, false),
+                CellKind::Cliff => match layout.cliff {
+                    CliffRule::BackToStart => (start, 3, false),
+                    CliffRule::EndsEpisode => (c, 3, true),
+                },
+                _ => (c, 0, false),
+            };
+            arrivals[c] = Arrival {
+                landing: landing as u8,
+                reward,
+                terminated,
+            };
+            c += 1;
+        }
         let mut thresholds = [0u64; 4];
         let (mut total, mut last_slip) = (0.0, 0u8);
         let mut k = 0;
@@ -459,6 +494,7 @@ impl GridWorld {
                 r.cliff as f32,
             ],
             slips: layout.slip.intended < 1.0,
+            arrivals,
         })
     }
 
@@ -570,21 +606,11 @@ impl GridWorld {
     /// `f64`, or their `f32` roundings for the search), and whether that ends the episode.
     #[inline(always)]
     fn arrive<T: Copy>(&self, offset: usize, rewards: &[T; 4]) -> Step<Cell, T> {
-        let [step, goal, hazard, cliff] = *rewards;
-        let cell = self.cells[offset];
-        let (state, reward, terminated) = match self.kinds[offset] {
-            CellKind::Goal => (cell, goal, true),
-            CellKind::Hazard => (cell, hazard, false),
-            CellKind::Cliff => match self.layout.cliff {
-                CliffRule::BackToStart => (self.start, cliff, false),
-                CliffRule::EndsEpisode => (cell, cliff, true),
-            },
-            _ => (cell, step, false),
-        };
+        let arrival = self.arrivals[offset];
         Step {
-            state,
-            reward,
-            terminated,
+            state: self.cells[usize::from(arrival.landing)],
+            reward: rewards[usize::from(arrival.reward)],
+            terminated: arrival.terminated,
         }
     }
 
@@ -613,21 +639,16 @@ impl GridWorld {
         Ok(self.target(offset, action, slip))
     }
 
-    /// The offset a uniformly random action reaches from `state`: one 64-bit draw for both
-    /// the action and the slip. Its lowest 2 bits are the action (uniform over the 4,
-    /// exactly) and its highest 53 the slip's uniform draw, as in [`Environment::step`]. The
-    /// two bit ranges are disjoint, so action and slip are independent and each has exactly
-    /// the distribution it has when drawn alone.
-    fn random_move<R: RngCore + ?Sized>(
-        &self,
-        state: &Cell,
-        rng: &mut R,
-    ) -> Result<usize, StepError> {
-        let offset = self.steppable(*state)?;
-        let x = rng.next_u64();
+    /// The offset a uniformly random action reaches from the cell at `offset`, given one
+    /// 64-bit draw `x` for both the action and the slip. Its lowest 2 bits are the action
+    /// (uniform over the 4, exactly) and its highest 53 the slip's uniform draw, as in
+    /// [`Environment::step`]. The two bit ranges are disjoint, so action and slip are
+    /// independent and each has exactly the distribution it has when drawn alone.
+    #[inline(always)]
+    fn random_target(&self, offset: usize, x: u64) -> usize {
         let action = Action::ALL[(x & 3) as usize];
         let slip = if self.slips { self.slip(x >> 11) } else { 0 };
-        Ok(self.target(offset, action, slip))
+        self.target(offset, action, slip)
     }
 
     /// Which slip outcome the 53 random bits `x` of a uniform draw pick: the first whose
@@ -718,7 +739,8 @@ impl Environment for GridWorld {
         state: &Cell,
         rng: &mut R,
     ) -> Result<Step<Cell>, StepError> {
-        Ok(self.arrive(self.random_move(state, rng)?, &self.rewards()))
+        let offset = self.steppable(*state)?;
+        Ok(self.arrive(self.random_target(offset, rng.next_u64()), &self.rewards()))
     }
 
     /// The rewards rounded to `f32` once, when the world was compiled.
@@ -731,13 +753,30 @@ impl Environment for GridWorld {
         Ok(self.arrive(self.move_from(state, action, rng)?, &self.rewards_f32))
     }
 
-    /// As [`GridWorld::random_step`], with the rewards rounded to `f32` once.
-    fn random_step_f32<R: RngCore + ?Sized>(
+    /// The same walk as the default, on cell offsets and the precomputed tables: one 64-bit
+    /// draw, a few lookups and two `f32` operations per step.
+    fn random_return<R: RngCore + ?Sized>(
         &self,
         state: &Cell,
+        steps: u32,
+        gamma: f32,
         rng: &mut R,
-    ) -> Result<Step<Cell, f32>, StepError> {
-        Ok(self.arrive(self.random_move(state, rng)?, &self.rewards_f32))
+    ) -> Result<f32, StepError> {
+        if steps == 0 || self.is_terminal(state) {
+            return Ok(0.0);
+        }
+        let mut offset = self.steppable(*state)?;
+        let (mut total, mut discount) = (0.0, 1.0);
+        for _ in 0..steps {
+            let arrival = self.arrivals[self.random_target(offset, rng.next_u64())];
+            total += discount * self.rewards_f32[usize::from(arrival.reward)];
+            if arrival.terminated {
+                break;
+            }
+            discount *= gamma;
+            offset = usize::from(arrival.landing);
+        }
+        Ok(total)
     }
 }
 

@@ -162,18 +162,45 @@ pub trait Environment {
         self.step(state, action, rng).map(Step::to_f32)
     }
 
-    /// [`Environment::random_step`] with the reward in `f32` (see [`Environment::step_f32`]):
-    /// the step of a random rollout.
+    /// The discounted return, in `f32`, of a uniformly random walk from `state` for at most
+    /// `steps` steps or until a terminal state: the study's random rollout. Each step is a
+    /// [`Environment::random_step`] with its reward rounded to `f32`; the return is summed as
+    /// `total += discount · reward`, `discount *= gamma` after every step but a terminal one.
+    /// 0 from a terminal state or for no steps. An environment may walk faster on its own
+    /// representation if it makes the same draws and gets the same bits.
     ///
     /// # Errors
     ///
     /// As [`Environment::step`].
-    fn random_step_f32<R: RngCore + ?Sized>(
+    ///
+    /// ```
+    /// use tinyrl::env::{Cell, Environment, CLIFF_WALKING};
+    /// let mut rng = tinyrl::rng::seeded(0);
+    /// let g = CLIFF_WALKING.random_return(&Cell::new(3, 0), 5, 0.5, &mut rng)?;
+    /// assert!(g <= -1.0 - 0.5 - 0.25 - 0.125 - 0.0625); // -1 or -100 per step
+    /// # Ok::<(), tinyrl::env::StepError>(())
+    /// ```
+    fn random_return<R: RngCore + ?Sized>(
         &self,
         state: &Self::State,
+        steps: u32,
+        gamma: f32,
         rng: &mut R,
-    ) -> Result<Step<Self::State, f32>, StepError> {
-        self.random_step(state, rng).map(Step::to_f32)
+    ) -> Result<f32, StepError> {
+        let (mut state, mut total, mut discount) = (*state, 0.0, 1.0);
+        if steps == 0 || self.is_terminal(&state) {
+            return Ok(0.0);
+        }
+        for _ in 0..steps {
+            let step = self.random_step(&state, rng)?;
+            total += discount * step.reward as f32;
+            if step.terminated {
+                break;
+            }
+            discount *= gamma;
+            state = step.state;
+        }
+        Ok(total)
     }
 }
 
