@@ -88,7 +88,7 @@ pub const MAX_ACTIONS: usize = 4;
 
 /// The deepest path the tree itself grows. Beyond it an iteration stops descending and the
 /// leaf evaluator covers the rest of the depth limit, so the path buffer lives on the stack
-/// (256 × 16 bytes).
+/// (256 × 12 bytes).
 pub const MAX_TREE_DEPTH: usize = 256;
 
 /// No node (an end of a link list).
