@@ -1298,13 +1298,16 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         if let (false, Some(a)) = (puct, edges.iter().position(|e| e.visits == 0)) {
             return a;
         }
+        let normalize = self.settings.normalize;
         let mut bounds = tree.bounds;
-        for e in edges.iter().filter(|e| e.visits > 0) {
-            bounds = (bounds.0.min(e.value), bounds.1.max(e.value));
+        if normalize {
+            for e in edges.iter().filter(|e| e.visits > 0) {
+                bounds = (bounds.0.min(e.value), bounds.1.max(e.value));
+            }
         }
         let (low, high) = bounds;
         let scale = |q: f32| {
-            if !self.settings.normalize {
+            if !normalize {
                 q
             } else if high > low {
                 (q - low) / (high - low)
