@@ -273,6 +273,23 @@ pub struct GridWorld {
     thresholds: [u64; 4],
     /// The last slip outcome with a positive probability (rounding never picks past it).
     last_slip: u8,
+    /// The rewards (step, goal, hazard, cliff) rounded to `f32`, for the search's steps.
+    rewards_f32: [f32; 4],
+    /// Whether a move draws its slip (the intended move has probability below 1), decided
+    /// once: a comparison of `f64` in every step is a software routine on a Cortex-M4F.
+    slips: bool,
+    /// What entering the cell at each offset does, so a step is table lookups.
+    arrivals: [Arrival; MAX_CELLS],
+}
+
+/// What entering a cell does: where the agent ends up (its offset: the start after a cliff
+/// that sends it back), which reward it is paid (an index into step, goal, hazard, cliff) and
+/// whether the episode ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Arrival {
+    landing: u8,
+    reward: u8,
+    terminated: bool,
 }
 
 /// ⌈c·2⁵³⌉ for 0 ≤ c (saturating): the least 53-bit integer x with x·2⁻⁵³ ≥ c, the
@@ -421,6 +438,29 @@ impl GridWorld {
             }
             c += 1;
         }
+        let mut arrivals = [Arrival {
+            landing: 0,
+            reward: 0,
+            terminated: false,
+        }; MAX_CELLS];
+        let mut c = 0;
+        while c < cells {
+            let (landing, reward, terminated) = match kinds[c] {
+                CellKind::Goal => (c, 1, true),
+                CellKind::Hazard => (c, 2, false),
+                CellKind::Cliff => match layout.cliff {
+                    CliffRule::BackToStart => (start, 3, false),
+                    CliffRule::EndsEpisode => (c, 3, true),
+                },
+                _ => (c, 0, false),
+            };
+            arrivals[c] = Arrival {
+                landing: landing as u8,
+                reward,
+                terminated,
+            };
+            c += 1;
+        }
         let mut thresholds = [0u64; 4];
         let (mut total, mut last_slip) = (0.0, 0u8);
         let mut k = 0;
@@ -447,6 +487,14 @@ impl GridWorld {
             cells: cells_at,
             thresholds,
             last_slip,
+            rewards_f32: [
+                r.step as f32,
+                r.goal as f32,
+                r.hazard as f32,
+                r.cliff as f32,
+            ],
+            slips: layout.slip.intended < 1.0,
+            arrivals,
         })
     }
 
@@ -520,6 +568,7 @@ impl GridWorld {
         ))
     }
 
+    #[inline(always)]
     const fn cell_offset(&self, cell: Cell) -> Option<usize> {
         if cell.row < self.rows && cell.col < self.cols {
             Some(cell.row as usize * self.cols as usize + cell.col as usize)
@@ -529,6 +578,7 @@ impl GridWorld {
     }
 
     /// The offset of `cell` if it is a state from which a step may be taken.
+    #[inline(always)]
     fn steppable(&self, cell: Cell) -> Result<usize, StepError> {
         let offset = self.cell_offset(cell).ok_or(StepError::InvalidState)?;
         if self.state_of_cell[offset] == NO_STATE {
@@ -543,6 +593,7 @@ impl GridWorld {
     /// The offset a move reaches from `offset` for slip outcome `slip` (0 intended, 1 veer
     /// right, 2 veer left, 3 stay) of `action`. Written without a branch on `slip`, which is
     /// random: a quarter turn clockwise per veer right, three per veer left.
+    #[inline(always)]
     fn target(&self, offset: usize, action: Action, slip: usize) -> usize {
         const TURNS: [usize; 4] = [0, 1, 3, 0];
         let direction = (action as usize + TURNS[slip & 3]) % 4;
@@ -551,31 +602,60 @@ impl GridWorld {
     }
 
     /// The outcome of arriving at the cell at `offset` (after a move or a bump): where the
-    /// agent ends up, the reward, and whether that ends the episode.
-    fn arrive(&self, offset: usize) -> Step<Cell> {
-        let rewards = &self.layout.rewards;
-        let cell = self.cells[offset];
-        let (state, reward, terminated) = match self.kinds[offset] {
-            CellKind::Goal => (cell, rewards.goal, true),
-            CellKind::Hazard => (cell, rewards.hazard, false),
-            CellKind::Cliff => match self.layout.cliff {
-                CliffRule::BackToStart => (self.start, rewards.cliff, false),
-                CliffRule::EndsEpisode => (cell, rewards.cliff, true),
-            },
-            _ => (cell, rewards.step, false),
-        };
+    /// agent ends up, the reward from `rewards` (step, goal, hazard, cliff: the layout's in
+    /// `f64`, or their `f32` roundings for the search), and whether that ends the episode.
+    #[inline(always)]
+    fn arrive<T: Copy>(&self, offset: usize, rewards: &[T; 4]) -> Step<Cell, T> {
+        let arrival = self.arrivals[offset];
         Step {
-            state,
-            reward,
-            terminated,
+            state: self.cells[usize::from(arrival.landing)],
+            reward: rewards[usize::from(arrival.reward)],
+            terminated: arrival.terminated,
         }
+    }
+
+    /// The layout's rewards in the order [`GridWorld::arrive`] takes them.
+    const fn rewards(&self) -> [f64; 4] {
+        let r = &self.layout.rewards;
+        [r.step, r.goal, r.hazard, r.cliff]
+    }
+
+    /// The offset `action` in `state` reaches, drawing the slip (one `u64`) when the layout
+    /// is random.
+    fn move_from<R: RngCore + ?Sized>(
+        &self,
+        state: &Cell,
+        action: usize,
+        rng: &mut R,
+    ) -> Result<usize, StepError> {
+        let action =
+            Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
+        let offset = self.steppable(*state)?;
+        let slip = if self.slips {
+            self.slip(rng.next_u64() >> 11)
+        } else {
+            0
+        };
+        Ok(self.target(offset, action, slip))
+    }
+
+    /// The offset a uniformly random action reaches from the cell at `offset`, given one
+    /// 64-bit draw `x` for both the action and the slip. Its lowest 2 bits are the action
+    /// (uniform over the 4, exactly) and its highest 53 the slip's uniform draw, as in
+    /// [`Environment::step`]. The two bit ranges are disjoint, so action and slip are
+    /// independent and each has exactly the distribution it has when drawn alone.
+    #[inline(always)]
+    fn random_target(&self, offset: usize, x: u64) -> usize {
+        let action = Action::ALL[(x & 3) as usize];
+        let slip = if self.slips { self.slip(x >> 11) } else { 0 };
+        self.target(offset, action, slip)
     }
 
     /// Which slip outcome the 53 random bits `x` of a uniform draw pick: the first whose
     /// cumulative probability exceeds u = x·2⁻⁵³. Counting the thresholds at or below `x`,
     /// rather than looping until one exceeds it, leaves no branch on `x` for a random walk to
     /// mispredict.
-    #[inline]
+    #[inline(always)]
     fn slip(&self, x: u64) -> usize {
         let below = self.thresholds.iter().filter(|&&t| x >= t).count();
         below.min(usize::from(self.last_slip))
@@ -600,7 +680,10 @@ impl GridWorld {
             .enumerate()
         {
             if p > 0.0 {
-                each(p, self.arrive(self.target(offset, action, slip)));
+                each(
+                    p,
+                    self.arrive(self.target(offset, action, slip), &self.rewards()),
+                );
             }
         }
     }
@@ -635,46 +718,65 @@ impl Environment for GridWorld {
         self.index_of(*state).is_some() && self.state_is_terminal(*state)
     }
 
-    /// Draws one `f64` when the move is random; none when the layout is deterministic.
+    /// Draws one `u64` when the move is random; none when the layout is deterministic.
     fn step<R: RngCore + ?Sized>(
         &self,
         state: &Cell,
         action: usize,
         rng: &mut R,
     ) -> Result<Step<Cell>, StepError> {
-        let action =
-            Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
-        let offset = self.steppable(*state)?;
-        let slip = if self.layout.slip.intended < 1.0 {
-            self.slip(rng.next_u64() >> 11)
-        } else {
-            0
-        };
-        Ok(self.arrive(self.target(offset, action, slip)))
+        Ok(self.arrive(self.move_from(state, action, rng)?, &self.rewards()))
     }
 
     fn time_limit(&self) -> u32 {
         self.layout.time_limit
     }
 
-    /// One 64-bit draw for both the action and the slip: its lowest 2 bits are the action
-    /// (uniform over the 4, exactly) and its highest 53 the slip's uniform draw, as in
-    /// [`Environment::step`]. The two bit ranges are disjoint, so action and slip are
-    /// independent and each has exactly the distribution it has when drawn alone.
+    /// One 64-bit draw for both the action and the slip, with exactly the joint distribution
+    /// of drawing them one after the other.
     fn random_step<R: RngCore + ?Sized>(
         &self,
         state: &Cell,
         rng: &mut R,
     ) -> Result<Step<Cell>, StepError> {
         let offset = self.steppable(*state)?;
-        let x = rng.next_u64();
-        let action = Action::ALL[(x & 3) as usize];
-        let slip = if self.layout.slip.intended < 1.0 {
-            self.slip(x >> 11)
-        } else {
-            0
-        };
-        Ok(self.arrive(self.target(offset, action, slip)))
+        Ok(self.arrive(self.random_target(offset, rng.next_u64()), &self.rewards()))
+    }
+
+    /// The rewards rounded to `f32` once, when the world was compiled.
+    fn step_f32<R: RngCore + ?Sized>(
+        &self,
+        state: &Cell,
+        action: usize,
+        rng: &mut R,
+    ) -> Result<Step<Cell, f32>, StepError> {
+        Ok(self.arrive(self.move_from(state, action, rng)?, &self.rewards_f32))
+    }
+
+    /// The same walk as the default, on cell offsets and the precomputed tables: one 64-bit
+    /// draw, a few lookups and two `f32` operations per step.
+    fn random_return<R: RngCore + ?Sized>(
+        &self,
+        state: &Cell,
+        steps: u32,
+        gamma: f32,
+        rng: &mut R,
+    ) -> Result<f32, StepError> {
+        if steps == 0 || self.is_terminal(state) {
+            return Ok(0.0);
+        }
+        let mut offset = self.steppable(*state)?;
+        let (mut total, mut discount) = (0.0, 1.0);
+        for _ in 0..steps {
+            let arrival = self.arrivals[self.random_target(offset, rng.next_u64())];
+            total += discount * self.rewards_f32[usize::from(arrival.reward)];
+            if arrival.terminated {
+                break;
+            }
+            discount *= gamma;
+            offset = usize::from(arrival.landing);
+        }
+        Ok(total)
     }
 }
 
@@ -716,7 +818,7 @@ impl TabularModel for GridWorld {
             if p <= 0.0 {
                 continue;
             }
-            let arrival = self.arrive(self.target(offset, action, slip));
+            let arrival = self.arrive(self.target(offset, action, slip), &self.rewards());
             let next = self.index_of(arrival.state).unwrap_or(state);
             let same = |t: &&mut Transition| {
                 t.next == next && t.reward == arrival.reward && t.terminal == arrival.terminated
