@@ -33,7 +33,7 @@ use crate::features::{Active, Features, MAX_ACTIVE};
 use crate::policy::{
     ActionValues, EpisodeStats, HALVE_EVERY_250, HALVE_EVERY_400, LearnError, Learner,
     LearnerConfig, Linear, LinearValue, MAX_ACTIONS, Rates, Schedule, SoftmaxPolicy, finite_scale,
-    learning_gamma, linear_pair, nudge, policy_loss, saturate,
+    linear_pair, nudge, policy_loss, saturate,
 };
 use rand_core::RngCore;
 
@@ -81,14 +81,12 @@ impl ActorCriticConfig {
             EnvId::Acrobot => (0.03, 0.3, 0.0, Schedule::Constant),
         };
         Self {
-            common: LearnerConfig {
-                gamma: learning_gamma(id),
-                alpha_policy,
-                alpha_value,
+            common: LearnerConfig::tuned(
+                id,
+                (alpha_policy, alpha_value),
                 entropy,
-                schedule: Schedule::Constant,
                 entropy_schedule,
-            },
+            ),
         }
     }
 
@@ -143,14 +141,12 @@ impl ActorCriticLambdaConfig {
             EnvId::Acrobot => (0.1, 0.4, 0.8, 0.0, Schedule::Constant),
         };
         Self {
-            common: LearnerConfig {
-                gamma: learning_gamma(id),
-                alpha_policy,
-                alpha_value,
+            common: LearnerConfig::tuned(
+                id,
+                (alpha_policy, alpha_value),
                 entropy,
-                schedule: Schedule::Constant,
                 entropy_schedule,
-            },
+            ),
             lambda,
             trace_threshold: 0.01,
         }

@@ -231,6 +231,25 @@ impl LearnerConfig {
         }
     }
 
+    /// The defaults tuned for `id`: its learning γ ([`learning_gamma`]), the step sizes
+    /// held constant, and the entropy bonus β with its schedule. Each learner's `for_env`
+    /// picks the numbers.
+    pub(crate) const fn tuned(
+        id: EnvId,
+        (alpha_policy, alpha_value): (f64, f64),
+        entropy: f64,
+        entropy_schedule: Schedule,
+    ) -> Self {
+        Self {
+            gamma: learning_gamma(id),
+            alpha_policy,
+            alpha_value,
+            entropy,
+            schedule: Schedule::Constant,
+            entropy_schedule,
+        }
+    }
+
     /// Checks every field.
     ///
     /// # Errors

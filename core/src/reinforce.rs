@@ -26,7 +26,7 @@ use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::Features;
 use crate::policy::{
     EpisodeStats, HALVE_EVERY_250, LearnError, Learner, LearnerConfig, Linear, LinearValue,
-    Schedule, SoftmaxPolicy, finite_scale, learning_gamma, linear_pair, policy_loss, saturate,
+    Schedule, SoftmaxPolicy, finite_scale, linear_pair, policy_loss, saturate,
 };
 use rand_core::RngCore;
 
@@ -72,14 +72,12 @@ impl ReinforceConfig {
             }
         };
         Self {
-            common: LearnerConfig {
-                gamma: learning_gamma(id),
-                alpha_policy,
-                alpha_value,
+            common: LearnerConfig::tuned(
+                id,
+                (alpha_policy, alpha_value),
                 entropy,
-                schedule: Schedule::Constant,
                 entropy_schedule,
-            },
+            ),
             normalise,
         }
     }
