@@ -106,7 +106,11 @@ pub(crate) fn non_negative(text: &str) -> Result<f64, String> {
 
 /// A whole number ≥ 1.
 pub(crate) fn count(text: &str) -> Result<u32, String> {
-    checked(text, "it must be a whole number >= 1", |n: u32| n >= 1)
+    checked(
+        text,
+        "it must be a whole number from 1 to 4294967295",
+        |n: u32| n >= 1,
+    )
 }
 
 /// A whole number that fits in 32 bits, for sizes the core checks further (tilings, tiles).

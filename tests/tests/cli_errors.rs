@@ -20,7 +20,7 @@ fn negative_numbers_reach_the_option_and_are_out_of_range() {
     let train = ["train", "--algo", "reinforce", "--env", "gridworld"];
     refused(
         &[&train[..], &["--episodes", "-1"]].concat(),
-        &["--episodes", "-1 is out of range", ">= 1"],
+        &["--episodes", "-1 is out of range", "from 1 to 4294967295"],
     );
     refused(
         &["mcts", "--env", "gridworld", "--budget", "-3"],
@@ -68,7 +68,11 @@ fn negative_numbers_reach_the_option_and_are_out_of_range() {
 fn out_of_range_is_not_called_not_a_number() {
     refused(
         &["mcts", "--env", "gridworld", "--budget", "4294967296"],
-        &["--budget", "4294967296 is out of range", ">= 1"],
+        &[
+            "--budget",
+            "4294967296 is out of range",
+            "from 1 to 4294967295",
+        ],
     );
     refused(
         &["mcts", "--env", "gridworld", "--budget", "abc"],
