@@ -56,7 +56,7 @@ pub struct ActorCriticConfig {
 }
 
 impl ActorCriticConfig {
-    /// Tuned defaults for each bundled environment (γ from [`learning_gamma`]; features as
+    /// Tuned defaults for each bundled environment (γ from [`learning_gamma`](crate::policy::learning_gamma); features as
     /// for [`crate::reinforce::ReinforceConfig::for_env`]).
     ///
     /// | environment | α_θ | α_w | β (entropy) | β decay |
@@ -113,7 +113,7 @@ pub struct ActorCriticLambdaConfig {
 }
 
 impl ActorCriticLambdaConfig {
-    /// Tuned defaults for each bundled environment (γ from [`learning_gamma`]; features as
+    /// Tuned defaults for each bundled environment (γ from [`learning_gamma`](crate::policy::learning_gamma); features as
     /// for [`crate::reinforce::ReinforceConfig::for_env`]; trace threshold 0.01, use with
     /// [`TRACE_CAPACITY`] entries).
     ///
