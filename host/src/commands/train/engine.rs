@@ -217,11 +217,36 @@ fn judge_grid(
     })
 }
 
-/// Every run of one setting, with value iteration's solution on the grids.
+/// What a setting's runs are judged against, by the kind of environment.
+pub(crate) enum Reference {
+    /// A grid world and value iteration's solution of it at the training γ.
+    Grid(&'static GridWorld, Solution),
+    /// Acrobot: no exact solution; its runs are judged by evaluation episodes.
+    Acrobot,
+}
+
+impl Reference {
+    /// The reference of `settings`' environment.
+    ///
+    /// # Errors
+    ///
+    /// Value iteration's.
+    pub(crate) fn of(settings: &Settings) -> anyhow::Result<Reference> {
+        Ok(match AnyEnv::of(settings.env) {
+            AnyEnv::Grid(world) => Reference::Grid(
+                world,
+                solve::solve(settings.env, settings.common.gamma, Tolerance::default())?,
+            ),
+            AnyEnv::Acrobot(_) => Reference::Acrobot,
+        })
+    }
+}
+
+/// Every run of one setting, with what they are judged against.
 pub(crate) struct TrainOutcome {
     pub(crate) settings: Settings,
     pub(crate) runs: Vec<RunOutcome>,
-    pub(crate) reference: Option<Solution>,
+    pub(crate) reference: Reference,
 }
 
 /// Runs `runs` runs of `settings` in parallel (results in run order, the same for any number
@@ -234,15 +259,10 @@ pub(crate) fn train(settings: &Settings, runs: u32) -> anyhow::Result<TrainOutco
     settings.check()?;
     let label = format!("{} runs", settings.algo.name());
     let outcomes = runs::parallel_map(runs as usize, &label, |run| run_one(settings, run as u32));
-    let reference = settings
-        .env
-        .grid()
-        .map(|_| solve::solve(settings.env, settings.common.gamma, Tolerance::default()))
-        .transpose()?;
     Ok(TrainOutcome {
         settings: *settings,
         runs: outcomes.into_iter().collect::<anyhow::Result<_>>()?,
-        reference,
+        reference: Reference::of(settings)?,
     })
 }
 
@@ -265,7 +285,9 @@ impl TrainOutcome {
 
     /// V*(start) at the training γ (grids).
     pub(crate) fn v_star_start(&self) -> Option<f64> {
-        let world = self.settings.env.grid()?;
-        Some(self.reference.as_ref()?.values[world.start_index()])
+        match &self.reference {
+            Reference::Grid(world, solution) => Some(solution.values[world.start_index()]),
+            Reference::Acrobot => None,
+        }
     }
 }

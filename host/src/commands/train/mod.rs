@@ -12,7 +12,9 @@ mod report;
 mod settings;
 mod summary;
 
-pub(crate) use engine::{GridJudgement, Judgement, RunOutcome, TrainOutcome, run_one, train};
+pub(crate) use engine::{
+    GridJudgement, Judgement, Reference, RunOutcome, TrainOutcome, run_one, train,
+};
 pub(crate) use settings::{Settings, uniform_starts};
 pub(crate) use summary::Medians;
 

@@ -2,7 +2,7 @@
 //! episode and the SVG figures (the JSON summary is in `summary`).
 
 use super::engine::RunOutcome;
-use super::engine::{GridJudgement, TrainOutcome};
+use super::engine::{GridJudgement, Reference, TrainOutcome};
 use super::{Algo, BUFFER, CURVE_POINTS};
 use crate::commands::solve::Solution;
 use crate::plot::{Band, BandChart, PolicyPanel};
@@ -48,9 +48,9 @@ impl TrainOutcome {
         )?;
         writeln!(out, "{}", s.describe())?;
         writeln!(out)?;
-        match (s.env.grid(), &self.reference) {
-            (Some(world), Some(reference)) => self.write_grid(world, reference, out)?,
-            _ => self.write_acrobot(out)?,
+        match &self.reference {
+            Reference::Grid(world, solution) => self.write_grid(world, solution, out)?,
+            Reference::Acrobot => self.write_acrobot(out)?,
         }
         let overflow: u64 = self.runs.iter().map(RunOutcome::overflow).sum();
         if overflow > 0 {
@@ -256,8 +256,8 @@ impl TrainOutcome {
         for (name, chart) in &charts {
             put(name, plot::band_chart_svg(chart)?.as_bytes())?;
         }
-        if let (Some(world), Some(reference), Some((index, median))) =
-            (self.settings.env.grid(), &self.reference, self.median_run())
+        if let (Reference::Grid(world, reference), Some((index, median))) =
+            (&self.reference, self.median_run())
         {
             let panels = [
                 PolicyPanel {

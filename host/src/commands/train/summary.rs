@@ -1,7 +1,7 @@
 //! The JSON summary of `tinyrl train`: typed records of the settings, every run and the
 //! medians over runs.
 
-use super::engine::{Judgement, TrainOutcome};
+use super::engine::{Judgement, Reference, TrainOutcome};
 use super::settings::SettingsRecord;
 use crate::grid_view;
 use crate::stats::median;
@@ -85,8 +85,8 @@ impl TrainOutcome {
             .map(|r| RunSummary {
                 run: r.run,
                 seed: s.seed,
-                judged: match (&r.judgement, s.env.grid()) {
-                    (Judgement::Grid(g), Some(world)) => {
+                judged: match (&r.judgement, &self.reference) {
+                    (Judgement::Grid(g), Reference::Grid(world, _)) => {
                         let name = |i: usize| Action::from_index(i).map(Action::name);
                         Some(Judged::Grid {
                             policy: grid_view::json_rows(world, |i| g.greedy[i].and_then(name)),
@@ -101,12 +101,12 @@ impl TrainOutcome {
                         eval_mean_return_stochastic: a.stochastic,
                         eval_mean_return_greedy: a.greedy,
                     }),
-                    (Judgement::Grid(_), None) => None,
+                    (Judgement::Grid(_), Reference::Acrobot) => None,
                 },
                 overflow: r.overflow(),
             })
             .collect();
-        let (reference, medians) = if s.env.grid().is_some() {
+        let (reference, medians) = if let Reference::Grid(..) = self.reference {
             let grid = || self.grid_runs();
             let reference = GridReference {
                 v_star_start: self.v_star_start(),

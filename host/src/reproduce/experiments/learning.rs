@@ -3,9 +3,9 @@
 //! Acrobot, which the study lacks), with each final policy judged exactly on the grids.
 
 use super::Experiment;
-use crate::commands::solve;
 use crate::commands::train::{
-    Algo, Judgement, Medians, RunOutcome, Settings as TrainSettings, TrainOutcome, run_one,
+    Algo, Judgement, Medians, Reference, RunOutcome, Settings as TrainSettings, TrainOutcome,
+    run_one,
 };
 use crate::dispatch::AnyEnv;
 use crate::plot::{BandChart, band_chart_svg};
@@ -15,7 +15,7 @@ use serde_json::Value;
 use std::fmt;
 use std::str::FromStr;
 use tinyrl::env::EnvId;
-use tinyrl::model::{TabularModel, Tolerance};
+use tinyrl::model::TabularModel;
 use tinyrl::policy::EpisodeStats;
 
 pub(crate) struct Learning;
@@ -181,14 +181,10 @@ pub(crate) fn outcome(
             Some(RunRecord::deserialize(value).ok()?.outcome(run))
         })
         .collect();
-    let reference = env
-        .grid()
-        .map(|_| solve::solve(env, s.common.gamma, Tolerance::default()))
-        .transpose()?;
     Ok(TrainOutcome {
+        reference: Reference::of(&s)?,
         settings: s,
         runs,
-        reference,
     })
 }
 
