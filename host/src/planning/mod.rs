@@ -87,11 +87,12 @@ pub(crate) enum WhenFullArg {
 /// for memory the machine does not have; `--pool` sets any size explicitly.
 pub(crate) const DEFAULT_POOL_CAP: u32 = 1 << 20;
 
-/// The best preset's pool on Acrobot. With tree reuse a larger pool keeps more of the old
-/// tree, and the search decides worse: at budget 500, 100 episodes each on seeds 100 and 101,
-/// 512 nodes gave a mean return of −76.1 ± 1.7 (95 %), 4096 and 262 144 nodes (never full)
-/// −84.4 ± 4.2 with 5 % of episodes below −150; on seeds 0 and 1 (not tuned on) 512 nodes
-/// gave −74.4 ± 1.5 against −79.0 ± 3.7 for the pool of 1001 nodes this replaced.
+/// The best preset's pool on Acrobot (57 KB). With the energy leaf's height term at one step
+/// per unit (see `HEIGHT_STEPS`) a larger pool no longer decides worse under tree reuse, nor
+/// better: 100 episodes on each of seeds 300–303 gave −78.5 [−80.2, −76.9] (95 %) with 512
+/// nodes and −78.3 [−80.9, −75.7] with 4096 and 262 144 (the reused tree never passes about
+/// 4200 nodes, so the two play the same), so the preset keeps the pool that needs an eighth of
+/// the memory.
 pub(crate) const ACROBOT_BEST_POOL: u32 = 512;
 
 /// The search options shared by `tinyrl mcts`, `sweep` and `policy`. Every option left out

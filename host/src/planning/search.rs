@@ -74,12 +74,17 @@ pub(crate) const GOAL_ENERGY: f64 = 9.8;
 
 /// Steps of return per unit of tip height still missing to the goal line, charged only once
 /// the energy has reached [`GOAL_ENERGY`]. Past that point the energy term is flat, so without
-/// this tie-breaker the search has no reason to lift the tip and can swing with enough energy
-/// for hundreds of steps without crossing the line (an occasional episode truncated at −500).
-/// Kept small so that it only orders states the energy term cannot tell apart: 0.25 had no
-/// truncated episode in 180 (seeds 0–5 × 30 at budget 500) and a mean of −73.6 against −78.6
-/// (two truncated) without it; weights 1 and 2 gave means of −75.2 and −83.5.
-pub(crate) const HEIGHT_STEPS: f64 = 0.25;
+/// this term the search has no reason to lift the tip and can swing with enough energy for
+/// hundreds of steps without crossing the line. The weight sets how much a larger tree hurts
+/// under tree reuse: the more nodes a search keeps, the more leaves it finds in that nearly flat
+/// region, and at 0.25 (at most 0.75 steps) the longest episodes with 4096 or 262 144 nodes
+/// took twice as long as with 512. At 1 the pools agree: 100 episodes on each of seeds
+/// 100–103 (tuned) and 300–303 (not tuned on), best preset, budget 500, gave mean returns of
+/// −76.2 and −78.3 with 262 144 nodes (never full) and −77.7 and −78.5 with 512, against −82.3,
+/// −81.3, −78.5 and −83.3 at 0.25. On seeds 100–101 or 100–103, 0.5, 0.75 and 1.25 were worse
+/// than 1, and 2 and 4 much worse (a state below the energy line then looks better than one
+/// just above it with the tip low).
+pub(crate) const HEIGHT_STEPS: f64 = 1.0;
 
 impl PlanEnv for Acrobot {
     fn key(&self, _state: &AcrobotState) -> Option<usize> {
