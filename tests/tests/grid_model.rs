@@ -3,7 +3,7 @@
 
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
-use tinyrl::env::{Cell, CellKind, CliffRule, EnvId, Environment, GridWorld, StepError};
+use tinyrl::env::{Cell, CellKind, CliffRule, EnvId, Environment, GridWorld, Step, StepError};
 use tinyrl::model::{TabularModel, Transition};
 use tinyrl::rng;
 
@@ -156,6 +156,95 @@ fn step_refuses_walls_off_grid_and_terminal_states() {
     }
 }
 
+/// A grid step written out from the layout's definition, not from the world's tables: the
+/// slip outcome is the first with a positive probability whose cumulative probability
+/// (intended, veer right, veer left, stay) exceeds u = ⌊x / 2¹¹⌋·2⁻⁵³ for the draw `x`, the
+/// move goes a quarter turn clockwise per veer right and three per veer left, a move off the
+/// grid or into a wall stays, and the reward and the end come from the cell entered.
+fn step_written_out(world: &GridWorld, cell: Cell, action: usize, x: u64) -> Step<Cell> {
+    let layout = world.layout();
+    let s = layout.slip;
+    let p = [s.intended, s.veer_right, s.veer_left, s.stay];
+    let last = (0..4).rev().find(|&k| p[k] > 0.0).unwrap();
+    let u = (x >> 11) as f64 / (1u64 << 53) as f64;
+    let (mut slip, mut cumulative) = (last, 0.0);
+    for (k, &pk) in p.iter().enumerate().take(last) {
+        cumulative += pk;
+        if u < cumulative {
+            slip = k;
+            break;
+        }
+    }
+    let direction = [
+        Some(action),
+        Some((action + 1) % 4),
+        Some((action + 3) % 4),
+        None,
+    ][slip];
+    let target = direction.map_or(cell, |d| {
+        let (row, col) = (i32::from(cell.row), i32::from(cell.col));
+        let (row, col) = [
+            (row - 1, col),
+            (row, col + 1),
+            (row + 1, col),
+            (row, col - 1),
+        ][d];
+        let next = Cell::new(row.clamp(0, 255) as u8, col.clamp(0, 255) as u8);
+        let inside = row >= 0 && col >= 0 && world.kind(next).is_some();
+        if inside && world.kind(next) != Some(CellKind::Wall) {
+            next
+        } else {
+            cell
+        }
+    });
+    let r = layout.rewards;
+    let (state, reward, terminated) = match world.kind(target).unwrap() {
+        CellKind::Goal => (target, r.goal, true),
+        CellKind::Hazard => (target, r.hazard, false),
+        CellKind::Cliff => match layout.cliff {
+            CliffRule::BackToStart => (world.start_cell(), r.cliff, false),
+            CliffRule::EndsEpisode => (target, r.cliff, true),
+        },
+        _ => (target, r.step, false),
+    };
+    Step {
+        state,
+        reward,
+        terminated,
+    }
+}
+
+/// `step` and a rollout's `random_step` (one 64-bit draw: the action in its lowest 2 bits,
+/// the slip in its highest 53) agree with [`step_written_out`] on every draw, from every
+/// live cell of every grid: the compiled tables are the layout, bit for bit. (The rollout's
+/// `random_return` is checked against `random_step` in the search's tests.)
+#[test]
+fn steps_are_the_layout_written_out_draw_by_draw() {
+    use rand_core::RngCore;
+    for (id, world) in grids() {
+        let mut rng = rng::seeded(0x5EED);
+        let random = world.layout().slip.intended < 1.0;
+        for s in (0..world.num_states()).filter(|&s| !world.is_terminal_index(s)) {
+            let cell = world.cell_of(s).unwrap();
+            for _ in 0..2_000 {
+                let x = rng.clone().next_u64();
+                let want = step_written_out(world, cell, (x & 3) as usize, x);
+                assert_eq!(
+                    world.random_step(&cell, &mut rng),
+                    Ok(want),
+                    "{id} {cell} {x:#x}"
+                );
+                for action in 0..4 {
+                    let x = if random { rng.clone().next_u64() } else { 0 };
+                    let want = step_written_out(world, cell, action, x);
+                    let got = world.step(&cell, action, &mut rng);
+                    assert_eq!(got, Ok(want), "{id} {cell} action {action} {x:#x}");
+                }
+            }
+        }
+    }
+}
+
 /// The model outcome a sampled step corresponds to, by (next state, reward, termination).
 fn outcome_of(world: &GridWorld, outcomes: &[Transition], cell: Cell, action: usize) -> usize {
     let mut rng = rng::seeded(0);
@@ -163,11 +252,7 @@ fn outcome_of(world: &GridWorld, outcomes: &[Transition], cell: Cell, action: us
     find_outcome(world, outcomes, step)
 }
 
-fn find_outcome(
-    world: &GridWorld,
-    outcomes: &[Transition],
-    step: tinyrl::env::Step<Cell>,
-) -> usize {
+fn find_outcome(world: &GridWorld, outcomes: &[Transition], step: Step<Cell>) -> usize {
     let next = world.index_of(step.state).expect("a step enters a state");
     outcomes
         .iter()

@@ -262,35 +262,52 @@ pub struct GridWorld {
     num_states: u8,
     num_starts: u8,
     start: Cell,
-    /// `moves[offset][direction]`: the offset a move reaches from cell `offset`, after bumps
-    /// into walls and edges — precomputed so a step is a table lookup.
-    moves: [[u8; 4]; MAX_CELLS],
+    /// `arrivals[offset][m]`: the [`Arrival`] of move `m` from the cell at `offset` — up,
+    /// right, down, left (after bumps into walls and edges) for `m` 0–3, staying put for 4
+    /// and for the padding 5–7, which lets an index masked to 3 bits go unchecked. A step is
+    /// then one lookup, and a rollout's next offset depends on one load.
+    arrivals: [[Arrival; 8]; MAX_CELLS],
+    /// Bit `offset` is set when the cell there is a state.
+    states: u64,
+    /// Bit `offset` is set when the cell there is a terminal state: arriving there ends the
+    /// episode (a cliff that sends the agent back lands on the start, which is not terminal).
+    terminals: u64,
     /// The cell at each offset (saves a division per step).
     cells: [Cell; MAX_CELLS],
-    /// Cumulative slip probabilities in the order intended, veer right, veer left, stay, as
+    /// Cumulative slip probabilities in the order intended, veer right, veer left, as
     /// thresholds on the 53 random bits of a uniform draw: u = x·2⁻⁵³ ≥ c exactly when
-    /// x ≥ ⌈c·2⁵³⌉, so comparing integers picks the same outcome without the float.
-    thresholds: [u64; 4],
-    /// The last slip outcome with a positive probability (rounding never picks past it).
-    last_slip: u8,
+    /// x ≥ ⌈c·2⁵³⌉, so comparing integers picks the same outcome without the float. From the
+    /// last outcome with a positive probability on they are `u64::MAX`, which no draw
+    /// reaches: rounding never picks past that outcome, and the count of thresholds at or
+    /// below a draw is the slip outcome.
+    thresholds: [u64; 3],
     /// The rewards (step, goal, hazard, cliff) rounded to `f32`, for the search's steps.
     rewards_f32: [f32; 4],
     /// Whether a move draws its slip (the intended move has probability below 1), decided
     /// once: a comparison of `f64` in every step is a software routine on a Cortex-M4F.
     slips: bool,
-    /// What entering the cell at each offset does, so a step is table lookups.
-    arrivals: [Arrival; MAX_CELLS],
 }
 
-/// What entering a cell does: where the agent ends up (its offset: the start after a cliff
-/// that sends it back), which reward it is paid (an index into step, goal, hazard, cliff) and
-/// whether the episode ends.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Arrival {
-    landing: u8,
-    reward: u8,
-    terminated: bool,
-}
+/// What a move arrives at, in one byte: the offset where the agent ends up (the low 6 bits;
+/// the start after a cliff that sends it back) and which reward it is paid (the high 2 bits:
+/// step, goal, hazard, cliff). Whether the episode ends is a property of the landing cell
+/// ([`GridWorld::terminals`]).
+type Arrival = u8;
+
+/// The move (an index into a row of [`GridWorld::arrivals`]) of slip outcome `slip`
+/// (0 intended, 1 veer right, 2 veer left, 3 stay) of action `a`, at index `a·4 + slip`:
+/// a quarter turn clockwise per veer right, three per veer left, 4 for staying.
+const MOVES: [u8; 16] = {
+    let mut moves = [4u8; 16];
+    let mut a = 0;
+    while a < 4 {
+        moves[a * 4] = a as u8;
+        moves[a * 4 + 1] = ((a + 1) % 4) as u8;
+        moves[a * 4 + 2] = ((a + 3) % 4) as u8;
+        a += 1;
+    }
+    moves
+};
 
 /// ⌈c·2⁵³⌉ for 0 ≤ c (saturating): the least 53-bit integer x with x·2⁻⁵³ ≥ c, the
 /// threshold [`rng::uniform_f64`]'s draw is compared against. Multiplying by 2⁵³ is exact.
@@ -413,12 +430,36 @@ impl GridWorld {
             }
             c += 1;
         }
+        // What entering each cell does: (landing offset, reward index), as in `Arrival`.
+        let mut entering = [0u8; MAX_CELLS];
+        let (mut states, mut terminals) = (0u64, 0u64);
+        let mut c = 0;
+        while c < cells {
+            let (landing, reward) = match kinds[c] {
+                CellKind::Goal => (c, 1),
+                CellKind::Hazard => (c, 2),
+                CellKind::Cliff => match layout.cliff {
+                    CliffRule::BackToStart => (start, 3),
+                    CliffRule::EndsEpisode => (c, 3),
+                },
+                _ => (c, 0),
+            };
+            entering[c] = landing as u8 | reward << 6;
+            if state_of_cell[c] != NO_STATE {
+                states |= 1 << c;
+                if matches!(kinds[c], CellKind::Goal | CellKind::Cliff) {
+                    terminals |= 1 << c;
+                }
+            }
+            c += 1;
+        }
         let mut cells_at = [Cell::new(0, 0); MAX_CELLS];
-        let mut moves = [[0u8; 4]; MAX_CELLS];
+        let mut arrivals = [[0u8; 8]; MAX_CELLS];
         let mut c = 0;
         while c < cells {
             let (row, col) = (c / cols, c % cols);
             cells_at[c] = Cell::new(row as u8, col as u8);
+            arrivals[c] = [entering[c]; 8];
             // Up, right, down, left; off the grid or into a wall stays in place.
             let targets = [
                 if row > 0 { c - cols } else { c },
@@ -429,47 +470,27 @@ impl GridWorld {
             let mut d = 0;
             while d < 4 {
                 let t = targets[d];
-                moves[c][d] = if matches!(kinds[t], CellKind::Wall) {
-                    c as u8
-                } else {
-                    t as u8
-                };
+                if !matches!(kinds[t], CellKind::Wall) {
+                    arrivals[c][d] = entering[t];
+                }
                 d += 1;
             }
             c += 1;
         }
-        let mut arrivals = [Arrival {
-            landing: 0,
-            reward: 0,
-            terminated: false,
-        }; MAX_CELLS];
-        let mut c = 0;
-        while c < cells {
-            let (landing, reward, terminated) = match kinds[c] {
-                CellKind::Goal => (c, 1, true),
-                CellKind::Hazard => (c, 2, false),
-                CellKind::Cliff => match layout.cliff {
-                    CliffRule::BackToStart => (start, 3, false),
-                    CliffRule::EndsEpisode => (c, 3, true),
-                },
-                _ => (c, 0, false),
-            };
-            arrivals[c] = Arrival {
-                landing: landing as u8,
-                reward,
-                terminated,
-            };
-            c += 1;
-        }
-        let mut thresholds = [0u64; 4];
-        let (mut total, mut last_slip) = (0.0, 0u8);
+        let mut last_slip = 0;
         let mut k = 0;
         while k < 4 {
+            if probabilities[k] > 0.0 {
+                last_slip = k;
+            }
+            k += 1;
+        }
+        let mut thresholds = [u64::MAX; 3];
+        let mut total = 0.0;
+        let mut k = 0;
+        while k < last_slip {
             total += probabilities[k];
             thresholds[k] = ceil_53(total);
-            if probabilities[k] > 0.0 {
-                last_slip = k as u8;
-            }
             k += 1;
         }
         Ok(GridWorld {
@@ -483,10 +504,11 @@ impl GridWorld {
             num_states: num_states as u8,
             num_starts: num_starts as u8,
             start: Cell::new((start / cols) as u8, (start % cols) as u8),
-            moves,
+            arrivals,
+            states,
+            terminals,
             cells: cells_at,
             thresholds,
-            last_slip,
             rewards_f32: [
                 r.step as f32,
                 r.goal as f32,
@@ -494,7 +516,6 @@ impl GridWorld {
                 r.cliff as f32,
             ],
             slips: layout.slip.intended < 1.0,
-            arrivals,
         })
     }
 
@@ -581,36 +602,41 @@ impl GridWorld {
     #[inline(always)]
     fn steppable(&self, cell: Cell) -> Result<usize, StepError> {
         let offset = self.cell_offset(cell).ok_or(StepError::InvalidState)?;
-        if self.state_of_cell[offset] == NO_STATE {
+        if self.states >> offset & 1 == 0 {
             return Err(StepError::InvalidState);
         }
-        if matches!(self.kinds[offset], CellKind::Goal | CellKind::Cliff) {
+        if self.is_terminal_offset(offset) {
             return Err(StepError::TerminalState);
         }
         Ok(offset)
     }
 
-    /// The offset a move reaches from `offset` for slip outcome `slip` (0 intended, 1 veer
-    /// right, 2 veer left, 3 stay) of `action`. Written without a branch on `slip`, which is
-    /// random: a quarter turn clockwise per veer right, three per veer left.
+    /// Whether the cell at `offset` (below [`MAX_CELLS`]) is a terminal state.
     #[inline(always)]
-    fn target(&self, offset: usize, action: Action, slip: usize) -> usize {
-        const TURNS: [usize; 4] = [0, 1, 3, 0];
-        let direction = (action as usize + TURNS[slip & 3]) % 4;
-        let moved = usize::from(self.moves[offset][direction]);
-        if slip >= 3 { offset } else { moved }
+    fn is_terminal_offset(&self, offset: usize) -> bool {
+        self.terminals >> (offset % MAX_CELLS) & 1 != 0
     }
 
-    /// The outcome of arriving at the cell at `offset` (after a move or a bump): where the
-    /// agent ends up, the reward from `rewards` (step, goal, hazard, cliff: the layout's in
-    /// `f64`, or their `f32` roundings for the search), and whether that ends the episode.
+    /// Where slip outcome `slip` (0 intended, 1 veer right, 2 veer left, 3 stay) of `action`
+    /// arrives from the cell at `offset`. Written without a branch on `slip`, which is random.
+    /// The masks change no index in range (offsets are below [`MAX_CELLS`], a power of two,
+    /// and moves below 8); they let the lookups go without a bounds check.
     #[inline(always)]
-    fn arrive<T: Copy>(&self, offset: usize, rewards: &[T; 4]) -> Step<Cell, T> {
-        let arrival = self.arrivals[offset];
+    fn arrival(&self, offset: usize, action: usize, slip: usize) -> Arrival {
+        let step = usize::from(MOVES[(action * 4 + slip) % 16]);
+        self.arrivals[offset % MAX_CELLS][step % 8]
+    }
+
+    /// The step of `arrival`: where the agent ends up, the reward from `rewards` (step, goal,
+    /// hazard, cliff: the layout's in `f64`, or their `f32` roundings for the search), and
+    /// whether that ends the episode.
+    #[inline(always)]
+    fn arrive<T: Copy>(&self, arrival: Arrival, rewards: &[T; 4]) -> Step<Cell, T> {
+        let landing = usize::from(arrival) % MAX_CELLS;
         Step {
-            state: self.cells[usize::from(arrival.landing)],
-            reward: rewards[usize::from(arrival.reward)],
-            terminated: arrival.terminated,
+            state: self.cells[landing],
+            reward: rewards[usize::from(arrival >> 6)],
+            terminated: self.is_terminal_offset(landing),
         }
     }
 
@@ -620,35 +646,36 @@ impl GridWorld {
         [r.step, r.goal, r.hazard, r.cliff]
     }
 
-    /// The offset `action` in `state` reaches, drawing the slip (one `u64`) when the layout
-    /// is random.
+    /// Where `action` in `state` arrives, drawing the slip (one `u64`) when the layout is
+    /// random.
+    #[inline(always)]
     fn move_from<R: RngCore + ?Sized>(
         &self,
         state: &Cell,
         action: usize,
         rng: &mut R,
-    ) -> Result<usize, StepError> {
-        let action =
-            Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
+    ) -> Result<Arrival, StepError> {
+        if action >= 4 {
+            return Err(StepError::InvalidAction { action, actions: 4 });
+        }
         let offset = self.steppable(*state)?;
         let slip = if self.slips {
             self.slip(rng.next_u64() >> 11)
         } else {
             0
         };
-        Ok(self.target(offset, action, slip))
+        Ok(self.arrival(offset, action, slip))
     }
 
-    /// The offset a uniformly random action reaches from the cell at `offset`, given one
-    /// 64-bit draw `x` for both the action and the slip. Its lowest 2 bits are the action
-    /// (uniform over the 4, exactly) and its highest 53 the slip's uniform draw, as in
+    /// Where a uniformly random action arrives from the cell at `offset`, given one 64-bit
+    /// draw `x` for both the action and the slip. Its lowest 2 bits are the action (uniform
+    /// over the 4, exactly) and its highest 53 the slip's uniform draw, as in
     /// [`Environment::step`]. The two bit ranges are disjoint, so action and slip are
-    /// independent and each has exactly the distribution it has when drawn alone.
+    /// independent and each has exactly the distribution it has when drawn alone. A
+    /// deterministic layout's thresholds are all `u64::MAX`: its slip is always 0.
     #[inline(always)]
-    fn random_target(&self, offset: usize, x: u64) -> usize {
-        let action = Action::ALL[(x & 3) as usize];
-        let slip = if self.slips { self.slip(x >> 11) } else { 0 };
-        self.target(offset, action, slip)
+    fn random_arrival(&self, offset: usize, x: u64) -> Arrival {
+        self.arrival(offset, (x & 3) as usize, self.slip(x >> 11))
     }
 
     /// Which slip outcome the 53 random bits `x` of a uniform draw pick: the first whose
@@ -657,8 +684,7 @@ impl GridWorld {
     /// mispredict.
     #[inline(always)]
     fn slip(&self, x: u64) -> usize {
-        let below = self.thresholds.iter().filter(|&&t| x >= t).count();
-        below.min(usize::from(self.last_slip))
+        self.thresholds.iter().filter(|&&t| x >= t).count()
     }
 
     /// Calls `each(probability, step)` for every slip outcome of `action` in `cell` with a
@@ -671,7 +697,7 @@ impl GridWorld {
         action: usize,
         mut each: impl FnMut(f64, Step<Cell>),
     ) {
-        let (Ok(offset), Some(action)) = (self.steppable(cell), Action::from_index(action)) else {
+        let (Ok(offset), true) = (self.steppable(cell), action < 4) else {
             return;
         };
         let s = self.layout.slip;
@@ -682,7 +708,7 @@ impl GridWorld {
             if p > 0.0 {
                 each(
                     p,
-                    self.arrive(self.target(offset, action, slip), &self.rewards()),
+                    self.arrive(self.arrival(offset, action, slip), &self.rewards()),
                 );
             }
         }
@@ -740,10 +766,11 @@ impl Environment for GridWorld {
         rng: &mut R,
     ) -> Result<Step<Cell>, StepError> {
         let offset = self.steppable(*state)?;
-        Ok(self.arrive(self.random_target(offset, rng.next_u64()), &self.rewards()))
+        Ok(self.arrive(self.random_arrival(offset, rng.next_u64()), &self.rewards()))
     }
 
     /// The rewards rounded to `f32` once, when the world was compiled.
+    #[inline]
     fn step_f32<R: RngCore + ?Sized>(
         &self,
         state: &Cell,
@@ -754,7 +781,7 @@ impl Environment for GridWorld {
     }
 
     /// The same walk as the default, on cell offsets and the precomputed tables: one 64-bit
-    /// draw, a few lookups and two `f32` operations per step.
+    /// draw, three comparisons, two lookups and two `f32` operations per step.
     fn random_return<R: RngCore + ?Sized>(
         &self,
         state: &Cell,
@@ -768,13 +795,13 @@ impl Environment for GridWorld {
         let mut offset = self.steppable(*state)?;
         let (mut total, mut discount) = (0.0, 1.0);
         for _ in 0..steps {
-            let arrival = self.arrivals[self.random_target(offset, rng.next_u64())];
-            total += discount * self.rewards_f32[usize::from(arrival.reward)];
-            if arrival.terminated {
+            let arrival = self.random_arrival(offset, rng.next_u64());
+            total += discount * self.rewards_f32[usize::from(arrival >> 6)];
+            offset = usize::from(arrival) % MAX_CELLS;
+            if self.is_terminal_offset(offset) {
                 break;
             }
             discount *= gamma;
-            offset = usize::from(arrival.landing);
         }
         Ok(total)
     }
@@ -802,8 +829,9 @@ impl TabularModel for GridWorld {
     /// order intended, veer right, veer left, stay. A terminal state has none.
     fn transitions(&self, state: usize, action: usize) -> Result<Outcomes, StepError> {
         let cell = self.cell_of(state).ok_or(StepError::InvalidState)?;
-        let action =
-            Action::from_index(action).ok_or(StepError::InvalidAction { action, actions: 4 })?;
+        if action >= 4 {
+            return Err(StepError::InvalidAction { action, actions: 4 });
+        }
         let mut outcomes = Outcomes::new();
         let offset = match self.steppable(cell) {
             Ok(offset) => offset,
@@ -818,7 +846,7 @@ impl TabularModel for GridWorld {
             if p <= 0.0 {
                 continue;
             }
-            let arrival = self.arrive(self.target(offset, action, slip), &self.rewards());
+            let arrival = self.arrive(self.arrival(offset, action, slip), &self.rewards());
             let next = self.index_of(arrival.state).unwrap_or(state);
             let same = |t: &&mut Transition| {
                 t.next == next && t.reward == arrival.reward && t.terminal == arrival.terminated
