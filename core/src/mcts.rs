@@ -1055,7 +1055,64 @@ pub trait OutcomeModel<S> {
         let _ = (state, action, each);
         false
     }
+
+    /// The outcomes [`OutcomeModel::outcomes`] lists, written into `out` in the same order:
+    /// how many, or `None` when they cannot be listed or `out` cannot hold them all. The
+    /// search's Bellman backups ask for these first (with room for [`MAX_OUTCOMES`]) and
+    /// fall back to `outcomes`: a model that writes them directly spares a backup one call
+    /// through `dyn` per outcome. The default collects them from `outcomes`.
+    ///
+    /// ```
+    /// use tinyrl::env::{Cell, GRIDWORLD};
+    /// use tinyrl::mcts::{Outcome, OutcomeModel};
+    /// let none = Outcome { probability: 0.0, next: Cell::new(0, 0), reward: 0.0, terminal: false };
+    /// let mut out = [none; 4];
+    /// let n = GRIDWORLD.outcomes_into(&Cell::new(0, 0), 1, &mut out).unwrap();
+    /// let total: f64 = out[..n].iter().map(|o| o.probability).sum();
+    /// assert!((total - 1.0).abs() < 1e-12);
+    /// ```
+    fn outcomes_into(&self, state: &S, action: usize, out: &mut [Outcome<S>]) -> Option<usize>
+    where
+        S: Copy,
+    {
+        let (mut len, mut fits) = (0, true);
+        let listed =
+            self.outcomes(
+                state,
+                action,
+                &mut |probability, next, reward, terminal| match out.get_mut(len) {
+                    Some(slot) => {
+                        *slot = Outcome {
+                            probability,
+                            next: *next,
+                            reward,
+                            terminal,
+                        };
+                        len += 1;
+                    }
+                    None => fits = false,
+                },
+            );
+        (listed && fits).then_some(len)
+    }
 }
+
+/// One outcome of an action, as [`OutcomeModel::outcomes_into`] writes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outcome<S> {
+    /// Its probability.
+    pub probability: f64,
+    /// The next state.
+    pub next: S,
+    /// The reward of the transition.
+    pub reward: f64,
+    /// Whether the next state is terminal.
+    pub terminal: bool,
+}
+
+/// The room a Bellman backup gives [`OutcomeModel::outcomes_into`]: a grid move has at most
+/// four outcomes (intended, veer right, veer left, stay).
+pub const MAX_OUTCOMES: usize = 4;
 
 /// No model: outcomes are weighted by how often they were sampled.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -1089,6 +1146,32 @@ impl OutcomeModel<Cell> for GridWorld {
             each(p, &step.state, step.reward, step.terminated)
         });
         true
+    }
+
+    /// The slips written straight into `out`, without a call per outcome.
+    fn outcomes_into(
+        &self,
+        state: &Cell,
+        action: usize,
+        out: &mut [Outcome<Cell>],
+    ) -> Option<usize> {
+        if self.index_of(*state).is_none() || action >= 4 {
+            return None;
+        }
+        let (mut len, mut fits) = (0, true);
+        self.each_slip(*state, action, |probability, step| match out.get_mut(len) {
+            Some(slot) => {
+                *slot = Outcome {
+                    probability,
+                    next: step.state,
+                    reward: step.reward,
+                    terminal: step.terminated,
+                };
+                len += 1;
+            }
+            None => fits = false,
+        });
+        fits.then_some(len)
     }
 }
 
@@ -1498,8 +1581,20 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                     weight += p;
                 }
             };
-            if !self.model.outcomes(&node.state, action, &mut add) {
-                return None;
+            let mut listed = [Outcome {
+                probability: 0.0,
+                next: node.state,
+                reward: 0.0,
+                terminal: false,
+            }; MAX_OUTCOMES];
+            match self.model.outcomes_into(&node.state, action, &mut listed) {
+                Some(n) => {
+                    for o in &listed[..n.min(MAX_OUTCOMES)] {
+                        add(o.probability, &o.next, o.reward, o.terminal);
+                    }
+                }
+                None if self.model.outcomes(&node.state, action, &mut add) => {}
+                None => return None,
             }
         } else {
             let mut c = node.edges[action].first;

@@ -7,8 +7,8 @@
 use proptest::prelude::*;
 use tinyrl::env::{Acrobot, AcrobotState, Cell, EnvId, Environment, GridWorld, Step, StepError};
 use tinyrl::mcts::{
-    Backup, Entry, Evaluator, Mcts, MctsError, Node, OutcomeModel, RandomRollout, SearchResult,
-    Settings, Transpositions, Tree, WhenFull,
+    Backup, Entry, Evaluator, Mcts, MctsError, Node, Outcome, OutcomeFn, OutcomeModel,
+    RandomRollout, SearchResult, Settings, Transpositions, Tree, WhenFull,
 };
 use tinyrl::model::{
     Outcomes, TabularModel, Tolerance, Transition, greedy_actions, q_value, value_iteration,
@@ -755,6 +755,142 @@ fn a_random_rollout_step_follows_the_uniform_action_mixture_of_the_model() {
     );
 }
 
+/// A grid world writes the outcomes it lists into a buffer, in the same order with the same
+/// numbers, and refuses (`None`) a buffer too small for them, an invalid state or action;
+/// the trait's default, collecting from `outcomes`, agrees.
+#[test]
+fn outcomes_written_into_a_buffer_are_the_listed_ones() {
+    struct Listed<'a>(&'a GridWorld);
+    impl OutcomeModel<Cell> for Listed<'_> {
+        fn probability(&self, _: &Cell, _: usize, _: &Cell) -> Option<f64> {
+            None
+        }
+        fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
+            self.0.outcomes(state, action, each)
+        }
+    }
+    let none = Outcome {
+        probability: 0.0,
+        next: Cell::new(0, 0),
+        reward: 0.0,
+        terminal: false,
+    };
+    for world in EnvId::ALL.iter().filter_map(|id| id.grid()) {
+        for row in 0..=world.rows() {
+            for col in 0..=world.cols() {
+                let cell = Cell::new(row, col);
+                for action in 0..5 {
+                    let mut listed = Vec::new();
+                    let known = world.outcomes(&cell, action, &mut |p, next, r, t| {
+                        listed.push(Outcome {
+                            probability: p,
+                            next: *next,
+                            reward: r,
+                            terminal: t,
+                        })
+                    });
+                    for room in [1, 2, 4] {
+                        let want = (known && listed.len() <= room).then_some(listed.len());
+                        let (mut out, mut default) = ([none; 4], [none; 4]);
+                        let n = world.outcomes_into(&cell, action, &mut out[..room]);
+                        let m = Listed(world).outcomes_into(&cell, action, &mut default[..room]);
+                        assert_eq!((n, m), (want, want), "{cell} {action} room {room}");
+                        if let Some(n) = n {
+                            assert_eq!(out[..n], listed[..], "{cell} {action}");
+                            assert_eq!(default[..n], listed[..], "{cell} {action}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A random rollout as [`Environment::random_return`] documents it, step by
+/// [`Environment::random_step`].
+fn rollout_written_out<E: Environment>(
+    env: &E,
+    state: E::State,
+    steps: u32,
+    gamma: f32,
+    rng: &mut impl rand_core::RngCore,
+) -> Result<f32, StepError> {
+    let (mut state, mut total, mut discount) = (state, 0.0f32, 1.0f32);
+    if steps == 0 || env.is_terminal(&state) {
+        return Ok(0.0);
+    }
+    for _ in 0..steps {
+        let step = env.random_step(&state, rng)?;
+        total += discount * step.reward as f32;
+        if step.terminated {
+            break;
+        }
+        discount *= gamma;
+        state = step.state;
+    }
+    Ok(total)
+}
+
+/// Acrobot's rollout, which skips the terminal check of the states it walks through, makes
+/// the draws and gets the bits of the rollout written out, from starts, swinging states
+/// and states at the bounds, terminal and invalid ones among them.
+#[test]
+fn acrobot_rollouts_are_the_random_steps() {
+    use rand_core::RngCore;
+    let env = Acrobot::default();
+    let mut starts = vec![
+        AcrobotState {
+            theta1: 3.0,
+            theta2: 0.1,
+            omega1: 0.0,
+            omega2: 0.0,
+        },
+        AcrobotState {
+            theta1: f64::NAN,
+            theta2: 0.0,
+            omega1: 0.0,
+            omega2: 0.0,
+        },
+        AcrobotState {
+            theta1: 0.0,
+            theta2: 0.0,
+            omega1: 4.0 * std::f64::consts::PI,
+            omega2: -9.0 * std::f64::consts::PI,
+        },
+        AcrobotState {
+            theta1: 0.0,
+            theta2: 0.0,
+            omega1: 20.0,
+            omega2: 0.0,
+        },
+    ];
+    let mut rng = tinyrl::rng::seeded(5);
+    for _ in 0..20 {
+        let mut state = env.initial_state(&mut rng);
+        for _ in 0..tinyrl::rng::below(&mut rng, 200) {
+            state = env.random_step(&state, &mut rng).unwrap().state;
+            if env.is_terminal(&state) {
+                break;
+            }
+        }
+        starts.push(state);
+    }
+    for (i, start) in starts.into_iter().enumerate() {
+        for (steps, gamma) in [(0, 1.0), (1, 1.0), (100, 1.0), (500, 0.99)] {
+            let (mut want_rng, mut got_rng) =
+                (tinyrl::rng::seeded(i as u64), tinyrl::rng::seeded(i as u64));
+            let want = rollout_written_out(&env, start, steps, gamma, &mut want_rng);
+            let got = env.random_return(&start, steps, gamma, &mut got_rng);
+            assert_eq!(
+                got.map(f32::to_bits),
+                want.map(f32::to_bits),
+                "{start:?} {steps}"
+            );
+            assert_eq!(got_rng.next_u64(), want_rng.next_u64());
+        }
+    }
+}
+
 /// The search's steps ([`Environment::step_f32`]) and rollouts
 /// ([`Environment::random_return`]) on the grids, which walk their own tables: on every grid,
 /// from every cell (valid or not, terminal or not), with every action (valid or not), they
@@ -764,28 +900,6 @@ fn a_random_rollout_step_follows_the_uniform_action_mixture_of_the_model() {
 #[test]
 fn the_search_steps_and_rollouts_are_the_environment_steps_in_f32() {
     use rand_core::RngCore;
-    fn rollout(
-        world: &GridWorld,
-        cell: Cell,
-        steps: u32,
-        gamma: f32,
-        rng: &mut impl RngCore,
-    ) -> Result<f32, StepError> {
-        let (mut cell, mut total, mut discount) = (cell, 0.0f32, 1.0f32);
-        if steps == 0 || world.is_terminal(&cell) {
-            return Ok(0.0);
-        }
-        for _ in 0..steps {
-            let step = world.random_step(&cell, rng)?;
-            total += discount * step.reward as f32;
-            if step.terminated {
-                break;
-            }
-            discount *= gamma;
-            cell = step.state;
-        }
-        Ok(total)
-    }
     for world in EnvId::ALL.iter().filter_map(|id| id.grid()) {
         let cells =
             (0..world.rows() + 1).flat_map(|r| (0..world.cols() + 1).map(move |c| Cell::new(r, c)));
@@ -802,7 +916,8 @@ fn the_search_steps_and_rollouts_are_the_environment_steps_in_f32() {
                 for (steps, gamma) in [(0, 0.9), (1, 0.9), (7, 1.0), (300, 0.99), (1000, 0.925)] {
                     let (mut want_rng, mut got_rng) =
                         (tinyrl::rng::seeded(seed), tinyrl::rng::seeded(seed));
-                    let want = rollout(world, cell, steps, gamma, &mut want_rng).map(f32::to_bits);
+                    let want = rollout_written_out(world, cell, steps, gamma, &mut want_rng)
+                        .map(f32::to_bits);
                     let got = world
                         .random_return(&cell, steps, gamma, &mut got_rng)
                         .map(f32::to_bits);

@@ -270,24 +270,59 @@ impl Environment for Acrobot {
         if self.is_terminal(state) {
             return Err(StepError::TerminalState);
         }
-        let s = state;
-        let next = rk4(&[s.theta1, s.theta2, s.omega1, s.omega2, torque]);
-        let next = AcrobotState {
-            theta1: wrap(next[0]),
-            theta2: wrap(next[1]),
-            omega1: next[2].clamp(-MAX_VELOCITY_1, MAX_VELOCITY_1),
-            omega2: next[3].clamp(-MAX_VELOCITY_2, MAX_VELOCITY_2),
-        };
-        let terminated = self.is_terminal(&next);
-        Ok(Step {
-            state: next,
-            reward: if terminated { 0.0 } else { -1.0 },
-            terminated,
-        })
+        Ok(advance(state, torque))
     }
 
     fn time_limit(&self) -> u32 {
         self.time_limit
+    }
+
+    /// The default walk, without asking whether each state it reaches is terminal: the step
+    /// into it has said so already, and the walk ends there. That saves two of the sixteen
+    /// trigonometric calls of a step; the draws and the bits are the default's.
+    fn random_return<R: RngCore + ?Sized>(
+        &self,
+        state: &AcrobotState,
+        steps: u32,
+        gamma: f32,
+        rng: &mut R,
+    ) -> Result<f32, StepError> {
+        if steps == 0 || self.is_terminal(state) {
+            return Ok(0.0);
+        }
+        let (mut state, mut total, mut discount) = (*state, 0.0f32, 1.0f32);
+        for _ in 0..steps {
+            let torque = TORQUES[rng::below(rng, 3) as usize % 3];
+            if !state.is_valid() {
+                return Err(StepError::InvalidState);
+            }
+            let step = advance(&state, torque);
+            total += discount * step.reward as f32;
+            if step.terminated {
+                break;
+            }
+            discount *= gamma;
+            state = step.state;
+        }
+        Ok(total)
+    }
+}
+
+/// One step from a valid, non-terminal state under `torque`: RK4, then the angles wrapped
+/// and the velocities clipped; terminated when the new state is.
+fn advance(s: &AcrobotState, torque: f64) -> Step<AcrobotState> {
+    let next = rk4(&[s.theta1, s.theta2, s.omega1, s.omega2, torque]);
+    let next = AcrobotState {
+        theta1: wrap(next[0]),
+        theta2: wrap(next[1]),
+        omega1: next[2].clamp(-MAX_VELOCITY_1, MAX_VELOCITY_1),
+        omega2: next[3].clamp(-MAX_VELOCITY_2, MAX_VELOCITY_2),
+    };
+    let terminated = next.tip_height() > 1.0;
+    Step {
+        state: next,
+        reward: if terminated { 0.0 } else { -1.0 },
+        terminated,
     }
 }
 

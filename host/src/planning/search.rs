@@ -5,7 +5,7 @@ use anyhow::Context;
 use serde::Serialize;
 use tinyrl::env::{Acrobot, AcrobotState, Cell, Environment, Episode, GridWorld};
 use tinyrl::mcts::{
-    Entry, Evaluator, Mcts, Node, OutcomeFn, OutcomeModel, RandomRollout, SearchResult,
+    Entry, Evaluator, Mcts, Node, Outcome, OutcomeFn, OutcomeModel, RandomRollout, SearchResult,
     Transpositions, Tree,
 };
 use tinyrl::model::{DeterministicPolicy, TabularModel, evaluate_policy};
@@ -31,6 +31,17 @@ pub(crate) trait PlanEnv: Environment + Sync {
         action: usize,
         each: &mut OutcomeFn<'_, Self::State>,
     ) -> bool;
+    /// The same outcomes written into `out` (see [`OutcomeModel::outcomes_into`]); `None`
+    /// leaves the search to [`PlanEnv::outcomes`].
+    fn outcomes_into(
+        &self,
+        state: &Self::State,
+        action: usize,
+        out: &mut [Outcome<Self::State>],
+    ) -> Option<usize> {
+        let _ = (state, action, out);
+        None
+    }
 }
 
 impl PlanEnv for GridWorld {
@@ -61,6 +72,14 @@ impl PlanEnv for GridWorld {
     }
     fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
         OutcomeModel::outcomes(self, state, action, each)
+    }
+    fn outcomes_into(
+        &self,
+        state: &Cell,
+        action: usize,
+        out: &mut [Outcome<Cell>],
+    ) -> Option<usize> {
+        OutcomeModel::outcomes_into(self, state, action, out)
     }
 }
 
@@ -149,6 +168,18 @@ impl<E: PlanEnv> OutcomeModel<E::State> for HostModel<'_, E> {
         each: &mut OutcomeFn<'_, E::State>,
     ) -> bool {
         self.on && self.env.outcomes(state, action, each)
+    }
+    fn outcomes_into(
+        &self,
+        state: &E::State,
+        action: usize,
+        out: &mut [Outcome<E::State>],
+    ) -> Option<usize> {
+        if self.on {
+            self.env.outcomes_into(state, action, out)
+        } else {
+            None
+        }
     }
 }
 
