@@ -1398,8 +1398,9 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 0.5
             }
         };
-        let total: u32 = edges.iter().map(|e| e.visits).fold(0, u32::saturating_add);
-        let total = total.max(1) as f32;
+        // The saturating sum, without a saturation per edge.
+        let total: u64 = edges.iter().map(|e| u64::from(e.visits)).sum();
+        let total = total.clamp(1, u64::from(u32::MAX)) as u32 as f32;
         // Once per node, not per action.
         let (log_total, sqrt_total) = if puct {
             (0.0, libm::sqrtf(total))
@@ -1533,8 +1534,15 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         }
         let mut best = f32::NEG_INFINITY;
         let mut complete = true;
+        // One buffer for every action's outcomes (filling it costs as much as a lookup).
+        let mut listed = [Outcome {
+            probability: 0.0,
+            next: tree.pool[index as usize].state,
+            reward: 0.0,
+            terminal: false,
+        }; MAX_OUTCOMES];
         for a in 0..n {
-            let q = self.bellman_q(tree, index, a);
+            let q = self.bellman_q(tree, index, a, &mut listed);
             let edge = &mut tree.pool[index as usize].edges[a];
             match q {
                 Some(q) => {
@@ -1560,8 +1568,15 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     /// the outcome's visits). `None` while no outcome is known: the edge's mean return then
     /// stands. A shared tree knows an outcome when its state has a node (or is terminal), and
     /// needs a model that lists outcomes; without one its edges keep the mean of `r + γ·V`
-    /// over the sampled outcomes, a sampled Bellman backup.
-    fn bellman_q(&self, tree: &Tree<'_, E::State>, index: u32, action: usize) -> Option<f32> {
+    /// over the sampled outcomes, a sampled Bellman backup. `listed` is room for the model's
+    /// outcomes.
+    fn bellman_q(
+        &self,
+        tree: &Tree<'_, E::State>,
+        index: u32,
+        action: usize,
+        listed: &mut [Outcome<E::State>; MAX_OUTCOMES],
+    ) -> Option<f32> {
         let gamma = self.gamma;
         let node = &tree.pool[index as usize];
         let (mut total, mut weight) = (0.0f32, 0.0f32);
@@ -1581,13 +1596,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                     weight += p;
                 }
             };
-            let mut listed = [Outcome {
-                probability: 0.0,
-                next: node.state,
-                reward: 0.0,
-                terminal: false,
-            }; MAX_OUTCOMES];
-            match self.model.outcomes_into(&node.state, action, &mut listed) {
+            match self.model.outcomes_into(&node.state, action, listed) {
                 Some(n) => {
                     for o in &listed[..n.min(MAX_OUTCOMES)] {
                         add(o.probability, &o.next, o.reward, o.terminal);
