@@ -61,8 +61,8 @@ impl ActorCriticConfig {
     ///
     /// | environment | α_θ | α_w | β (entropy) | β decay |
     /// |---|---|---|---|---|
-    /// | gridworld | 0.3 | 0.2 | 0 | – |
-    /// | cat-monsters | 0.1 | 0.1 | 1 | × 0.5 every 400 episodes |
+    /// | gridworld | 0.3 | 0.2 | 0.3 | × 0.5 every 250 episodes |
+    /// | cat-monsters | 0.07 | 0.1 | 1 | × 0.5 every 400 episodes |
     /// | cliff-walking | 0.1 | 0.3 | 1 | × 0.5 every 250 episodes |
     /// | acrobot | 0.03 | 0.3 | 0 | – |
     ///
@@ -72,11 +72,17 @@ impl ActorCriticConfig {
     /// are close, and under a soft policy the safe move (bumping a wall next to a monster,
     /// say) can be worth more than the optimal one, so the greedy policy picks it. With a
     /// constant β (0.3 and 0.5), 2 of 20 base seeds (100–119) had a run below 0.95·V* on Cat
-    /// vs Monsters, and 2 of 40 a run on Cliff Walking whose greedy policy loops.
+    /// vs Monsters, and 2 of 40 a run on Cliff Walking whose greedy policy loops. On the
+    /// gridworld, without entropy, a run could commit early to the worse of two close moves
+    /// next to the start (V 6.236 against V* 6.393): the median fell below 0.98·V* on 6 of 80
+    /// base seeds (7000–7039, 8000–8039), with β 0.3 halved every 250 episodes on none. On Cat
+    /// vs Monsters a smaller actor step (0.07, was 0.1) keeps an early run of monster hits
+    /// from pushing a state's policy into a wall-bumping trap: a run below 0.95·V* on 3 of
+    /// 160 base seeds (7000–7079, 8000–8079) before, on none after.
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, entropy, entropy_schedule) = match id {
-            EnvId::Gridworld => (0.3, 0.2, 0.0, Schedule::Constant),
-            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 1.0, HALVE_EVERY_400),
+            EnvId::Gridworld => (0.3, 0.2, 0.3, HALVE_EVERY_250),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.07, 0.1, 1.0, HALVE_EVERY_400),
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.1, 0.3, 1.0, HALVE_EVERY_250),
             EnvId::Acrobot => (0.03, 0.3, 0.0, Schedule::Constant),
         };
