@@ -47,7 +47,8 @@ impl ReinforceConfig {
     ///
     /// | environment | α_θ | α_w | β (entropy) | β decay | normalise rate | schedule |
     /// |---|---|---|---|---|---|---|
-    /// | gridworld, cliff-walking | 0.2 | 0.05 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant |
+    /// | gridworld | 0.2 | 0.05 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant |
+    /// | cliff-walking | 0.2 | 0.1 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant |
     /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant |
     /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03 | constant |
     ///
@@ -58,17 +59,22 @@ impl ReinforceConfig {
     /// lets that trap set in: 3 of 50 runs with a constant β 0.1); later a small β lets the
     /// policy commit where two moves are close. On Cat vs Monsters a faster running scale
     /// (rate 0.1) follows δ down as the monster hits become rare: at 0.03 the median run fell
-    /// just short of 0.95·V* on 1 of 80 base seeds, at 0.1 on none. Tuned on base seeds
-    /// 100–139 and 200–239; the tests use 0–9. On Acrobot normalising raised the worst of 50 runs after 1000 episodes from −130
-    /// (unnormalised, α_θ 0.0003) to −104.
+    /// just short of 0.95·V* on 1 of 80 base seeds, at 0.1 on none. On Cliff Walking the
+    /// baseline learns twice as fast as on the gridworld (α_w 0.1): with 0.05 a run's greedy
+    /// policy was left looping somewhere in 8 of 1000 runs (base seeds 0–9, 100–139, 200–239,
+    /// 300–339, 400–449, 5000–5019), with 0.1 in 1 (0.08 and 0.15: 1 of 400 each on 100–139
+    /// and 200–239, so the gain is not a knife-edge). Tuned on base seeds 100–139 and
+    /// 200–239; the tests use 0–9. On Acrobot normalising raised the worst of 50 runs after
+    /// 1000 episodes from −130 (unnormalised, α_θ 0.0003) to −104.
     ///
     /// [`TileCoder::acrobot`]: crate::features::TileCoder::acrobot
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, entropy, entropy_schedule, normalise) = match id {
             EnvId::Acrobot => (0.05, 0.05, 0.0, Schedule::Constant, 0.03),
             EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.2, 0.05, 1.0, HALVE_EVERY_250, 0.1),
-            EnvId::Gridworld | EnvId::CliffWalking | EnvId::CliffWalkingTerminal => {
-                (0.2, 0.05, 0.3, HALVE_EVERY_250, 0.03)
+            EnvId::Gridworld => (0.2, 0.05, 0.3, HALVE_EVERY_250, 0.03),
+            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => {
+                (0.2, 0.1, 0.3, HALVE_EVERY_250, 0.03)
             }
         };
         Self {

@@ -254,14 +254,12 @@ fn cliff_walking_reaches_the_goal(algo: Algo, ending: usize) {
     });
 }
 
-/// REINFORCE falls short of the goal (every run ending from every cell) here: on 2 of 80
-/// tuning bases, 2 of these 10 and 0 of 20 confirmation bases one run's greedy policy loops
-/// between two cells next to the cliff (say (2,3) → and (2,4) ←). Neither 3000 episodes, a
-/// faster baseline, other entropy settings nor a step decay removed it, so this asserts 4 of
-/// 5 runs (a known gap, not the goal).
+/// Every run, as for the actor-critics. With the gridworld's baseline step (α_w 0.05, before
+/// Cliff Walking got its own 0.1) one run in about 125 looped between two cells next to the
+/// cliff (say (2,3) → and (2,4) ←), 2 of the 50 here.
 #[test]
 fn cliff_walking_reinforce() {
-    cliff_walking_reaches_the_goal(Algo::Reinforce, 4);
+    cliff_walking_reaches_the_goal(Algo::Reinforce, 5);
 }
 
 #[test]
