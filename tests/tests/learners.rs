@@ -224,10 +224,10 @@ fn reaches_goal(theta: &[f32], mut cell: Cell) -> bool {
     CLIFF_WALKING.is_terminal(&cell)
 }
 
-/// Cliff Walking at γ 0.9, trained from uniform starts: the greedy policy of at least
-/// `ending` of the 5 runs reaches the goal from every cell, and the median is worth ≥ −8.4
-/// from the start (V* = −7.4581).
-fn cliff_walking_reaches_the_goal(algo: Algo, ending: usize) {
+/// Cliff Walking at γ 0.9, trained from uniform starts: the greedy policy of every one of
+/// the 5 runs reaches the goal from every cell, and the median is worth ≥ −8.4 from the start
+/// (V* = −7.4581).
+fn cliff_walking_reaches_the_goal(algo: Algo) {
     let v = v_star(&CLIFF_WALKING, 0.9);
     assert!((v[CLIFF_WALKING.start_index()] - -7.4581).abs() < 1e-4);
     let train = CLIFF_WALKING.with_start(StartRule::Uniform);
@@ -244,32 +244,28 @@ fn cliff_walking_reaches_the_goal(algo: Algo, ending: usize) {
             .collect();
         outcomes.sort_by(|a, b| a.0.total_cmp(&b.0));
         let (value, _) = outcomes[outcomes.len() / 2];
-        let ends = outcomes
-            .iter()
-            .filter(|&&(_, everywhere)| everywhere)
-            .count();
-        check(value >= -8.4 && ends >= ending, || {
+        let ends = outcomes.iter().all(|&(_, everywhere)| everywhere);
+        check(value >= -8.4 && ends, || {
             format!("(V_greedy(start), ends everywhere) {outcomes:?}")
         })
     });
 }
 
-/// Every run, as for the actor-critics. With the gridworld's baseline step (α_w 0.05, before
-/// Cliff Walking got its own 0.1) one run in about 125 looped between two cells next to the
-/// cliff (say (2,3) → and (2,4) ←), 2 of the 50 here.
+/// With the gridworld's baseline step (α_w 0.05, before Cliff Walking got its own 0.1) about
+/// one run in 125 left a greedy policy that loops somewhere, 2 of the 50 here.
 #[test]
 fn cliff_walking_reinforce() {
-    cliff_walking_reaches_the_goal(Algo::Reinforce, 5);
+    cliff_walking_reaches_the_goal(Algo::Reinforce);
 }
 
 #[test]
 fn cliff_walking_actor_critic() {
-    cliff_walking_reaches_the_goal(Algo::ActorCritic, 5);
+    cliff_walking_reaches_the_goal(Algo::ActorCritic);
 }
 
 #[test]
 fn cliff_walking_actor_critic_lambda() {
-    cliff_walking_reaches_the_goal(Algo::ActorCriticLambda, 5);
+    cliff_walking_reaches_the_goal(Algo::ActorCriticLambda);
 }
 
 #[test]
