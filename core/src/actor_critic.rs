@@ -63,7 +63,7 @@ impl ActorCriticConfig {
     /// |---|---|---|---|---|
     /// | gridworld | 0.3 | 0.2 | 0.3 | × 0.5 every 250 episodes |
     /// | cat-monsters | 0.07 | 0.1 | 1 | × 0.5 every 400 episodes |
-    /// | cliff-walking | 0.1 | 0.3 | 1 | × 0.5 every 250 episodes |
+    /// | cliff-walking | 0.1 | 0.3 | 2 | × 0.5 every 250 episodes |
     /// | acrobot | 0.03 | 0.3 | 0 | – |
     ///
     /// A large β that decays (as for [`crate::reinforce::ReinforceConfig::for_env`]) keeps
@@ -79,11 +79,21 @@ impl ActorCriticConfig {
     /// vs Monsters a smaller actor step (0.07, was 0.1) keeps an early run of monster hits
     /// from pushing a state's policy into a wall-bumping trap: a run below 0.95·V* on 3 of
     /// 160 base seeds (7000–7079, 8000–8079) before, on none after.
+    ///
+    /// On Cliff Walking the greedy policy of a run now and then loops by bumping a wall at
+    /// the start. Bumping is worth −1 + γ·v(start), more than v(start) while v(start) is
+    /// below −1/(1 − γ) = −10, as it is under the first episodes' random walk; so the early
+    /// steps raise a bump's preference there, and the start, mostly reached late in an
+    /// episode after a fall, gets too few γ^t-weighted steps to undo it once the policy is
+    /// good. A larger β early (2, was 1) keeps the preferences closer until then: over 1800
+    /// runs (base seeds 100–139, 200–239, 300–339, runs 0–14) 19 greedy policies looped with
+    /// β 1, 6 with 1.5 and 5 with 2 (7 with 1.5 halved every 300 episodes; α_θ 0.2 made it
+    /// worse: 21 of 600).
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, entropy, entropy_schedule) = match id {
             EnvId::Gridworld => (0.3, 0.2, 0.3, HALVE_EVERY_250),
             EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.07, 0.1, 1.0, HALVE_EVERY_400),
-            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.1, 0.3, 1.0, HALVE_EVERY_250),
+            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.1, 0.3, 2.0, HALVE_EVERY_250),
             EnvId::Acrobot => (0.03, 0.3, 0.0, Schedule::Constant),
         };
         Self {
@@ -127,13 +137,15 @@ impl ActorCriticLambdaConfig {
     /// |---|---|---|---|---|---|
     /// | gridworld | 0.3 | 0.2 | 0.5 | 0.3 | × 0.5 every 250 episodes |
     /// | cat-monsters | 0.1 | 0.1 | 0.2 | 1.5 | × 0.5 every 400 episodes |
-    /// | cliff-walking | 0.05 | 0.3 | 0.3 | 1 | × 0.5 every 250 episodes |
+    /// | cliff-walking | 0.05 | 0.3 | 0.3 | 2 | × 0.5 every 250 episodes |
     /// | acrobot | 0.1 | 0.4 | 0.8 | 0 | – |
     ///
     /// The grid settings were tuned on base seeds 100–139, which the tests do not use; β
     /// decays for the reason given at [`ActorCriticConfig::for_env`]. On the gridworld the
     /// previous α_θ 0.5, λ 0.8 (no entropy) left the median run just under 0.98·V* on 12 of
-    /// 40 base seeds; on Cliff Walking λ 0.5 let a run's greedy policy loop on 3 of 20; on
+    /// 40 base seeds; on Cliff Walking λ 0.5 let a run's greedy policy loop on 3 of 20, and
+    /// β 2 (was 1; see [`ActorCriticConfig::for_env`] for why) cut the runs that loop from 15
+    /// to 3 of 1800 (base seeds 100–139, 200–239, 300–339, runs 0–14; 6 with β 1.5); on
     /// Cat vs Monsters λ 0.4 and β 1 left a run below 0.95·V* on 2 of 80 (100–139, 200–239). On
     /// Acrobot the step sizes were tuned with [`crate::features::TileCoder::acrobot`] on base
     /// seeds that the tests do not use (λ and step decay were flat around these).
@@ -142,7 +154,7 @@ impl ActorCriticLambdaConfig {
             EnvId::Gridworld => (0.3, 0.2, 0.5, 0.3, HALVE_EVERY_250),
             EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.2, 1.5, HALVE_EVERY_400),
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => {
-                (0.05, 0.3, 0.3, 1.0, HALVE_EVERY_250)
+                (0.05, 0.3, 0.3, 2.0, HALVE_EVERY_250)
             }
             EnvId::Acrobot => (0.1, 0.4, 0.8, 0.0, Schedule::Constant),
         };
