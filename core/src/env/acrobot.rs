@@ -1,7 +1,7 @@
 //! Acrobot, Gymnasium's `Acrobot-v1` with its "book" dynamics, ported in the same operation
 //! order so that it agrees with Gymnasium to about 1e-13 per step.
 
-use super::{Environment, Step, StepError};
+use super::{Environment, Step, StepError, discounted_walk};
 use crate::rng;
 use core::f64::consts::PI;
 use core::fmt;
@@ -290,21 +290,13 @@ impl Environment for Acrobot {
         if steps == 0 || self.is_terminal(state) {
             return Ok(0.0);
         }
-        let (mut state, mut total, mut discount) = (*state, 0.0f32, 1.0f32);
-        for _ in 0..steps {
-            let torque = TORQUES[rng::below(rng, 3) as usize % 3];
-            if !state.is_valid() {
+        discounted_walk(*state, steps, gamma, |s| {
+            let torque = TORQUES[rng::below(&mut *rng, 3) as usize % 3];
+            if !s.is_valid() {
                 return Err(StepError::InvalidState);
             }
-            let step = advance(&state, torque);
-            total += discount * step.reward as f32;
-            if step.terminated {
-                break;
-            }
-            discount *= gamma;
-            state = step.state;
-        }
-        Ok(total)
+            Ok(advance(s, torque))
+        })
     }
 }
 

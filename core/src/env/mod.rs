@@ -187,21 +187,33 @@ pub trait Environment {
         gamma: f32,
         rng: &mut R,
     ) -> Result<f32, StepError> {
-        let (mut state, mut total, mut discount) = (*state, 0.0, 1.0);
-        if steps == 0 || self.is_terminal(&state) {
+        if steps == 0 || self.is_terminal(state) {
             return Ok(0.0);
         }
-        for _ in 0..steps {
-            let step = self.random_step(&state, rng)?;
-            total += discount * step.reward as f32;
-            if step.terminated {
-                break;
-            }
-            discount *= gamma;
-            state = step.state;
-        }
-        Ok(total)
+        discounted_walk(*state, steps, gamma, |s| self.random_step(s, &mut *rng))
     }
+}
+
+/// The discounted `f32` return of at most `steps` steps of `next` from `state`, up to and
+/// including a terminal one: the sum every random rollout shares, so that a faster walk of
+/// an environment gets the default's bits. The caller rules out a terminal start.
+pub(crate) fn discounted_walk<S: Copy>(
+    mut state: S,
+    steps: u32,
+    gamma: f32,
+    mut next: impl FnMut(&S) -> Result<Step<S>, StepError>,
+) -> Result<f32, StepError> {
+    let (mut total, mut discount) = (0.0f32, 1.0f32);
+    for _ in 0..steps {
+        let step = next(&state)?;
+        total += discount * step.reward as f32;
+        if step.terminated {
+            break;
+        }
+        discount *= gamma;
+        state = step.state;
+    }
+    Ok(total)
 }
 
 /// What one step of an [`Episode`] produced.
