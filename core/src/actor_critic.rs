@@ -149,6 +149,15 @@ impl ActorCriticLambdaConfig {
     /// Cat vs Monsters λ 0.4 and β 1 left a run below 0.95·V* on 2 of 80 (100–139, 200–239). On
     /// Acrobot the step sizes were tuned with [`crate::features::TileCoder::acrobot`] on base
     /// seeds that the tests do not use (λ and step decay were flat around these).
+    ///
+    /// Acrobot learns too slowly for a median ≥ −82 after 500 episodes on every base seed
+    /// (base medians on 100–119 and 200–219: mean −82.1, standard deviation 1.7, 20 of 40
+    /// below −82), and three changes to the algorithm did not fix it: the actor's δ divided
+    /// by a running RMS of δ (rate 0.03, α_θ 0.2) left 12 of those 40 below −82, but 11 of 20
+    /// (8 without) on 14000–14019; a true online TD(λ) critic (dutch traces, α_w 0.6) 14 of 40,
+    /// with no gain after 1000 episodes (12 against 13 of 40 below −80); and a separate actor
+    /// λ_θ (0.5 or 0.9 with λ_w 0.8, λ_w 0.6–0.95 with λ_θ 0.8: 10 to 16 of 20 on 100–119, 10
+    /// with one λ) no better.
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, lambda, entropy, entropy_schedule) = match id {
             EnvId::Gridworld => (0.3, 0.2, 0.5, 0.3, HALVE_EVERY_250),
