@@ -65,7 +65,13 @@ impl ReinforceConfig {
     /// 300–339, 400–449, 5000–5019), with 0.1 in 1 (0.08 and 0.15: 1 of 400 each on 100–139
     /// and 200–239, so the gain is not a knife-edge). Tuned on base seeds 100–139 and
     /// 200–239; the tests use 0–9. On Acrobot normalising raised the worst of 50 runs after
-    /// 1000 episodes from −130 (unnormalised, α_θ 0.0003) to −104.
+    /// 1000 episodes from −130 (unnormalised, α_θ 0.0003) to −104. The Acrobot runs that
+    /// still end below −120 (12 of 700 on base seeds 100–159, 5000–5019, 11000–11019 and
+    /// 14000–14039) are greedy policies stuck at the bottom: near rest the soft policy
+    /// prefers one torque in every state, so the greedy one pushes that way forever (−500)
+    /// while the stochastic one escapes, and training barely sees it. A sharper policy
+    /// (α_θ 0.07) halved them on base seeds 100–159 but not on 14000–14039, and from 0.07 a
+    /// run can lock into −500 early, stochastic and greedy alike.
     ///
     /// [`TileCoder::acrobot`]: crate::features::TileCoder::acrobot
     pub const fn for_env(id: EnvId) -> Self {
