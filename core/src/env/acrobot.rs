@@ -279,7 +279,9 @@ impl Environment for Acrobot {
 
     /// The default walk, without asking whether each state it reaches is terminal: the step
     /// into it has said so already, and the walk ends there. That saves two of the sixteen
-    /// trigonometric calls of a step; the draws and the bits are the default's.
+    /// trigonometric calls of a step. Only the start is checked for validity: `advance`
+    /// from a valid state reaches a valid one (angles wrapped, velocities clipped, finite
+    /// dynamics). The draws and the bits are the default's.
     fn random_return<R: RngCore + ?Sized>(
         &self,
         state: &AcrobotState,
@@ -290,11 +292,11 @@ impl Environment for Acrobot {
         if steps == 0 || self.is_terminal(state) {
             return Ok(0.0);
         }
+        if !state.is_valid() {
+            return Err(StepError::InvalidState);
+        }
         discounted_walk(*state, steps, gamma, |s| {
             let torque = TORQUES[rng::below(&mut *rng, 3) as usize % 3];
-            if !s.is_valid() {
-                return Err(StepError::InvalidState);
-            }
             Ok(advance(s, torque))
         })
     }
