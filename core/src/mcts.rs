@@ -1498,25 +1498,25 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     fn backup(&self, tree: &mut Tree<'_, E::State>, path: &[Hop], end: u32, mut g: f32) {
         let bellman = self.settings.backup == Backup::Bellman;
         let shared = tree.shared.is_some();
-        let mut entered = path.last().map(|h| h.reward);
-        let update = |tree: &mut Tree<'_, E::State>, index: u32, g: f32, reward: Option<f32>| {
-            let node = &mut tree.pool[index as usize];
+        // The reward of the step into a node is that of the hop before it (none for the root).
+        let update = |node: &mut Node<E::State>, g: f32, entered: Option<&Hop>| {
             node.add_return(g);
-            if let (Some(r), false) = (reward, shared) {
-                node.reward += (r - node.reward) / node.visits as f32;
+            if let (Some(hop), false) = (entered, shared) {
+                node.reward += (hop.reward - node.reward) / node.visits as f32;
             }
         };
         if end != NONE {
-            update(tree, end, g, entered);
+            update(&mut tree.pool[end as usize], g, path.last());
             if bellman {
                 g = self.node_value(tree, end);
             }
         }
-        for (i, hop) in path.iter().enumerate().rev() {
+        let mut hops = path.iter().rev().peekable();
+        while let Some(hop) = hops.next() {
             g = hop.reward + self.gamma * g;
-            tree.pool[hop.node as usize].edges[hop.action as usize].add_return(g);
-            entered = i.checked_sub(1).map(|j| path[j].reward);
-            update(tree, hop.node, g, entered);
+            let node = &mut tree.pool[hop.node as usize];
+            node.edges[hop.action as usize % MAX_ACTIONS].add_return(g);
+            update(node, g, hops.peek().copied());
             if bellman {
                 g = self.node_value(tree, hop.node);
             }
