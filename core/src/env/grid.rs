@@ -793,17 +793,17 @@ impl Environment for GridWorld {
             return Ok(0.0);
         }
         let mut offset = self.steppable(*state)?;
-        let (mut total, mut discount) = (0.0, 1.0);
-        for _ in 0..steps {
+        let (mut total, mut discount, mut left) = (0.0, 1.0, steps);
+        loop {
             let arrival = self.random_arrival(offset, rng.next_u64());
             total += discount * self.rewards_f32[usize::from(arrival >> 6)];
             offset = usize::from(arrival) % MAX_CELLS;
-            if self.is_terminal_offset(offset) {
-                break;
+            left -= 1;
+            if left == 0 || self.is_terminal_offset(offset) {
+                return Ok(total);
             }
             discount *= gamma;
         }
-        Ok(total)
     }
 }
 
