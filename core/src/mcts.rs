@@ -1139,13 +1139,11 @@ impl OutcomeModel<Cell> for GridWorld {
     }
 
     fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
-        if self.index_of(*state).is_none() || action >= 4 {
-            return false;
-        }
-        self.each_slip(*state, action, |p, step| {
+        // A terminal state lists no outcomes; an invalid state or action cannot be listed.
+        let listed = self.each_slip(*state, action, |p, step| {
             each(p, &step.state, step.reward, step.terminated)
         });
-        true
+        matches!(listed, Ok(()) | Err(StepError::TerminalState))
     }
 
     /// The slips written straight into `out`, without a call per outcome.
@@ -1155,11 +1153,8 @@ impl OutcomeModel<Cell> for GridWorld {
         action: usize,
         out: &mut [Outcome<Cell>],
     ) -> Option<usize> {
-        if self.index_of(*state).is_none() || action >= 4 {
-            return None;
-        }
         let (mut len, mut fits) = (0, true);
-        self.each_slip(*state, action, |probability, step| match out.get_mut(len) {
+        let listed = self.each_slip(*state, action, |probability, step| match out.get_mut(len) {
             Some(slot) => {
                 *slot = Outcome {
                     probability,
@@ -1171,7 +1166,8 @@ impl OutcomeModel<Cell> for GridWorld {
             }
             None => fits = false,
         });
-        fits.then_some(len)
+        let listed = matches!(listed, Ok(()) | Err(StepError::TerminalState));
+        (listed && fits).then_some(len)
     }
 }
 
@@ -1579,33 +1575,42 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     ) -> Option<f32> {
         let gamma = self.gamma;
         let node = &tree.pool[index as usize];
-        let (mut total, mut weight) = (0.0f32, 0.0f32);
-        if tree.shared.is_some() {
-            let mut add = |p: f64, next: &E::State, reward: f64, terminal: bool| {
-                let value = if terminal {
-                    Some(0.0)
+        let (total, weight) = if tree.shared.is_some() {
+            // An outcome's weighted value and its weight, if its value is known. It captures
+            // no sum, so that the sums over the listed outcomes stay in registers.
+            let term = |p: f64, next: &E::State, reward: f64, terminal: bool| {
+                let v = if terminal {
+                    0.0
                 } else {
                     match tree.lookup(next) {
-                        NONE => None,
-                        j => Some(tree.pool[j as usize].value),
+                        NONE => return None,
+                        j => tree.pool[j as usize].value,
                     }
                 };
-                if let Some(v) = value {
-                    let p = p as f32;
-                    total += p * (reward as f32 + gamma * v);
-                    weight += p;
-                }
+                let p = p as f32;
+                Some((p * (reward as f32 + gamma * v), p))
             };
+            let add = |(total, weight): (f32, f32), (t, w): (f32, f32)| (total + t, weight + w);
             match self.model.outcomes_into(&node.state, action, listed) {
-                Some(n) => {
-                    for o in &listed[..n.min(MAX_OUTCOMES)] {
-                        add(o.probability, &o.next, o.reward, o.terminal);
+                Some(n) => listed[..n.min(MAX_OUTCOMES)]
+                    .iter()
+                    .filter_map(|o| term(o.probability, &o.next, o.reward, o.terminal))
+                    .fold((0.0, 0.0), add),
+                None => {
+                    let mut sums = (0.0, 0.0);
+                    let mut each = |p: f64, next: &E::State, reward: f64, terminal: bool| {
+                        if let Some(t) = term(p, next, reward, terminal) {
+                            sums = add(sums, t);
+                        }
+                    };
+                    if !self.model.outcomes(&node.state, action, &mut each) {
+                        return None;
                     }
+                    sums
                 }
-                None if self.model.outcomes(&node.state, action, &mut add) => {}
-                None => return None,
             }
         } else {
+            let (mut total, mut weight) = (0.0f32, 0.0f32);
             let mut c = node.edges[action].first;
             while c != NONE {
                 let child = &tree.pool[c as usize];
@@ -1617,7 +1622,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 weight += w;
                 c = child.next;
             }
-        }
+            (total, weight)
+        };
         (weight > 0.0).then(|| total / weight)
     }
 }

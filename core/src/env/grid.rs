@@ -689,29 +689,28 @@ impl GridWorld {
 
     /// Calls `each(probability, step)` for every slip outcome of `action` in `cell` with a
     /// positive probability (two slips may reach the same step: each is reported). Nothing
-    /// for a terminal or invalid cell. The search's Bellman backups call this in their inner
-    /// loop, so it builds no [`Outcomes`] list.
+    /// for a terminal or invalid cell, and `Err` with the reason. The search's Bellman
+    /// backups call this in their inner loop, so it builds no [`Outcomes`] list.
     pub(crate) fn each_slip(
         &self,
         cell: Cell,
         action: usize,
         mut each: impl FnMut(f64, Step<Cell>),
-    ) {
-        let (Ok(offset), true) = (self.steppable(cell), action < 4) else {
-            return;
-        };
-        let s = self.layout.slip;
+    ) -> Result<(), StepError> {
+        if action >= 4 {
+            return Err(StepError::InvalidAction { action, actions: 4 });
+        }
+        let offset = self.steppable(cell)?;
+        let (s, rewards) = (self.layout.slip, self.rewards());
         for (slip, p) in [s.intended, s.veer_right, s.veer_left, s.stay]
             .into_iter()
             .enumerate()
         {
             if p > 0.0 {
-                each(
-                    p,
-                    self.arrive(self.arrival(offset, action, slip), &self.rewards()),
-                );
+                each(p, self.arrive(self.arrival(offset, action, slip), &rewards));
             }
         }
+        Ok(())
     }
 
     fn state_is_terminal(&self, cell: Cell) -> bool {
