@@ -791,12 +791,13 @@ impl Environment for GridWorld {
         if steps == 0 || self.is_terminal(state) {
             return Ok(0.0);
         }
-        let mut offset = self.steppable(*state)?;
+        // Masked where it starts too, so that the masks in the loop are known to be no-ops.
+        let mut offset = self.steppable(*state)? % MAX_CELLS;
         let (mut total, mut discount, mut left) = (0.0, 1.0, steps);
         loop {
             let arrival = self.random_arrival(offset, rng.next_u64());
             total += discount * self.rewards_f32[usize::from(arrival >> 6)];
-            offset = usize::from(arrival) % MAX_CELLS;
+            offset = usize::from(arrival % MAX_CELLS as u8);
             left -= 1;
             if left == 0 || self.is_terminal_offset(offset) {
                 return Ok(total);
