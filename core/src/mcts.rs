@@ -1383,6 +1383,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             for e in edges.iter().filter(|e| e.visits > 0) {
                 bounds = (bounds.0.min(e.value), bounds.1.max(e.value));
             }
+            tree.bounds = bounds;
         }
         let (low, high) = bounds;
         let scale = |q: f32| {
@@ -1416,7 +1417,6 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 (best, best_score) = (a, q + bonus);
             }
         }
-        tree.bounds = bounds;
         best
     }
 
