@@ -1429,9 +1429,10 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     ) -> Result<(), MctsError> {
         let s = &self.settings;
         let recycle = s.when_full == WhenFull::Recycle;
+        // `len` hops taken, one step each; the tree grows no deeper than the path buffer.
         let mut len = 0;
         let mut node = tree.root;
-        let mut depth = 0u32;
+        let deepest = (s.depth as usize).min(MAX_TREE_DEPTH);
         // The node the iteration ended in (NONE when its last outcome could not be stored)
         // and the return from there.
         let (end, leaf) = loop {
@@ -1440,8 +1441,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 break (node, 0.0);
             }
             let state = current.state;
-            if depth >= s.depth || len == MAX_TREE_DEPTH {
-                let rest = s.depth.saturating_sub(depth);
+            if len >= deepest {
+                let rest = s.depth - len as u32;
                 break (
                     node,
                     self.evaluator
@@ -1450,7 +1451,6 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             }
             let action = self.select(tree, node);
             let step = self.env.step_f32(&state, action, rng)?;
-            depth += 1;
             path[len] = Hop {
                 node,
                 action: action as u32,
@@ -1466,7 +1466,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 0.0
             } else {
                 self.evaluator
-                    .evaluate(self.env, &step.state, s.depth - depth, self.gamma, rng)?
+                    .evaluate(self.env, &step.state, s.depth - len as u32, self.gamma, rng)?
             };
             break (
                 tree.add(node, action, tail, &step, recycle, &path[..len]),
