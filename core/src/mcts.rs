@@ -1465,8 +1465,13 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             let rest = if step.terminated {
                 0.0
             } else {
-                self.evaluator
-                    .evaluate(self.env, &step.state, s.depth - len as u32, self.gamma, rng)?
+                self.evaluator.evaluate(
+                    self.env,
+                    &step.state,
+                    s.depth - len as u32,
+                    self.gamma,
+                    rng,
+                )?
             };
             break (
                 tree.add(node, action, tail, &step, recycle, &path[..len]),

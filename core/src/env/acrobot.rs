@@ -293,6 +293,8 @@ impl Environment for Acrobot {
             return Ok(0.0);
         }
         if !state.is_valid() {
+            // The default's walk draws the action before its step refuses the state.
+            rng::below(rng, 3);
             return Err(StepError::InvalidState);
         }
         discounted_walk(*state, steps, gamma, |s| {
