@@ -1139,13 +1139,11 @@ impl OutcomeModel<Cell> for GridWorld {
     }
 
     fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
-        if self.index_of(*state).is_none() || action >= 4 {
-            return false;
-        }
-        self.each_slip(*state, action, |p, step| {
+        // A terminal state lists no outcomes; an invalid state or action cannot be listed.
+        let listed = self.each_slip(*state, action, |p, step| {
             each(p, &step.state, step.reward, step.terminated)
         });
-        true
+        matches!(listed, Ok(()) | Err(StepError::TerminalState))
     }
 
     /// The slips written straight into `out`, without a call per outcome.
@@ -1155,11 +1153,8 @@ impl OutcomeModel<Cell> for GridWorld {
         action: usize,
         out: &mut [Outcome<Cell>],
     ) -> Option<usize> {
-        if self.index_of(*state).is_none() || action >= 4 {
-            return None;
-        }
         let (mut len, mut fits) = (0, true);
-        self.each_slip(*state, action, |probability, step| match out.get_mut(len) {
+        let listed = self.each_slip(*state, action, |probability, step| match out.get_mut(len) {
             Some(slot) => {
                 *slot = Outcome {
                     probability,
@@ -1171,7 +1166,8 @@ impl OutcomeModel<Cell> for GridWorld {
             }
             None => fits = false,
         });
-        fits.then_some(len)
+        let listed = matches!(listed, Ok(()) | Err(StepError::TerminalState));
+        (listed && fits).then_some(len)
     }
 }
 
@@ -1387,6 +1383,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             for e in edges.iter().filter(|e| e.visits > 0) {
                 bounds = (bounds.0.min(e.value), bounds.1.max(e.value));
             }
+            tree.bounds = bounds;
         }
         let (low, high) = bounds;
         let scale = |q: f32| {
@@ -1420,7 +1417,6 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 (best, best_score) = (a, q + bonus);
             }
         }
-        tree.bounds = bounds;
         best
     }
 
@@ -1433,9 +1429,10 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     ) -> Result<(), MctsError> {
         let s = &self.settings;
         let recycle = s.when_full == WhenFull::Recycle;
+        // `len` hops taken, one step each; the tree grows no deeper than the path buffer.
         let mut len = 0;
         let mut node = tree.root;
-        let mut depth = 0u32;
+        let deepest = (s.depth as usize).min(MAX_TREE_DEPTH);
         // The node the iteration ended in (NONE when its last outcome could not be stored)
         // and the return from there.
         let (end, leaf) = loop {
@@ -1444,8 +1441,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 break (node, 0.0);
             }
             let state = current.state;
-            if depth >= s.depth || len == MAX_TREE_DEPTH {
-                let rest = s.depth.saturating_sub(depth);
+            if len >= deepest {
+                let rest = s.depth - len as u32;
                 break (
                     node,
                     self.evaluator
@@ -1454,7 +1451,6 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             }
             let action = self.select(tree, node);
             let step = self.env.step_f32(&state, action, rng)?;
-            depth += 1;
             path[len] = Hop {
                 node,
                 action: action as u32,
@@ -1469,8 +1465,13 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             let rest = if step.terminated {
                 0.0
             } else {
-                self.evaluator
-                    .evaluate(self.env, &step.state, s.depth - depth, self.gamma, rng)?
+                self.evaluator.evaluate(
+                    self.env,
+                    &step.state,
+                    s.depth - len as u32,
+                    self.gamma,
+                    rng,
+                )?
             };
             break (
                 tree.add(node, action, tail, &step, recycle, &path[..len]),
@@ -1498,25 +1499,25 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     fn backup(&self, tree: &mut Tree<'_, E::State>, path: &[Hop], end: u32, mut g: f32) {
         let bellman = self.settings.backup == Backup::Bellman;
         let shared = tree.shared.is_some();
-        let mut entered = path.last().map(|h| h.reward);
-        let update = |tree: &mut Tree<'_, E::State>, index: u32, g: f32, reward: Option<f32>| {
-            let node = &mut tree.pool[index as usize];
+        // The reward of the step into a node is that of the hop before it (none for the root).
+        let update = |node: &mut Node<E::State>, g: f32, entered: Option<&Hop>| {
             node.add_return(g);
-            if let (Some(r), false) = (reward, shared) {
-                node.reward += (r - node.reward) / node.visits as f32;
+            if let (Some(hop), false) = (entered, shared) {
+                node.reward += (hop.reward - node.reward) / node.visits as f32;
             }
         };
         if end != NONE {
-            update(tree, end, g, entered);
+            update(&mut tree.pool[end as usize], g, path.last());
             if bellman {
                 g = self.node_value(tree, end);
             }
         }
-        for (i, hop) in path.iter().enumerate().rev() {
+        let mut hops = path.iter().rev().peekable();
+        while let Some(hop) = hops.next() {
             g = hop.reward + self.gamma * g;
-            tree.pool[hop.node as usize].edges[hop.action as usize].add_return(g);
-            entered = i.checked_sub(1).map(|j| path[j].reward);
-            update(tree, hop.node, g, entered);
+            let node = &mut tree.pool[hop.node as usize];
+            node.edges[hop.action as usize % MAX_ACTIONS].add_return(g);
+            update(node, g, hops.peek().copied());
             if bellman {
                 g = self.node_value(tree, hop.node);
             }
@@ -1579,33 +1580,42 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     ) -> Option<f32> {
         let gamma = self.gamma;
         let node = &tree.pool[index as usize];
-        let (mut total, mut weight) = (0.0f32, 0.0f32);
-        if tree.shared.is_some() {
-            let mut add = |p: f64, next: &E::State, reward: f64, terminal: bool| {
-                let value = if terminal {
-                    Some(0.0)
+        let (total, weight) = if tree.shared.is_some() {
+            // An outcome's weighted value and its weight, if its value is known. It captures
+            // no sum, so that the sums over the listed outcomes stay in registers.
+            let term = |p: f64, next: &E::State, reward: f64, terminal: bool| {
+                let v = if terminal {
+                    0.0
                 } else {
                     match tree.lookup(next) {
-                        NONE => None,
-                        j => Some(tree.pool[j as usize].value),
+                        NONE => return None,
+                        j => tree.pool[j as usize].value,
                     }
                 };
-                if let Some(v) = value {
-                    let p = p as f32;
-                    total += p * (reward as f32 + gamma * v);
-                    weight += p;
-                }
+                let p = p as f32;
+                Some((p * (reward as f32 + gamma * v), p))
             };
+            let add = |(total, weight): (f32, f32), (t, w): (f32, f32)| (total + t, weight + w);
             match self.model.outcomes_into(&node.state, action, listed) {
-                Some(n) => {
-                    for o in &listed[..n.min(MAX_OUTCOMES)] {
-                        add(o.probability, &o.next, o.reward, o.terminal);
+                Some(n) => listed[..n.min(MAX_OUTCOMES)]
+                    .iter()
+                    .filter_map(|o| term(o.probability, &o.next, o.reward, o.terminal))
+                    .fold((0.0, 0.0), add),
+                None => {
+                    let mut sums = (0.0, 0.0);
+                    let mut each = |p: f64, next: &E::State, reward: f64, terminal: bool| {
+                        if let Some(t) = term(p, next, reward, terminal) {
+                            sums = add(sums, t);
+                        }
+                    };
+                    if !self.model.outcomes(&node.state, action, &mut each) {
+                        return None;
                     }
+                    sums
                 }
-                None if self.model.outcomes(&node.state, action, &mut add) => {}
-                None => return None,
             }
         } else {
+            let (mut total, mut weight) = (0.0f32, 0.0f32);
             let mut c = node.edges[action].first;
             while c != NONE {
                 let child = &tree.pool[c as usize];
@@ -1617,7 +1627,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 weight += w;
                 c = child.next;
             }
-        }
+            (total, weight)
+        };
         (weight > 0.0).then(|| total / weight)
     }
 }
