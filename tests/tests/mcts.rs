@@ -590,6 +590,7 @@ fn bad_mcts_options_are_one_line_errors_with_exit_code_2() {
         &["mcts", "--env", "gridworld", "--when-full", "sometimes"],
         &["mcts", "--env", "gridworld", "--leaf", "magic"],
         &["mcts", "--env", "gridworld", "--leaf", "energy"],
+        &["mcts", "--env", "gridworld", "--leaf", "pump"],
         &["policy", "--env", "acrobot"],
         &[
             "sweep",

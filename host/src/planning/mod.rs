@@ -56,6 +56,9 @@ pub(crate) enum Leaf {
     Rollout,
     /// Acrobot only: the pendulum's mechanical energy, scaled to steps of return.
     Energy,
+    /// Acrobot only: 12 steps of the bang-bang energy pump (full torque in the direction the
+    /// joint turns), then the energy leaf.
+    Pump,
     /// An upper bound on the return (optimism drives the search to unexplored states).
     Optimistic,
     /// Zero.
@@ -87,13 +90,18 @@ pub(crate) enum WhenFullArg {
 /// for memory the machine does not have; `--pool` sets any size explicitly.
 pub(crate) const DEFAULT_POOL_CAP: u32 = 1 << 20;
 
-/// The best preset's pool on Acrobot (57 KB). With the energy leaf's height term at one step
-/// per unit (see `HEIGHT_STEPS`) a larger pool no longer decides worse under tree reuse, nor
-/// better: 100 episodes on each of seeds 300–303 gave −78.5 [−80.2, −76.9] (95 %) with 512
-/// nodes and −78.3 [−80.9, −75.7] with 4096 and 262 144 (the reused tree never passes about
-/// 4200 nodes, so the two play the same), so the preset keeps the pool that needs an eighth of
-/// the memory.
+/// The best preset's pool on Acrobot (57 KB). A larger pool decides no better: with the pump
+/// leaf, budget 200 and c 5, 100 episodes on each of seeds 100–103 and 200–203 gave −63.6
+/// [−63.8, −63.3] (95 %) with 512 nodes and −65.0 [−65.2, −64.7] with 4096 and 262 144 (the
+/// reused tree never passes about 1600 nodes, so the two play the same), no episode below
+/// −150, so the preset keeps the pool that needs an eighth of the memory.
 pub(crate) const ACROBOT_BEST_POOL: u32 = 512;
+
+/// The best preset's iterations per decision on Acrobot. The pump leaf's 12 steps make an
+/// iteration dearer, and 200 iterations (c 5) cost about what 500 did with the energy leaf
+/// alone (c 10) while deciding better: 100 episodes on each of seeds 100–101 gave mean
+/// returns of −63.4 at budget 200, −63.4 at 250 and −63.6 at 300 (c 5, 512 nodes).
+pub(crate) const ACROBOT_BEST_BUDGET: u32 = 200;
 
 /// The search options shared by `tinyrl mcts`, `sweep` and `policy`. Every option left out
 /// comes from the preset.
@@ -240,9 +248,10 @@ impl SearchArgs {
                 plan.model = true;
                 plan.c = 1.0;
             } else {
-                plan.leaf = Leaf::Energy;
+                plan.leaf = Leaf::Pump;
                 plan.reuse = true;
-                plan.c = 10.0;
+                plan.c = 5.0;
+                plan.budget = ACROBOT_BEST_BUDGET;
             }
         }
         plan.budget = self.budget.unwrap_or(plan.budget);
@@ -256,9 +265,9 @@ impl SearchArgs {
         plan.reuse = self.reuse.unwrap_or(plan.reuse);
         plan.transpositions = self.transpositions.unwrap_or(plan.transpositions);
         plan.model = self.model.unwrap_or(plan.model);
-        if plan.leaf == Leaf::Energy && grid {
+        if matches!(plan.leaf, Leaf::Energy | Leaf::Pump) && grid {
             crate::args::usage!(
-                "--leaf energy is for acrobot only: use rollout, optimistic or zero"
+                "--leaf energy and pump are for acrobot only: use rollout, optimistic or zero"
             )
         }
         if !grid && plan.transpositions {

@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use serde::Serialize;
-use tinyrl::env::{Acrobot, AcrobotState, Cell, Environment, Episode, GridWorld};
+use tinyrl::env::{Acrobot, AcrobotState, Cell, Environment, Episode, GridWorld, StepError};
 use tinyrl::mcts::{
     Entry, Evaluator, Mcts, Node, Outcome, OutcomeFn, OutcomeModel, RandomRollout, SearchResult,
     Transpositions, Tree,
@@ -19,8 +19,20 @@ pub(crate) trait PlanEnv: Environment + Sync {
     fn key(&self, state: &Self::State) -> Option<usize>;
     /// Slots a transposition table needs.
     fn keys(&self) -> usize;
-    /// The leaf value for a non-rollout leaf.
-    fn leaf_value(&self, leaf: Leaf, state: &Self::State, gamma: f64) -> f64;
+    /// The leaf value for a non-rollout leaf, with `remaining` steps left before the depth
+    /// limit.
+    ///
+    /// # Errors
+    ///
+    /// Any [`StepError`] of a step the leaf takes.
+    fn leaf_value<R: rand_core::RngCore + ?Sized>(
+        &self,
+        leaf: Leaf,
+        state: &Self::State,
+        remaining: u32,
+        gamma: f64,
+        rng: &mut R,
+    ) -> Result<f64, StepError>;
     /// P(next | state, action) from an exact model, if there is one.
     fn probability(&self, state: &Self::State, action: usize, next: &Self::State) -> Option<f64>;
     /// Lists the outcomes of `action` in `state` from an exact model (see
@@ -51,8 +63,15 @@ impl PlanEnv for GridWorld {
     fn keys(&self) -> usize {
         self.num_states()
     }
-    fn leaf_value(&self, leaf: Leaf, _state: &Cell, gamma: f64) -> f64 {
-        match leaf {
+    fn leaf_value<R: rand_core::RngCore + ?Sized>(
+        &self,
+        leaf: Leaf,
+        _state: &Cell,
+        _remaining: u32,
+        gamma: f64,
+        _rng: &mut R,
+    ) -> Result<f64, StepError> {
+        Ok(match leaf {
             // No return exceeds the goal once plus the best non-goal reward forever.
             Leaf::Optimistic => {
                 let r = self.layout().rewards;
@@ -65,7 +84,7 @@ impl PlanEnv for GridWorld {
                     }
             }
             _ => 0.0,
-        }
+        })
     }
     fn probability(&self, state: &Cell, action: usize, next: &Cell) -> Option<f64> {
         OutcomeModel::probability(self, state, action, next)
@@ -105,6 +124,30 @@ pub(crate) const GOAL_ENERGY: f64 = 9.8;
 /// just above it with the tip low).
 pub(crate) const HEIGHT_STEPS: f64 = 1.0;
 
+/// Steps of the energy pump before the pump leaf takes the energy leaf. Short pumps were much
+/// worse than none, long ones no better than 12: 100 episodes a seed (best preset, 512 nodes,
+/// c 10) gave mean returns of −129 at 3 steps (seed 100, budget 500) and −92 at 5 (seeds
+/// 100–101, budget 400), and on seeds 100–101 at budget 300 −69.3, −66.0, −64.7 and −66.6 at
+/// 8, 10, 12 and 15; at budget 200 and c 5, −63.4 at 12 and −67.1 at 15.
+pub(crate) const PUMP_STEPS: u32 = 12;
+
+/// −(steps still needed) from the energy still missing to [`GOAL_ENERGY`], then from the tip
+/// height still missing to the goal line.
+fn energy_leaf(state: &AcrobotState) -> f64 {
+    let missing = GOAL_ENERGY - state.energy();
+    if missing > 0.0 {
+        -missing / ENERGY_PER_STEP
+    } else {
+        -HEIGHT_STEPS * (1.0 - state.tip_height()).max(0.0)
+    }
+}
+
+/// The bang-bang energy pump: full torque in the direction the joint turns, since the torque
+/// does work τ·ω2 on the pendulum (torque −1 when the joint is still).
+fn pump_action(state: &AcrobotState) -> usize {
+    if state.omega2 > 0.0 { 2 } else { 0 }
+}
+
 impl PlanEnv for Acrobot {
     fn key(&self, _state: &AcrobotState) -> Option<usize> {
         None
@@ -112,17 +155,30 @@ impl PlanEnv for Acrobot {
     fn keys(&self) -> usize {
         0
     }
-    fn leaf_value(&self, leaf: Leaf, state: &AcrobotState, _gamma: f64) -> f64 {
+    fn leaf_value<R: rand_core::RngCore + ?Sized>(
+        &self,
+        leaf: Leaf,
+        state: &AcrobotState,
+        remaining: u32,
+        gamma: f64,
+        rng: &mut R,
+    ) -> Result<f64, StepError> {
         match leaf {
-            Leaf::Energy => {
-                let missing = GOAL_ENERGY - state.energy();
-                if missing > 0.0 {
-                    -missing / ENERGY_PER_STEP
-                } else {
-                    -HEIGHT_STEPS * (1.0 - state.tip_height()).max(0.0)
+            Leaf::Energy => Ok(energy_leaf(state)),
+            Leaf::Pump => {
+                let (mut s, mut value, mut discount) = (*state, 0.0, 1.0);
+                for _ in 0..PUMP_STEPS.min(remaining) {
+                    let step = self.step(&s, pump_action(&s), rng)?;
+                    value += discount * step.reward;
+                    if step.terminated {
+                        return Ok(value);
+                    }
+                    discount *= gamma;
+                    s = step.state;
                 }
+                Ok(value + discount * energy_leaf(&s))
             }
-            _ => 0.0,
+            _ => Ok(0.0),
         }
     }
     fn probability(&self, _: &AcrobotState, _: usize, _: &AcrobotState) -> Option<f64> {
@@ -147,7 +203,7 @@ impl<E: PlanEnv> Evaluator<E> for HostLeaf {
     ) -> Result<f32, tinyrl::env::StepError> {
         match self.0 {
             Leaf::Rollout => RandomRollout.evaluate(env, state, remaining, gamma, rng),
-            leaf => Ok(env.leaf_value(leaf, state, f64::from(gamma)) as f32),
+            leaf => Ok(env.leaf_value(leaf, state, remaining, f64::from(gamma), rng)? as f32),
         }
     }
 }
@@ -435,4 +491,53 @@ pub fn find_policy(
         converged: run.converged,
         pool,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The leaf of `state` with `remaining` steps left.
+    fn pump(state: &AcrobotState, remaining: u32) -> f64 {
+        let mut rng = tinyrl::rng::seeded(0);
+        Acrobot::default()
+            .leaf_value(Leaf::Pump, state, remaining, 1.0, &mut rng)
+            .unwrap()
+    }
+
+    #[test]
+    fn pump_leaf_without_steps_is_the_energy_leaf() {
+        // At rest the energy is −19.6 J, 29.4 J short of the goal: 58.8 steps at 0.5 J a step.
+        let rest = AcrobotState::new(0.0, 0.0, 0.0, 0.0).unwrap();
+        assert!((pump(&rest, 0) - -58.8).abs() < 1e-9);
+    }
+
+    #[test]
+    fn pump_leaf_is_the_pumped_return_near_the_line() {
+        // Pump a whole episode; from the state j steps before the line the pump leaf is the
+        // return of those j steps: −1 each but the last, which terminates and gives 0.
+        let acrobot = Acrobot::default();
+        let mut rng = tinyrl::rng::seeded(6);
+        let mut states = vec![acrobot.initial_state(&mut rng)];
+        loop {
+            let s = *states.last().unwrap();
+            let step = acrobot.step(&s, pump_action(&s), &mut rng).unwrap();
+            if step.terminated {
+                break;
+            }
+            states.push(step.state);
+            assert!(states.len() < 500, "the pump swings the tip up");
+        }
+        for j in 1..=PUMP_STEPS as usize {
+            let s = states[states.len() - j];
+            assert_eq!(pump(&s, 100), 1.0 - j as f64, "{j} steps before the line");
+        }
+        // Further away the leaf charges the pump's steps and then the energy leaf.
+        let far = states.len() - 2 * PUMP_STEPS as usize;
+        let after = states[far + PUMP_STEPS as usize];
+        let expected = -f64::from(PUMP_STEPS) + energy_leaf(&after);
+        assert!((pump(&states[far], 100) - expected).abs() < 1e-12);
+        // The depth limit stops the pump early.
+        assert!((pump(&states[far], 1) - (-1.0 + energy_leaf(&states[far + 1]))).abs() < 1e-12);
+    }
 }

@@ -1,11 +1,11 @@
 //! What the study lacks: MCTS on Acrobot guided by what Actor-Critic(λ) learned — the critic
 //! as the leaf value, the actor as the PUCT prior — with no hand-made heuristic, against
-//! random rollouts (the study) and the energy leaf (the best hand-made settings).
+//! random rollouts (the study) and the pump leaf (the best hand-made settings).
 
 use super::Experiment;
 use super::learning;
 use crate::commands::train::{Algo, Judgement, run_one};
-use crate::planning::{Plan, Preset, SearchArgs, episode};
+use crate::planning::{ACROBOT_BEST_BUDGET, Plan, Preset, SearchArgs, episode};
 use crate::reproduce::{Report, Results, Settings, result};
 use crate::stats::mean_interval;
 use serde::{Deserialize, Serialize};
@@ -118,8 +118,8 @@ impl FromStr for GuidedKey {
     }
 }
 
-/// The plain MCTS search of `preset` on Acrobot for base seed offset `k`: the study's budget
-/// of 500 (30 in a quick run).
+/// The plain MCTS search of `preset` on Acrobot for base seed offset `k`: the preset's budget
+/// (30 in a quick run).
 fn mcts_plan(settings: &Settings, preset: Preset, k: u64) -> anyhow::Result<Plan> {
     let mut search = SearchArgs::preset(preset, settings.seed + k);
     if settings.quick {
@@ -249,10 +249,12 @@ impl Experiment for Guided {
     ) -> anyhow::Result<()> {
         report.section("Beyond the study: MCTS guided by a learned critic and actor on Acrobot");
         report.text(
-            "MCTS on Acrobot with the study's budget of 500 iterations a decision, three ways: the study's random \
-             rollouts; the best hand-made settings (the pendulum's energy as the leaf value, tree reuse); and guided by \
-             what Actor-Critic(λ) learned in the learning-curve runs — its critic as the leaf value and its actor as \
-             the PUCT prior, with Bellman backups and tree reuse, and no hand-made heuristic.",
+            "MCTS on Acrobot three ways: the study's random rollouts with its budget of 500 iterations a decision; \
+             the best hand-made settings (12 steps of the bang-bang energy pump, then the pendulum's energy, as the \
+             leaf value, tree reuse, 200 iterations, which cost about what 500 did with the energy alone); and \
+             guided by what Actor-Critic(λ) learned in the learning-curve runs — its critic as the leaf value and its \
+             actor as the PUCT prior, with Bellman backups and tree reuse, 500 iterations, and no hand-made \
+             heuristic.",
         );
         let rows = acrobot_rows(settings, results);
         report.table(
@@ -287,12 +289,16 @@ pub(crate) const ACROBOT_REFERENCES: [(&str, f64); 4] = [
     ("SB3 PPO", -73.5),
 ];
 
-/// Every Acrobot method's returns: plain MCTS with random rollouts and with the energy leaf
+/// Every Acrobot method's returns: plain MCTS with random rollouts and with the pump leaf
 /// (2 × 100 episodes), AC(λ)'s greedy policy alone (one evaluation per run), and the guided
 /// search.
 pub(crate) fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(String, Vec<f64>)> {
     let runs = learning::runs(settings);
-    let budget = if settings.quick { 30 } else { 500 };
+    let (study_budget, best_budget) = if settings.quick {
+        (30, 30)
+    } else {
+        (500, ACROBOT_BEST_BUDGET)
+    };
     let sweep = |preset: Preset| -> Vec<f64> {
         (0..MCTS_SEEDS)
             .flat_map(|seed| {
@@ -326,11 +332,11 @@ pub(crate) fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(St
     let (study, best) = (sweep(Preset::Study), sweep(Preset::Best));
     vec![
         (
-            format!("MCTS, random rollouts (study, budget {budget})"),
+            format!("MCTS, random rollouts (study, budget {study_budget})"),
             study,
         ),
         (
-            format!("MCTS, energy leaf, tree reuse, 512 nodes (best, budget {budget})"),
+            format!("MCTS, pump leaf, tree reuse, 512 nodes (best, budget {best_budget})"),
             best,
         ),
         (
