@@ -1139,11 +1139,9 @@ impl OutcomeModel<Cell> for GridWorld {
     }
 
     fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
-        // A terminal state lists no outcomes; an invalid state or action cannot be listed.
-        let listed = self.each_slip(*state, action, |p, step| {
+        self.each_slip(*state, action, |p, step| {
             each(p, &step.state, step.reward, step.terminated)
-        });
-        matches!(listed, Ok(()) | Err(StepError::TerminalState))
+        })
     }
 
     /// The slips written straight into `out`, without a call per outcome.
@@ -1166,7 +1164,6 @@ impl OutcomeModel<Cell> for GridWorld {
             }
             None => fits = false,
         });
-        let listed = matches!(listed, Ok(()) | Err(StepError::TerminalState));
         (listed && fits).then_some(len)
     }
 }

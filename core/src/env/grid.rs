@@ -688,19 +688,24 @@ impl GridWorld {
     }
 
     /// Calls `each(probability, step)` for every slip outcome of `action` in `cell` with a
-    /// positive probability (two slips may reach the same step: each is reported). Nothing
-    /// for a terminal or invalid cell, and `Err` with the reason. The search's Bellman
-    /// backups call this in their inner loop, so it builds no [`Outcomes`] list.
+    /// positive probability (two slips may reach the same step: each is reported). Whether
+    /// the outcomes could be listed, as [`crate::mcts::OutcomeModel`] answers: a terminal
+    /// cell has none (`true`), an invalid cell or action cannot be listed (`false`). The
+    /// search's Bellman backups call this in their inner loop, so it builds no [`Outcomes`]
+    /// list.
     pub(crate) fn each_slip(
         &self,
         cell: Cell,
         action: usize,
         mut each: impl FnMut(f64, Step<Cell>),
-    ) -> Result<(), StepError> {
+    ) -> bool {
         if action >= 4 {
-            return Err(StepError::InvalidAction { action, actions: 4 });
+            return false;
         }
-        let offset = self.steppable(cell)?;
+        let offset = match self.steppable(cell) {
+            Ok(offset) => offset,
+            Err(e) => return e == StepError::TerminalState,
+        };
         let (s, rewards) = (self.layout.slip, self.rewards());
         for (slip, p) in [s.intended, s.veer_right, s.veer_left, s.stay]
             .into_iter()
@@ -710,7 +715,7 @@ impl GridWorld {
                 each(p, self.arrive(self.arrival(offset, action, slip), &rewards));
             }
         }
-        Ok(())
+        true
     }
 
     fn state_is_terminal(&self, cell: Cell) -> bool {
