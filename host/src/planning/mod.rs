@@ -5,7 +5,7 @@
 mod search;
 
 pub(crate) use search::{
-    EpisodeOutcome, PlanEnv, PoolUse, Workspace, episode, play_episode, search_once,
+    EpisodeOutcome, PUMP_STEPS, PlanEnv, PoolUse, Workspace, episode, play_episode, search_once,
 };
 pub use search::{PolicyFinding, find_policy};
 

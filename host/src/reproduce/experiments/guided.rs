@@ -5,7 +5,7 @@
 use super::Experiment;
 use super::learning;
 use crate::commands::train::{Algo, Judgement, run_one};
-use crate::planning::{ACROBOT_BEST_BUDGET, Plan, Preset, SearchArgs, episode};
+use crate::planning::{ACROBOT_BEST_BUDGET, PUMP_STEPS, Plan, Preset, SearchArgs, episode};
 use crate::reproduce::{Report, Results, Settings, result};
 use crate::stats::mean_interval;
 use serde::{Deserialize, Serialize};
@@ -248,15 +248,16 @@ impl Experiment for Guided {
         report: &mut Report,
     ) -> anyhow::Result<()> {
         report.section("Beyond the study: MCTS guided by a learned critic and actor on Acrobot");
-        report.text(
+        report.text(&format!(
             "MCTS on Acrobot three ways: the study's random rollouts with its budget of 500 iterations a decision; \
-             the best hand-made settings (12 steps of the bang-bang energy pump, then the pendulum's energy, as the \
-             leaf value, tree reuse, 200 iterations, which cost about what 500 did with the energy alone); and \
-             guided by what Actor-Critic(λ) learned in the learning-curve runs — its critic as the leaf value and its \
-             actor as the PUCT prior, with Bellman backups and tree reuse, 500 iterations, and no hand-made \
-             heuristic.",
-        );
-        let rows = acrobot_rows(settings, results);
+             the best hand-made settings ({PUMP_STEPS} steps of the bang-bang energy pump, then the pendulum's \
+             energy, as the leaf value, tree reuse, {ACROBOT_BEST_BUDGET} iterations, which cost about what 500 did \
+             with the energy alone); and guided by what Actor-Critic(λ) learned in the learning-curve runs — its \
+             critic as the leaf value and its actor as the PUCT prior, with Bellman backups and tree reuse, {} \
+             iterations, and no hand-made heuristic.",
+            SEARCH.budget
+        ));
+        let rows = acrobot_rows(settings, results)?;
         report.table(
             "acrobot-methods",
             "Mean return per episode on Acrobot-v1 (500-step limit) with its 95 % interval (normal approximation) \
@@ -292,13 +293,15 @@ pub(crate) const ACROBOT_REFERENCES: [(&str, f64); 4] = [
 /// Every Acrobot method's returns: plain MCTS with random rollouts and with the pump leaf
 /// (2 × 100 episodes), AC(λ)'s greedy policy alone (one evaluation per run), and the guided
 /// search.
-pub(crate) fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(String, Vec<f64>)> {
+pub(crate) fn acrobot_methods(
+    settings: &Settings,
+    results: &Results,
+) -> anyhow::Result<Vec<(String, Vec<f64>)>> {
     let runs = learning::runs(settings);
-    let (study_budget, best_budget) = if settings.quick {
-        (30, 30)
-    } else {
-        (500, ACROBOT_BEST_BUDGET)
-    };
+    let (study_plan, best_plan) = (
+        mcts_plan(settings, Preset::Study, 0)?,
+        mcts_plan(settings, Preset::Best, 0)?,
+    );
     let sweep = |preset: Preset| -> Vec<f64> {
         (0..MCTS_SEEDS)
             .flat_map(|seed| {
@@ -330,13 +333,19 @@ pub(crate) fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(St
         .flat_map(|v| Run::deserialize(v).map_or(Vec::new(), |r| r.returns))
         .collect();
     let (study, best) = (sweep(Preset::Study), sweep(Preset::Best));
-    vec![
+    Ok(vec![
         (
-            format!("MCTS, random rollouts (study, budget {study_budget})"),
+            format!(
+                "MCTS, random rollouts (study, budget {})",
+                study_plan.budget
+            ),
             study,
         ),
         (
-            format!("MCTS, pump leaf, tree reuse, 512 nodes (best, budget {best_budget})"),
+            format!(
+                "MCTS, pump leaf, tree reuse, {} nodes (best, budget {})",
+                best_plan.pool, best_plan.budget
+            ),
             best,
         ),
         (
@@ -350,11 +359,11 @@ pub(crate) fn acrobot_methods(settings: &Settings, results: &Results) -> Vec<(St
             ),
             guided,
         ),
-    ]
+    ])
 }
 
-fn acrobot_rows(settings: &Settings, results: &Results) -> Vec<Vec<String>> {
-    acrobot_methods(settings, results)
+fn acrobot_rows(settings: &Settings, results: &Results) -> anyhow::Result<Vec<Vec<String>>> {
+    Ok(acrobot_methods(settings, results)?
         .into_iter()
         .map(|(method, values)| {
             let stats = mean_interval(&values);
@@ -374,5 +383,5 @@ fn acrobot_rows(settings: &Settings, results: &Results) -> Vec<Vec<String>> {
             }));
             row
         })
-        .collect()
+        .collect())
 }
