@@ -642,7 +642,9 @@ impl<'p, S: Copy + PartialEq> Tree<'p, S> {
     }
 
     /// The stored outcome `state` of `action` at `node` and the last outcome of that edge
-    /// (where a new one is linked); in a shared tree, the state's node and [`NONE`].
+    /// (where a new one is linked); in a shared tree, the state's node and [`NONE`]. Inlined
+    /// in the search's descent (LLVM left it a call: 1 % more instructions in a study decision).
+    #[inline]
     fn find(&self, node: u32, action: usize, state: &S) -> (u32, u32) {
         if self.shared.is_some() {
             return (self.lookup(state), NONE);
@@ -1447,7 +1449,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 );
             }
             let action = self.select(tree, node);
-            let step = self.env.step_f32(&state, action, rng)?;
+            // The root may be any state; every node below it was reached by a step.
+            let step = self.env.step_f32_from(&state, action, len > 0, rng)?;
             path[len] = Hop {
                 node,
                 action: action as u32,

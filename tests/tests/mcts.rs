@@ -834,7 +834,8 @@ fn rollout_written_out<E: Environment>(
 
 /// Acrobot's rollout, which skips the terminal check of the states it walks through, makes
 /// the draws and gets the bits of the rollout written out, from starts, swinging states
-/// and states at the bounds, terminal and invalid ones among them.
+/// and states at the bounds, terminal and invalid ones among them; so does its search step
+/// ([`Environment::step_f32_from`]), which skips the checks of a reached state.
 #[test]
 fn acrobot_rollouts_are_the_random_steps() {
     use rand_core::RngCore;
@@ -889,15 +890,26 @@ fn acrobot_rollouts_are_the_random_steps() {
             );
             assert_eq!(got_rng.next_u64(), want_rng.next_u64());
         }
+        // The search's step of a state a step succeeds from (one a step may reach), told it
+        // was reached or not, is the step in `f32`.
+        for action in 0..4 {
+            let want = env.step(&start, action, &mut rng).map(Step::to_f32);
+            let told = [want.is_ok() || action >= 3, false];
+            for reached in told {
+                let got = env.step_f32_from(&start, action, reached, &mut rng);
+                assert_eq!(got, want, "{start:?} action {action} reached {reached}");
+            }
+            let _ = env.step_f32_from(&start, action, true, &mut rng); // never a panic
+        }
     }
 }
 
-/// The search's steps ([`Environment::step_f32`]) and rollouts
-/// ([`Environment::random_return`]) on the grids, which walk their own tables: on every grid,
-/// from every cell (valid or not, terminal or not), with every action (valid or not), they
-/// make the same draws as `step` and `random_step`, reach the same successor with the reward
-/// rounded to `f32`, and a rollout's return has the bits of the one written out here from
-/// `random_step`.
+/// The search's steps ([`Environment::step_f32`], [`Environment::step_f32_from`]) and
+/// rollouts ([`Environment::random_return`]) on the grids, which walk their own tables: on
+/// every grid, from every cell (valid or not, terminal or not), with every action (valid or
+/// not), they make the same draws as `step` and `random_step`, reach the same successor with
+/// the reward rounded to `f32`, and a rollout's return has the bits of the one written out
+/// here from `random_step`.
 #[test]
 fn the_search_steps_and_rollouts_are_the_environment_steps_in_f32() {
     use rand_core::RngCore;
@@ -907,12 +919,28 @@ fn the_search_steps_and_rollouts_are_the_environment_steps_in_f32() {
         for cell in cells {
             for seed in 0..8 {
                 for action in 0..5 {
-                    let (mut want_rng, mut got_rng) =
-                        (tinyrl::rng::seeded(seed), tinyrl::rng::seeded(seed));
+                    let mut want_rng = tinyrl::rng::seeded(seed);
                     let want = world.step(&cell, action, &mut want_rng).map(Step::to_f32);
-                    let got = world.step_f32(&cell, action, &mut got_rng);
-                    assert_eq!(got, want, "{cell:?} action {action} seed {seed}");
-                    assert_eq!(got_rng.next_u64(), want_rng.next_u64());
+                    let draw_after = want_rng.next_u64();
+                    // A cell a step succeeds from is one a step may reach: said to be reached,
+                    // it gets the same step too.
+                    for reached in [None, Some(false), Some(true)] {
+                        if reached == Some(true) && want.is_err() && action < 4 {
+                            continue;
+                        }
+                        let mut rng = tinyrl::rng::seeded(seed);
+                        let got = match reached {
+                            None => world.step_f32(&cell, action, &mut rng),
+                            Some(r) => world.step_f32_from(&cell, action, r, &mut rng),
+                        };
+                        assert_eq!(
+                            got, want,
+                            "{cell:?} action {action} seed {seed} {reached:?}"
+                        );
+                        assert_eq!(rng.next_u64(), draw_after);
+                    }
+                    // Any cell said to be reached gets some step, without a panic.
+                    let _ = world.step_f32_from(&cell, action, true, &mut want_rng);
                 }
                 for (steps, gamma) in [(0, 0.9), (1, 0.9), (7, 1.0), (300, 0.99), (1000, 0.925)] {
                     let (mut want_rng, mut got_rng) =

@@ -277,6 +277,24 @@ impl Environment for Acrobot {
         self.time_limit
     }
 
+    /// Skips the validity and terminal checks of a reached state (two of a step's sixteen
+    /// trigonometric calls).
+    fn step_f32_from<R: RngCore + ?Sized>(
+        &self,
+        state: &AcrobotState,
+        action: usize,
+        reached: bool,
+        rng: &mut R,
+    ) -> Result<Step<AcrobotState, f32>, StepError> {
+        if !reached {
+            return self.step_f32(state, action, rng);
+        }
+        let torque = *TORQUES
+            .get(action)
+            .ok_or(StepError::InvalidAction { action, actions: 3 })?;
+        Ok(advance(state, torque).to_f32())
+    }
+
     /// The default walk, without asking whether each state it reaches is terminal: the step
     /// into it has said so already, and the walk ends there. That saves two of the sixteen
     /// trigonometric calls of a step. Only the start is checked for validity: `advance`

@@ -659,13 +659,19 @@ impl GridWorld {
         if action >= 4 {
             return Err(StepError::InvalidAction { action, actions: 4 });
         }
-        let offset = self.steppable(*state)?;
+        Ok(self.move_at(self.steppable(*state)?, action, rng))
+    }
+
+    /// Where `action` (below 4) arrives from the cell at `offset`, drawing the slip as
+    /// [`GridWorld::move_from`] does.
+    #[inline(always)]
+    fn move_at<R: RngCore + ?Sized>(&self, offset: usize, action: usize, rng: &mut R) -> Arrival {
         let slip = if self.slips {
             self.slip(rng.next_u64() >> 11)
         } else {
             0
         };
-        Ok(self.arrival(offset, action, slip))
+        self.arrival(offset, action, slip)
     }
 
     /// Where a uniformly random action arrives from the cell at `offset`, given one 64-bit
@@ -782,7 +788,27 @@ impl Environment for GridWorld {
         action: usize,
         rng: &mut R,
     ) -> Result<Step<Cell, f32>, StepError> {
-        Ok(self.arrive(self.move_from(state, action, rng)?, &self.rewards_f32))
+        self.step_f32_from(state, action, false, rng)
+    }
+
+    /// A reached cell is a state on the grid and not terminal: its offset needs no check.
+    #[inline]
+    fn step_f32_from<R: RngCore + ?Sized>(
+        &self,
+        state: &Cell,
+        action: usize,
+        reached: bool,
+        rng: &mut R,
+    ) -> Result<Step<Cell, f32>, StepError> {
+        if action >= 4 {
+            return Err(StepError::InvalidAction { action, actions: 4 });
+        }
+        let offset = if reached {
+            usize::from(state.row) * usize::from(self.cols) + usize::from(state.col)
+        } else {
+            self.steppable(*state)?
+        };
+        Ok(self.arrive(self.move_at(offset, action, rng), &self.rewards_f32))
     }
 
     /// The same walk as the default, on cell offsets and the precomputed tables: one 64-bit

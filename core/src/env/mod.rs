@@ -162,6 +162,27 @@ pub trait Environment {
         self.step(state, action, rng).map(Step::to_f32)
     }
 
+    /// [`Environment::step_f32`], told whether `state` was `reached`: returned by a step of
+    /// this environment and not terminal — as every node below a search tree's root holds.
+    /// The same draws and the same successor either way, and an action out of range is
+    /// still refused. For a reached state an environment may skip the checks of the state
+    /// that it always passes (the default checks them); given a state falsely said to be
+    /// reached it may return any successor, but it must not panic.
+    ///
+    /// # Errors
+    ///
+    /// As [`Environment::step`] (only [`StepError::InvalidAction`] if it skips the checks).
+    fn step_f32_from<R: RngCore + ?Sized>(
+        &self,
+        state: &Self::State,
+        action: usize,
+        reached: bool,
+        rng: &mut R,
+    ) -> Result<Step<Self::State, f32>, StepError> {
+        let _ = reached;
+        self.step_f32(state, action, rng)
+    }
+
     /// The discounted return, in `f32`, of a uniformly random walk from `state` for at most
     /// `steps` steps or until a terminal state: the study's random rollout. Each step is a
     /// [`Environment::random_step`] with its reward rounded to `f32`; the return is summed as
