@@ -10,7 +10,8 @@
 //!    depth from the root reaches the limit, discounted by γ;
 //! 4. **Backpropagation** of the discounted return along the path.
 //!
-//! The final action is the most-visited root action.
+//! The final action is the most-visited root action (the best-valued one after a Bellman search
+//! of a full shared tree: see [`SearchResult::action`]).
 //!
 //! ## A closed-loop tree with explicit edges
 //!
@@ -1171,7 +1172,13 @@ impl OutcomeModel<Cell> for GridWorld {
 /// What a search found at the root.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SearchResult {
-    /// The most-visited root action (ties: the higher value, then the lower index).
+    /// The most-visited root action (ties: the higher value, then the lower index); after a
+    /// search of a shared tree ([`Tree::with_transpositions`]) under [`Backup::Bellman`] that
+    /// ran out of room (`pool_limited`), the tried action with the highest value (ties: the
+    /// lower index). There the visits follow values the full pool has since dropped: on
+    /// Gridworld (best preset, pools of 1, 4 and 16 nodes, kept or recycled) a larger pool then
+    /// found a worse policy than a smaller one on 8 of 80 curves instead of 22 (seeds 100–139),
+    /// and on 10 instead of 21 (seeds 16 000–16 039, not tuned on).
     pub action: usize,
     /// Number of actions; entries of `visits` and `values` beyond it are 0.
     pub num_actions: usize,
@@ -1344,10 +1351,20 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         for (a, e) in root.edges.iter().enumerate().take(n) {
             (visits[a], values[a]) = (e.visits, e.value());
         }
+        // A shared tree that ran out of room drops outcomes and forgets states, and a state
+        // that comes back starts again from the leaf value: its visits record where values the
+        // search no longer holds pointed. The Bellman values are its estimates as they stand.
+        let by_value =
+            tree.limited && tree.shared.is_some() && self.settings.backup == Backup::Bellman;
         let mut best = 0;
         for a in 1..n {
             let (va, vb) = (visits[a], visits[best]);
-            if va > vb || (va == vb && values[a] > values[best]) {
+            let better = if by_value {
+                va > 0 && (vb == 0 || values[a] > values[best])
+            } else {
+                va > vb || (va == vb && values[a] > values[best])
+            };
+            if better {
                 best = a;
             }
         }
