@@ -47,12 +47,13 @@ impl ReinforceConfig {
     ///
     /// | environment | α_θ | α_w | β (entropy) | β decay | normalise rate | schedule |
     /// |---|---|---|---|---|---|---|
-    /// | gridworld | 0.2 | 0.05 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant |
+    /// | gridworld | 0.03 | 0.05 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant |
     /// | cliff-walking | 0.2 | 0.1 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant |
     /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant |
     /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03 | constant |
     ///
-    /// Normalising δ takes the reward scale out of α_θ, so the step sizes serve every grid.
+    /// Normalising δ takes the reward scale out of α_θ, so Cliff Walking and Cat vs Monsters
+    /// share one α_θ.
     /// β starts high and halves every 250 episodes: early on the policy must keep trying
     /// moves (on Cat vs Monsters a random walk from the start meets the monsters so often
     /// that bumping the wall forever, worth −0.667, looks better than moving, and a small β
@@ -63,13 +64,20 @@ impl ReinforceConfig {
     /// baseline learns twice as fast as on the gridworld (α_w 0.1): with 0.05 a run's greedy
     /// policy was left looping somewhere in 8 of 1000 runs (base seeds 0–9, 100–139, 200–239,
     /// 300–339, 400–449, 5000–5019), with 0.1 in 1 (0.08 and 0.15: 1 of 400 each on 100–139
-    /// and 200–239, so the gain is not a knife-edge). Tuned on base seeds 100–139 and
-    /// 200–239; the tests use 0–9. On Acrobot normalising raised the worst of 50 runs after
-    /// 1000 episodes from −130 (unnormalised, α_θ 0.0003) to −104. The Acrobot runs that
-    /// still end below −120 (12 of 700 on base seeds 100–159, 5000–5019, 11000–11019 and
-    /// 14000–14039) are greedy policies stuck at the bottom: near rest the soft policy
-    /// prefers one torque in every state, so the greedy one pushes that way forever (−500)
-    /// while the stochastic one escapes, and training barely sees it. A sharper policy
+    /// and 200–239, so the gain is not a knife-edge). On the gridworld the actor steps at
+    /// α_θ 0.03 (0.2 before): the normalised δ keeps a step's noise from shrinking as the
+    /// returns settle, and with 0.2 a run now and then ended on the worse of two close moves
+    /// next to the start ((0,0) down instead of right: V 6.196 against V* 6.393). Runs below
+    /// 0.98·V* of 1000 (base seeds 7000–7079, 8000–8079, 100–139): 130 with α_θ 0.3, 65 with
+    /// 0.2, 46 with 0.1, 17 with 0.05, 9 with 0.03, 10 with 0.02, the mean start value 6.33
+    /// throughout; on 16000–16079, looked at once, 39 of 400 with 0.2 and 3 with 0.03. Tuned
+    /// on base seeds 100–139 and 200–239 (the gridworld's α_θ on the three ranges above); the
+    /// tests use 0–9. On Acrobot normalising raised the worst of 50 runs after 1000 episodes
+    /// from −130 (unnormalised, α_θ 0.0003) to −104. The Acrobot runs that still end below
+    /// −120 (12 of 700 on base seeds 100–159, 5000–5019, 11000–11019 and 14000–14039) are
+    /// greedy policies stuck at the bottom: near rest the soft policy prefers one torque in
+    /// every state, so the greedy one pushes that way forever (−500) while the stochastic
+    /// one escapes, and training barely sees it. A sharper policy
     /// (α_θ 0.07) halved them on base seeds 100–159 but not on 14000–14039, and from 0.07 a
     /// run can lock into −500 early, stochastic and greedy alike.
     ///
@@ -78,7 +86,7 @@ impl ReinforceConfig {
         let (alpha_policy, alpha_value, entropy, entropy_schedule, normalise) = match id {
             EnvId::Acrobot => (0.05, 0.05, 0.0, Schedule::Constant, 0.03),
             EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.2, 0.05, 1.0, HALVE_EVERY_250, 0.1),
-            EnvId::Gridworld => (0.2, 0.05, 0.3, HALVE_EVERY_250, 0.03),
+            EnvId::Gridworld => (0.03, 0.05, 0.3, HALVE_EVERY_250, 0.03),
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => {
                 (0.2, 0.1, 0.3, HALVE_EVERY_250, 0.03)
             }
