@@ -136,7 +136,7 @@ impl ActorCriticLambdaConfig {
     /// | environment | α_θ | α_w | λ | β (entropy) | β decay |
     /// |---|---|---|---|---|---|
     /// | gridworld | 0.3 | 0.2 | 0.5 | 0.3 | × 0.5 every 250 episodes |
-    /// | cat-monsters | 0.1 | 0.1 | 0.2 | 1.5 | × 0.5 every 400 episodes |
+    /// | cat-monsters | 0.1 | 0.1 | 0.2 | 1.5 | × 0.5 every 250 episodes |
     /// | cliff-walking | 0.05 | 0.3 | 0.3 | 2 | × 0.5 every 250 episodes |
     /// | acrobot | 0.1 | 0.4 | 0.8 | 0 | – |
     ///
@@ -146,7 +146,12 @@ impl ActorCriticLambdaConfig {
     /// 40 base seeds; on Cliff Walking λ 0.5 let a run's greedy policy loop on 3 of 20, and
     /// β 2 (was 1; see [`ActorCriticConfig::for_env`] for why) cut the runs that loop from 15
     /// to 3 of 1800 (base seeds 100–139, 200–239, 300–339, runs 0–14; 6 with β 1.5); on
-    /// Cat vs Monsters λ 0.4 and β 1 left a run below 0.95·V* on 2 of 80 (100–139, 200–239). On
+    /// Cat vs Monsters λ 0.4 and β 1 left a run below 0.95·V* on 2 of 80 (100–139, 200–239),
+    /// and β halved every 400 episodes let a run drift late, in cells off the path such as
+    /// (0,2) and (0,3), to V 2.458: runs below 0.95·V* of 1000 (base seeds 7000–7079,
+    /// 8000–8079, 100–139) were 15 with β halved every 500 episodes, 5 every 400, 1 every 300,
+    /// 1 every 250 and 2 every 200 (those left at (1,3) bumping the furniture, V 1.881); on
+    /// 16000–16079, looked at once, 2 of 80 base seeds had such a run with 400, 1 with 250. On
     /// Acrobot the step sizes were tuned with [`crate::features::TileCoder::acrobot`] on base
     /// seeds that the tests do not use (λ and step decay were flat around these).
     ///
@@ -161,7 +166,7 @@ impl ActorCriticLambdaConfig {
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, lambda, entropy, entropy_schedule) = match id {
             EnvId::Gridworld => (0.3, 0.2, 0.5, 0.3, HALVE_EVERY_250),
-            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.2, 1.5, HALVE_EVERY_400),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.1, 0.1, 0.2, 1.5, HALVE_EVERY_250),
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => {
                 (0.05, 0.3, 0.3, 2.0, HALVE_EVERY_250)
             }

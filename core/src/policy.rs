@@ -162,8 +162,8 @@ pub(crate) const HALVE_EVERY_250: Schedule = Schedule::StepDecay {
     every: 250,
 };
 
-/// β × 0.5 every 400 episodes (β/16 by episode 2000), for the actor-critics on Cat vs
-/// Monsters, which need longer to find the way past the monsters.
+/// β × 0.5 every 400 episodes (β/16 by episode 2000), for the one-step Actor-Critic on Cat
+/// vs Monsters, which needs longer to find the way past the monsters.
 pub(crate) const HALVE_EVERY_400: Schedule = Schedule::StepDecay {
     factor: 0.5,
     every: 400,

@@ -526,15 +526,15 @@ fn help_documents_the_defaults_of_every_environment() {
     let (code, text, _) = tinyrl(&["train", "--help"]);
     assert_eq!(code, 0);
     assert!(text.contains("Defaults"), "{text}");
-    // One row per (environment, algorithm): its fields, e.g. the β decay of AC(λ) on Cat vs
-    // Monsters (0.5/400) and the lack of one on Acrobot.
+    // One row per (environment, algorithm): its fields, e.g. the β decay of Actor-Critic on
+    // Cat vs Monsters (0.5/400) and the lack of one on Acrobot.
     let row = |env: &str, algo: &str| -> Vec<String> {
         text.lines()
             .map(|l| l.split_whitespace().map(String::from).collect::<Vec<_>>())
             .find(|f| f.len() == 10 && f[0] == env && f[1] == algo)
             .unwrap_or_else(|| panic!("no row for {env} {algo}:\n{text}"))
     };
-    assert_eq!(row("cat-monsters", "actor-critic-lambda")[7], "0.5/400");
+    assert_eq!(row("cat-monsters", "actor-critic")[7], "0.5/400");
     assert_eq!(row("acrobot", "actor-critic-lambda")[7], "-");
     assert_eq!(row("cliff-walking", "reinforce")[8], "0.03");
     assert_eq!(row("gridworld", "actor-critic")[9], "2000");
