@@ -262,11 +262,11 @@ pub struct GridWorld {
     num_states: u8,
     num_starts: u8,
     start: Cell,
-    /// `arrivals[offset][a·4 + slip]`: the [`Arrival`] of action `a` with slip outcome `slip`
-    /// (see [`MOVES`]) from the cell at `offset`, after bumps into walls and edges. A step is
-    /// then one lookup, and a rollout's next offset depends on one load (1 KiB: a table of
-    /// the five moves and a second lookup through [`MOVES`] cost 3 more instructions a step).
-    arrivals: [[Arrival; 16]; MAX_CELLS],
+    /// `arrivals[offset][m]`: the [`Arrival`] of move `m` from the cell at `offset` — up,
+    /// right, down, left (after bumps into walls and edges) for `m` 0–3, staying put for 4
+    /// and for the padding 5–7, which lets an index masked to 3 bits go unchecked. A step is
+    /// then one lookup, and a rollout's next offset depends on one load.
+    arrivals: [[Arrival; 8]; MAX_CELLS],
     /// Bit `offset` is set when the cell there is a state.
     states: u64,
     /// Bit `offset` is set when the cell there is a terminal state: arriving there ends the
@@ -294,9 +294,9 @@ pub struct GridWorld {
 /// ([`GridWorld::terminals`]).
 type Arrival = u8;
 
-/// The move (0–3 up, right, down, left; 4 staying put) of slip outcome `slip` (0 intended,
-/// 1 veer right, 2 veer left, 3 stay) of action `a`, at index `a·4 + slip`: a quarter turn
-/// clockwise per veer right, three per veer left. It lays out [`GridWorld::arrivals`].
+/// The move (an index into a row of [`GridWorld::arrivals`]) of slip outcome `slip`
+/// (0 intended, 1 veer right, 2 veer left, 3 stay) of action `a`, at index `a·4 + slip`:
+/// a quarter turn clockwise per veer right, three per veer left, 4 for staying.
 const MOVES: [u8; 16] = {
     let mut moves = [4u8; 16];
     let mut a = 0;
@@ -454,28 +454,26 @@ impl GridWorld {
             c += 1;
         }
         let mut cells_at = [Cell::new(0, 0); MAX_CELLS];
-        let mut arrivals = [[0u8; 16]; MAX_CELLS];
+        let mut arrivals = [[0u8; 8]; MAX_CELLS];
         let mut c = 0;
         while c < cells {
             let (row, col) = (c / cols, c % cols);
             cells_at[c] = Cell::new(row as u8, col as u8);
-            // Up, right, down, left; off the grid or into a wall stays in place. Then staying.
+            arrivals[c] = [entering[c]; 8];
+            // Up, right, down, left; off the grid or into a wall stays in place.
             let targets = [
                 if row > 0 { c - cols } else { c },
                 if col + 1 < cols { c + 1 } else { c },
                 if row + 1 < rows { c + cols } else { c },
                 if col > 0 { c - 1 } else { c },
-                c,
             ];
-            let mut k = 0;
-            while k < 16 {
-                let t = targets[MOVES[k] as usize];
-                arrivals[c][k] = if matches!(kinds[t], CellKind::Wall) {
-                    entering[c]
-                } else {
-                    entering[t]
-                };
-                k += 1;
+            let mut d = 0;
+            while d < 4 {
+                let t = targets[d];
+                if !matches!(kinds[t], CellKind::Wall) {
+                    arrivals[c][d] = entering[t];
+                }
+                d += 1;
             }
             c += 1;
         }
@@ -622,10 +620,11 @@ impl GridWorld {
     /// Where slip outcome `slip` (0 intended, 1 veer right, 2 veer left, 3 stay) of `action`
     /// arrives from the cell at `offset`. Written without a branch on `slip`, which is random.
     /// The masks change no index in range (offsets are below [`MAX_CELLS`], a power of two,
-    /// actions below 4 and slips below 4); they let the lookup go without a bounds check.
+    /// and moves below 8); they let the lookups go without a bounds check.
     #[inline(always)]
     fn arrival(&self, offset: usize, action: usize, slip: usize) -> Arrival {
-        self.arrivals[offset % MAX_CELLS][(action * 4 + slip) % 16]
+        let step = usize::from(MOVES[(action * 4 + slip) % 16]);
+        self.arrivals[offset % MAX_CELLS][step % 8]
     }
 
     /// The step of `arrival`: where the agent ends up, the reward from `rewards` (step, goal,
