@@ -423,7 +423,7 @@ fn a_shared_tree_holds_one_node_per_state_and_finds_the_optimal_action() {
             key: &key,
         };
         let mut tree = Tree::with_transpositions(&mut pool, shared, world.start_cell()).unwrap();
-        let mcts = Mcts::new(world, settings).unwrap().with_model(GRIDWORLD);
+        let mcts = Mcts::new(world, settings).unwrap().with_model(*world);
         let result = mcts
             .search(&mut tree, &mut tinyrl::rng::seeded(seed))
             .unwrap();
@@ -615,7 +615,7 @@ fn a_full_shared_pool_chooses_the_best_valued_action() {
         when_full: WhenFull::Recycle,
         ..Settings::default()
     };
-    let mcts = Mcts::new(world, settings).unwrap().with_model(GRIDWORLD);
+    let mcts = Mcts::new(world, settings).unwrap().with_model(*world);
     let result = mcts.search(&mut tree, &mut tinyrl::rng::seeded(3)).unwrap();
     assert!(result.pool_limited);
     let best = result.values[..4]

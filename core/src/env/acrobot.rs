@@ -261,9 +261,7 @@ impl Environment for Acrobot {
         action: usize,
         _rng: &mut R,
     ) -> Result<Step<AcrobotState>, StepError> {
-        let torque = *TORQUES
-            .get(action)
-            .ok_or(StepError::InvalidAction { action, actions: 3 })?;
+        let torque = torque(action)?;
         if !state.is_valid() {
             return Err(StepError::InvalidState);
         }
@@ -289,9 +287,7 @@ impl Environment for Acrobot {
         if !reached {
             return self.step_f32(state, action, rng);
         }
-        let torque = *TORQUES
-            .get(action)
-            .ok_or(StepError::InvalidAction { action, actions: 3 })?;
+        let torque = torque(action)?;
         Ok(advance(state, torque).to_f32())
     }
 
@@ -320,6 +316,14 @@ impl Environment for Acrobot {
             Ok(advance(s, torque))
         })
     }
+}
+
+/// The torque of `action`, or the error that names the actions there are.
+fn torque(action: usize) -> Result<f64, StepError> {
+    TORQUES
+        .get(action)
+        .copied()
+        .ok_or(StepError::InvalidAction { action, actions: 3 })
 }
 
 /// One step from a valid, non-terminal state under `torque`: RK4, then the angles wrapped

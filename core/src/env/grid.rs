@@ -592,10 +592,17 @@ impl GridWorld {
     #[inline(always)]
     const fn cell_offset(&self, cell: Cell) -> Option<usize> {
         if cell.row < self.rows && cell.col < self.cols {
-            Some(cell.row as usize * self.cols as usize + cell.col as usize)
+            Some(self.row_major(cell))
         } else {
             None
         }
+    }
+
+    /// `cell`'s row-major position, unchecked: an offset only for a cell on the grid (the
+    /// tables mask every offset they are given, so any other cell still indexes in bounds).
+    #[inline(always)]
+    const fn row_major(&self, cell: Cell) -> usize {
+        cell.row as usize * self.cols as usize + cell.col as usize
     }
 
     /// The offset of `cell` if it is a state from which a step may be taken.
@@ -803,7 +810,7 @@ impl Environment for GridWorld {
             return Err(StepError::InvalidAction { action, actions: 4 });
         }
         let offset = if reached {
-            usize::from(state.row) * usize::from(self.cols) + usize::from(state.col)
+            self.row_major(*state)
         } else {
             self.steppable(*state)?
         };
