@@ -1061,9 +1061,10 @@ pub trait OutcomeModel<S> {
 
     /// The outcomes [`OutcomeModel::outcomes`] lists, written into `out` in the same order:
     /// how many, or `None` when they cannot be listed or `out` cannot hold them all. The
-    /// search's Bellman backups ask for these first (with room for [`MAX_OUTCOMES`]) and
-    /// fall back to `outcomes`: a model that writes them directly spares a backup one call
-    /// through `dyn` per outcome. The default collects them from `outcomes`.
+    /// default [`OutcomeModel::bellman_sums`] asks for these first (with room for
+    /// [`MAX_OUTCOMES`]) and falls back to `outcomes`: a model that writes them directly
+    /// spares a backup one call through `dyn` per outcome. The default collects them from
+    /// `outcomes`.
     ///
     /// ```
     /// use tinyrl::env::{Cell, GRIDWORLD};
@@ -1097,6 +1098,68 @@ pub trait OutcomeModel<S> {
                 },
             );
         (listed && fits).then_some(len)
+    }
+
+    /// Each action's Bellman sums at `state`, which a shared tree's Bellman backup asks for
+    /// once per node: `out[a]` becomes `Some((Σ p·(r + γ·v), Σ p))` over the outcomes of
+    /// action `a` whose value `v` is known — 0 for a terminal outcome, else `value(next)`,
+    /// skipped when that is `None` — or `None` when its outcomes cannot be listed. Each sum
+    /// starts at 0 and adds the outcomes in the order they are listed, in `f32` (`p` and `r`
+    /// rounded to it), so that every model gives the same bits. The default takes them from
+    /// [`OutcomeModel::outcomes_into`], else [`OutcomeModel::outcomes`]; a model whose
+    /// actions share next states can look each of them up once (a grid: at most five).
+    ///
+    /// ```
+    /// use tinyrl::env::{Cell, GRIDWORLD};
+    /// use tinyrl::mcts::OutcomeModel;
+    /// let mut sums = [None; 4];
+    /// // Above the goal, every state worth 1 but the goal (terminal: 0), γ = 1.
+    /// GRIDWORLD.bellman_sums(&Cell::new(3, 4), 1.0, |_| Some(1.0), &mut sums);
+    /// // Down: the goal's +10 with 0.8; left (0.05), bumping right (0.05) or staying (0.1): 0 + 1.
+    /// let (total, weight) = sums[2].unwrap();
+    /// assert!((total - 8.2).abs() < 1e-5 && (weight - 1.0).abs() < 1e-6);
+    /// ```
+    fn bellman_sums<F: FnMut(&S) -> Option<f32>>(
+        &self,
+        state: &S,
+        gamma: f32,
+        mut value: F,
+        out: &mut [Option<(f32, f32)>],
+    ) where
+        S: Copy,
+    {
+        let mut listed = [Outcome {
+            probability: 0.0,
+            next: *state,
+            reward: 0.0,
+            terminal: false,
+        }; MAX_OUTCOMES];
+        // An outcome's weighted value and its weight, if its value is known.
+        let mut term = |p: f64, next: &S, reward: f64, terminal: bool| {
+            let v = if terminal { 0.0 } else { value(next)? };
+            let p = p as f32;
+            Some((p * (reward as f32 + gamma * v), p))
+        };
+        let add = |(total, weight): (f32, f32), (t, w): (f32, f32)| (total + t, weight + w);
+        for (action, sums) in out.iter_mut().enumerate() {
+            *sums = match self.outcomes_into(state, action, &mut listed) {
+                Some(n) => Some(
+                    listed[..n.min(MAX_OUTCOMES)]
+                        .iter()
+                        .filter_map(|o| term(o.probability, &o.next, o.reward, o.terminal))
+                        .fold((0.0, 0.0), add),
+                ),
+                None => {
+                    let mut sums = (0.0, 0.0);
+                    let mut each = |p: f64, next: &S, reward: f64, terminal: bool| {
+                        if let Some(t) = term(p, next, reward, terminal) {
+                            sums = add(sums, t);
+                        }
+                    };
+                    self.outcomes(state, action, &mut each).then_some(sums)
+                }
+            };
+        }
     }
 }
 
@@ -1147,27 +1210,15 @@ impl OutcomeModel<Cell> for GridWorld {
         })
     }
 
-    /// The slips written straight into `out`, without a call per outcome.
-    fn outcomes_into(
+    /// The five moves' values looked up once for all sixteen slip outcomes.
+    fn bellman_sums<F: FnMut(&Cell) -> Option<f32>>(
         &self,
         state: &Cell,
-        action: usize,
-        out: &mut [Outcome<Cell>],
-    ) -> Option<usize> {
-        let (mut len, mut fits) = (0, true);
-        let listed = self.each_slip(*state, action, |probability, step| match out.get_mut(len) {
-            Some(slot) => {
-                *slot = Outcome {
-                    probability,
-                    next: step.state,
-                    reward: step.reward,
-                    terminal: step.terminated,
-                };
-                len += 1;
-            }
-            None => fits = false,
-        });
-        (listed && fits).then_some(len)
+        gamma: f32,
+        value: F,
+        out: &mut [Option<(f32, f32)>],
+    ) {
+        self.slip_sums(*state, gamma, value, out);
     }
 }
 
@@ -1550,19 +1601,12 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         if tree.pool[index as usize].is_terminal() {
             return tree.pool[index as usize].value;
         }
+        let mut sums = [None; MAX_ACTIONS];
+        self.bellman_sums(tree, index, &mut sums[..n]);
         let mut best = f32::NEG_INFINITY;
         let mut complete = true;
-        // One buffer for every action's outcomes (filling it costs as much as a lookup).
-        let mut listed = [Outcome {
-            probability: 0.0,
-            next: tree.pool[index as usize].state,
-            reward: 0.0,
-            terminal: false,
-        }; MAX_OUTCOMES];
-        for a in 0..n {
-            let q = self.bellman_q(tree, index, a, &mut listed);
-            let edge = &mut tree.pool[index as usize].edges[a];
-            match q {
+        for (edge, sums) in tree.pool[index as usize].edges.iter_mut().zip(&sums[..n]) {
+            match sums.and_then(|(total, weight)| (weight > 0.0).then(|| total / weight)) {
                 Some(q) => {
                     if edge.visits > 0 {
                         edge.value = q;
@@ -1581,59 +1625,27 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         best
     }
 
-    /// The Bellman value of `action` at node `index`: `Σ w·(r + γ·V) / Σ w` over its known
-    /// outcomes, with `w` the model's probability (or, in an unshared tree without a model,
-    /// the outcome's visits). `None` while no outcome is known: the edge's mean return then
-    /// stands. A shared tree knows an outcome when its state has a node (or is terminal), and
-    /// needs a model that lists outcomes; without one its edges keep the mean of `r + γ·V`
-    /// over the sampled outcomes, a sampled Bellman backup. `listed` is room for the model's
-    /// outcomes.
-    fn bellman_q(
-        &self,
-        tree: &Tree<'_, E::State>,
-        index: u32,
-        action: usize,
-        listed: &mut [Outcome<E::State>; MAX_OUTCOMES],
-    ) -> Option<f32> {
+    /// The sums behind each action's Bellman value at node `index`, `Σ w·(r + γ·V) / Σ w`
+    /// over its known outcomes, with `w` the model's probability (or, in an unshared tree
+    /// without a model, the outcome's visits); `None`, or a zero weight, while no outcome is
+    /// known: the edge's mean return then stands. A shared tree knows an outcome when its
+    /// state has a node (or is terminal), and needs a model that lists outcomes
+    /// ([`OutcomeModel::bellman_sums`]); without one its edges keep the mean of `r + γ·V` over
+    /// the sampled outcomes, a sampled Bellman backup.
+    fn bellman_sums(&self, tree: &Tree<'_, E::State>, index: u32, out: &mut [Option<(f32, f32)>]) {
         let gamma = self.gamma;
         let node = &tree.pool[index as usize];
-        let (total, weight) = if tree.shared.is_some() {
-            // An outcome's weighted value and its weight, if its value is known. It captures
-            // no sum, so that the sums over the listed outcomes stay in registers.
-            let term = |p: f64, next: &E::State, reward: f64, terminal: bool| {
-                let v = if terminal {
-                    0.0
-                } else {
-                    match tree.lookup(next) {
-                        NONE => return None,
-                        j => tree.pool[j as usize].value,
-                    }
-                };
-                let p = p as f32;
-                Some((p * (reward as f32 + gamma * v), p))
+        if tree.shared.is_some() {
+            let value = |next: &E::State| match tree.lookup(next) {
+                NONE => None,
+                j => Some(tree.pool[j as usize].value),
             };
-            let add = |(total, weight): (f32, f32), (t, w): (f32, f32)| (total + t, weight + w);
-            match self.model.outcomes_into(&node.state, action, listed) {
-                Some(n) => listed[..n.min(MAX_OUTCOMES)]
-                    .iter()
-                    .filter_map(|o| term(o.probability, &o.next, o.reward, o.terminal))
-                    .fold((0.0, 0.0), add),
-                None => {
-                    let mut sums = (0.0, 0.0);
-                    let mut each = |p: f64, next: &E::State, reward: f64, terminal: bool| {
-                        if let Some(t) = term(p, next, reward, terminal) {
-                            sums = add(sums, t);
-                        }
-                    };
-                    if !self.model.outcomes(&node.state, action, &mut each) {
-                        return None;
-                    }
-                    sums
-                }
-            }
-        } else {
+            self.model.bellman_sums(&node.state, gamma, value, out);
+            return;
+        }
+        for (action, (edge, sums)) in node.edges.iter().zip(out).enumerate() {
             let (mut total, mut weight) = (0.0f32, 0.0f32);
-            let mut c = node.edges[action].first;
+            let mut c = edge.first;
             while c != NONE {
                 let child = &tree.pool[c as usize];
                 let w = self
@@ -1644,8 +1656,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 weight += w;
                 c = child.next;
             }
-            (total, weight)
-        };
-        (weight > 0.0).then(|| total / weight)
+            *sums = Some((total, weight));
+        }
     }
 }

@@ -819,20 +819,55 @@ fn a_random_rollout_step_follows_the_uniform_action_mixture_of_the_model() {
     );
 }
 
-/// A grid world writes the outcomes it lists into a buffer, in the same order with the same
-/// numbers, and refuses (`None`) a buffer too small for them, an invalid state or action;
-/// the trait's default, collecting from `outcomes`, agrees.
+/// A grid world's outcomes through the trait's defaults only.
+struct Listed<'a>(&'a GridWorld);
+
+impl OutcomeModel<Cell> for Listed<'_> {
+    fn probability(&self, _: &Cell, _: usize, _: &Cell) -> Option<f64> {
+        None
+    }
+    fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
+        self.0.outcomes(state, action, each)
+    }
+}
+
+/// A grid world's Bellman sums, each move's value looked up once, are the trait's default
+/// over the listed outcomes to the bit: on every cell (and one past each edge) of every grid,
+/// for every action and one past them, with every value known or some unknown, at two γ.
 #[test]
-fn outcomes_written_into_a_buffer_are_the_listed_ones() {
-    struct Listed<'a>(&'a GridWorld);
-    impl OutcomeModel<Cell> for Listed<'_> {
-        fn probability(&self, _: &Cell, _: usize, _: &Cell) -> Option<f64> {
-            None
-        }
-        fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
-            self.0.outcomes(state, action, each)
+fn grid_bellman_sums_are_the_default_ones() {
+    let bits = |sums: &[Option<(f32, f32)>]| -> Vec<Option<(u32, u32)>> {
+        sums.iter()
+            .map(|s| s.map(|(t, w)| (t.to_bits(), w.to_bits())))
+            .collect()
+    };
+    for world in EnvId::ALL.iter().filter_map(|id| id.grid()) {
+        for row in 0..=world.rows() {
+            for col in 0..=world.cols() {
+                let cell = Cell::new(row, col);
+                for (gamma, unknown) in [(0.99, 0), (0.9, 2), (1.0, 3)] {
+                    let value = |c: &Cell| {
+                        let k = u32::from(c.row) * 7 + u32::from(c.col) * 3;
+                        (unknown == 0 || k % unknown != 0).then_some(k as f32 * 0.37 - 2.0)
+                    };
+                    let (mut fast, mut default) = ([Some((1.0, 1.0)); 5], [None; 5]);
+                    world.bellman_sums(&cell, gamma, value, &mut fast);
+                    Listed(world).bellman_sums(&cell, gamma, value, &mut default);
+                    assert_eq!(bits(&fast), bits(&default), "{cell} γ {gamma} {unknown}");
+                    assert!(
+                        fast[4].is_none() && fast[0].is_some() == world.index_of(cell).is_some()
+                    );
+                }
+            }
         }
     }
+}
+
+/// `outcomes_into` (the trait's default, collecting from `outcomes`) writes a grid world's
+/// outcomes into a buffer, in the order they are listed with the same numbers, and refuses
+/// (`None`) a buffer too small for them, an invalid state or action.
+#[test]
+fn outcomes_written_into_a_buffer_are_the_listed_ones() {
     let none = Outcome {
         probability: 0.0,
         next: Cell::new(0, 0),
@@ -855,13 +890,11 @@ fn outcomes_written_into_a_buffer_are_the_listed_ones() {
                     });
                     for room in [1, 2, 4] {
                         let want = (known && listed.len() <= room).then_some(listed.len());
-                        let (mut out, mut default) = ([none; 4], [none; 4]);
+                        let mut out = [none; 4];
                         let n = world.outcomes_into(&cell, action, &mut out[..room]);
-                        let m = Listed(world).outcomes_into(&cell, action, &mut default[..room]);
-                        assert_eq!((n, m), (want, want), "{cell} {action} room {room}");
+                        assert_eq!(n, want, "{cell} {action} room {room}");
                         if let Some(n) = n {
                             assert_eq!(out[..n], listed[..], "{cell} {action}");
-                            assert_eq!(default[..n], listed[..], "{cell} {action}");
                         }
                     }
                 }

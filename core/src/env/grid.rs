@@ -731,6 +731,61 @@ impl GridWorld {
         true
     }
 
+    /// Each action's Bellman sums over its slip outcomes, as
+    /// [`crate::mcts::OutcomeModel::bellman_sums`] describes them: the same terms added in the
+    /// order [`GridWorld::each_slip`] lists them, but with each of the five moves' `r + γ·v`
+    /// computed once (the sixteen outcomes reach at most five cells), so that a backup looks
+    /// up five values, not sixteen.
+    pub(crate) fn slip_sums(
+        &self,
+        cell: Cell,
+        gamma: f32,
+        mut value: impl FnMut(&Cell) -> Option<f32>,
+        out: &mut [Option<(f32, f32)>],
+    ) {
+        let offset = match self.steppable(cell) {
+            Ok(offset) => offset,
+            Err(e) => {
+                // A terminal cell has no outcomes to add; an invalid one cannot list them.
+                let none = (e == StepError::TerminalState).then_some((0.0, 0.0));
+                for (action, sums) in out.iter_mut().enumerate() {
+                    *sums = none.filter(|_| action < 4);
+                }
+                return;
+            }
+        };
+        let s = self.layout.slip;
+        let slips = [s.intended, s.veer_right, s.veer_left, s.stay].map(|p| (p > 0.0, p as f32));
+        // `r + γ·v` of each move (the padding 5–7 stays `None`, so that a masked index needs
+        // no bounds check); staying is looked up only when it can happen.
+        let mut moves = [None; 8];
+        for (m, term) in moves
+            .iter_mut()
+            .enumerate()
+            .take(if slips[3].0 { 5 } else { 4 })
+        {
+            let step = self.arrive(self.arrivals[offset % MAX_CELLS][m], &self.rewards_f32);
+            let v = if step.terminated {
+                Some(0.0)
+            } else {
+                value(&step.state)
+            };
+            *term = v.map(|v| step.reward + gamma * v);
+        }
+        for (action, sums) in out.iter_mut().enumerate() {
+            *sums = (action < 4).then(|| {
+                let mut sums = (0.0f32, 0.0f32);
+                for (slip, &(positive, p)) in slips.iter().enumerate() {
+                    let m = usize::from(MOVES[(action * 4 + slip) % 16]);
+                    if let (true, Some(term)) = (positive, moves[m % 8]) {
+                        sums = (sums.0 + p * term, sums.1 + p);
+                    }
+                }
+                sums
+            });
+        }
+    }
+
     fn state_is_terminal(&self, cell: Cell) -> bool {
         matches!(self.kind(cell), Some(CellKind::Goal | CellKind::Cliff))
     }

@@ -5,7 +5,7 @@ use anyhow::Context;
 use serde::Serialize;
 use tinyrl::env::{Acrobot, AcrobotState, Cell, Environment, Episode, GridWorld, StepError};
 use tinyrl::mcts::{
-    Entry, Evaluator, Mcts, Node, Outcome, OutcomeFn, OutcomeModel, RandomRollout, SearchResult,
+    Entry, Evaluator, Mcts, Node, OutcomeFn, OutcomeModel, RandomRollout, SearchResult,
     Transpositions, Tree,
 };
 use tinyrl::model::{DeterministicPolicy, TabularModel, evaluate_policy};
@@ -43,17 +43,14 @@ pub(crate) trait PlanEnv: Environment + Sync {
         action: usize,
         each: &mut OutcomeFn<'_, Self::State>,
     ) -> bool;
-    /// The same outcomes written into `out` (see [`OutcomeModel::outcomes_into`]); `None`
-    /// leaves the search to [`PlanEnv::outcomes`].
-    fn outcomes_into(
+    /// Each action's Bellman sums from an exact model (see [`OutcomeModel::bellman_sums`]).
+    fn bellman_sums<F: FnMut(&Self::State) -> Option<f32>>(
         &self,
         state: &Self::State,
-        action: usize,
-        out: &mut [Outcome<Self::State>],
-    ) -> Option<usize> {
-        let _ = (state, action, out);
-        None
-    }
+        gamma: f32,
+        value: F,
+        out: &mut [Option<(f32, f32)>],
+    );
 }
 
 impl PlanEnv for GridWorld {
@@ -92,13 +89,14 @@ impl PlanEnv for GridWorld {
     fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
         OutcomeModel::outcomes(self, state, action, each)
     }
-    fn outcomes_into(
+    fn bellman_sums<F: FnMut(&Cell) -> Option<f32>>(
         &self,
         state: &Cell,
-        action: usize,
-        out: &mut [Outcome<Cell>],
-    ) -> Option<usize> {
-        OutcomeModel::outcomes_into(self, state, action, out)
+        gamma: f32,
+        value: F,
+        out: &mut [Option<(f32, f32)>],
+    ) {
+        OutcomeModel::bellman_sums(self, state, gamma, value, out);
     }
 }
 
@@ -187,6 +185,15 @@ impl PlanEnv for Acrobot {
     fn outcomes(&self, _: &AcrobotState, _: usize, _: &mut OutcomeFn<'_, AcrobotState>) -> bool {
         false
     }
+    fn bellman_sums<F: FnMut(&AcrobotState) -> Option<f32>>(
+        &self,
+        _: &AcrobotState,
+        _: f32,
+        _: F,
+        out: &mut [Option<(f32, f32)>],
+    ) {
+        out.fill(None);
+    }
 }
 
 /// The plan's leaf evaluator over a [`PlanEnv`].
@@ -230,16 +237,17 @@ impl<E: PlanEnv> OutcomeModel<E::State> for HostModel<'_, E> {
     ) -> bool {
         self.on && self.env.outcomes(state, action, each)
     }
-    fn outcomes_into(
+    fn bellman_sums<F: FnMut(&E::State) -> Option<f32>>(
         &self,
         state: &E::State,
-        action: usize,
-        out: &mut [Outcome<E::State>],
-    ) -> Option<usize> {
+        gamma: f32,
+        value: F,
+        out: &mut [Option<(f32, f32)>],
+    ) {
         if self.on {
-            self.env.outcomes_into(state, action, out)
+            self.env.bellman_sums(state, gamma, value, out);
         } else {
-            None
+            out.fill(None);
         }
     }
 }
