@@ -754,35 +754,42 @@ impl GridWorld {
                 return;
             }
         };
-        let s = self.layout.slip;
-        let slips = [s.intended, s.veer_right, s.veer_left, s.stay].map(|p| (p > 0.0, p as f32));
-        // `r + γ·v` of each move (the padding 5–7 stays `None`, so that a masked index needs
-        // no bounds check); staying is looked up only when it can happen.
-        let mut moves = [None; 8];
-        for (m, term) in moves
-            .iter_mut()
-            .enumerate()
-            .take(if slips[3].0 { 5 } else { 4 })
-        {
+        // Each move's `r + γ·v` and weight 1 if its value is known, else 0 and 0 (the padding
+        // 5–7 too, so that a masked index needs no bounds check); staying is looked up only
+        // when it can happen.
+        let mut moves = [(0.0f32, 0.0f32); 8];
+        let stays = self.layout.slip.stay > 0.0;
+        for (m, term) in moves.iter_mut().enumerate().take(if stays { 5 } else { 4 }) {
             let step = self.arrive(self.arrivals[offset % MAX_CELLS][m], &self.rewards_f32);
             let v = if step.terminated {
                 Some(0.0)
             } else {
                 value(&step.state)
             };
-            *term = v.map(|v| step.reward + gamma * v);
+            if let Some(v) = v {
+                *term = (step.reward + gamma * v, 1.0);
+            }
         }
-        for (action, sums) in out.iter_mut().enumerate() {
-            *sums = (action < 4).then(|| {
-                let mut sums = (0.0f32, 0.0f32);
-                for (slip, &(positive, p)) in slips.iter().enumerate() {
-                    let m = usize::from(MOVES[(action * 4 + slip) % 16]);
-                    if let (true, Some(term)) = (positive, moves[m % 8]) {
-                        sums = (sums.0 + p * term, sums.1 + p);
-                    }
+        // Slip by slip, each action's sums: a known outcome adds `p·(r + γ·v)` and `p`, as in
+        // the default; an unknown one adds 0·0 and p·0, +0.0, which leaves a sum that started
+        // at +0.0 (and so is never −0.0) as it was: no branch on what is known.
+        let mut sums = [(0.0f32, 0.0f32); 4];
+        let s = self.layout.slip;
+        for (slip, p) in [s.intended, s.veer_right, s.veer_left, s.stay]
+            .into_iter()
+            .enumerate()
+        {
+            if p > 0.0 {
+                let p = p as f32;
+                for (action, sums) in sums.iter_mut().enumerate() {
+                    let (term, known) = moves[usize::from(MOVES[(action * 4 + slip) % 16]) % 8];
+                    let w = p * known;
+                    *sums = (sums.0 + w * term, sums.1 + w);
                 }
-                sums
-            });
+            }
+        }
+        for (action, out) in out.iter_mut().enumerate() {
+            *out = sums.get(action).copied();
         }
     }
 
