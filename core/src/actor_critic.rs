@@ -10,6 +10,8 @@
 //! I ← γ·I                         (I = 1 at the start of every episode)
 //! ```
 //!
+//! With [`ActorWeight::Even`](crate::policy::ActorWeight::Even), I stays 1.
+//!
 //! **With traces**, the gradients are accumulated first:
 //!
 //! ```text
@@ -59,12 +61,14 @@ impl ActorCriticConfig {
     /// Tuned defaults for each bundled environment (γ from [`learning_gamma`](crate::policy::learning_gamma); features as
     /// for [`crate::reinforce::ReinforceConfig::for_env`]).
     ///
-    /// | environment | α_θ | α_w | β (entropy) | β decay |
-    /// |---|---|---|---|---|
-    /// | gridworld | 0.3 | 0.2 | 0.3 | × 0.5 every 250 episodes |
-    /// | cat-monsters | 0.07 | 0.1 | 1 | × 0.5 every 400 episodes |
-    /// | cliff-walking | 0.1 | 0.3 | 2 | × 0.5 every 250 episodes |
-    /// | acrobot | 0.03 | 0.3 | 0 | – |
+    /// | environment | α_θ | α_w | β (entropy) | β decay | actor steps |
+    /// |---|---|---|---|---|---|
+    /// | gridworld | 0.3 | 0.2 | 0.3 | × 0.5 every 250 episodes | × γ^t |
+    /// | cat-monsters | 0.07 | 0.1 | 1 | × 0.5 every 400 episodes | × γ^t |
+    /// | cliff-walking | 0.1 | 0.3 | 2 | × 0.5 every 250 episodes | even |
+    /// | acrobot | 0.03 | 0.3 | 0 | – | × γ^t |
+    ///
+    /// (cliff-walking-terminal has cliff-walking's numbers, its actor steps × γ^t.)
     ///
     /// A large β that decays (as for [`crate::reinforce::ReinforceConfig::for_env`]) keeps
     /// the policy exploring until it has found the way past the monsters or along the cliff,
@@ -80,15 +84,21 @@ impl ActorCriticConfig {
     /// from pushing a state's policy into a wall-bumping trap: a run below 0.95·V* on 3 of
     /// 160 base seeds (7000–7079, 8000–8079) before, on none after.
     ///
-    /// On Cliff Walking the greedy policy of a run now and then loops by bumping a wall at
+    /// On Cliff Walking the actor's steps are weighted evenly ([`ActorWeight::Even`]), not by
+    /// I = γ^t. With γ^t the greedy policy of a run now and then looped by bumping a wall at
     /// the start. Bumping is worth −1 + γ·v(start), more than v(start) while v(start) is
     /// below −1/(1 − γ) = −10, as it is under the first episodes' random walk; so the early
-    /// steps raise a bump's preference there, and the start, mostly reached late in an
-    /// episode after a fall, gets too few γ^t-weighted steps to undo it once the policy is
-    /// good. A larger β early (2, was 1) keeps the preferences closer until then: over 1800
-    /// runs (base seeds 100–139, 200–239, 300–339, runs 0–14) 19 greedy policies looped with
-    /// β 1, 6 with 1.5 and 5 with 2 (7 with 1.5 halved every 300 episodes; α_θ 0.2 made it
-    /// worse: 21 of 600).
+    /// steps raise a bump's preference there, and the start, mostly reached mid-episode
+    /// after a fall (which sends the agent back without ending the episode), where I is tiny
+    /// (γ^30 ≈ 0.04), got too little training to undo it once the policy was good. The
+    /// greedy policy is judged in every cell, so every visit's step should count alike.
+    /// Runs whose greedy policy loops, of 5400 (base seeds 100–139, 200–239, 300–339, runs
+    /// 0–44): 15 with γ^t, 1 with even (5 and 0 of runs 0–14; restarting I at 1 after each
+    /// fall instead: 0 of those 1800, but 26 for AC(λ)). β 2 (was 1) had kept the start's
+    /// preferences closer through the early episodes: 19 loops of runs 0–14 with β 1, 6
+    /// with 1.5, 5 with 2 (α_θ 0.2: 21 of 600), all with γ^t.
+    ///
+    /// [`ActorWeight::Even`]: crate::policy::ActorWeight::Even
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, entropy, entropy_schedule) = match id {
             EnvId::Gridworld => (0.3, 0.2, 0.3, HALVE_EVERY_250),
@@ -133,19 +143,24 @@ impl ActorCriticLambdaConfig {
     /// for [`crate::reinforce::ReinforceConfig::for_env`]; trace threshold 0.01, use with
     /// [`TRACE_CAPACITY`] entries).
     ///
-    /// | environment | α_θ | α_w | λ | β (entropy) | β decay |
-    /// |---|---|---|---|---|---|
-    /// | gridworld | 0.3 | 0.2 | 0.5 | 0.3 | × 0.5 every 250 episodes |
-    /// | cat-monsters | 0.1 | 0.1 | 0.2 | 1.5 | × 0.5 every 250 episodes |
-    /// | cliff-walking | 0.05 | 0.3 | 0.3 | 2 | × 0.5 every 250 episodes |
-    /// | acrobot | 0.1 | 0.4 | 0.8 | 0 | – |
+    /// | environment | α_θ | α_w | λ | β (entropy) | β decay | actor steps |
+    /// |---|---|---|---|---|---|---|
+    /// | gridworld | 0.3 | 0.2 | 0.5 | 0.3 | × 0.5 every 250 episodes | × γ^t |
+    /// | cat-monsters | 0.1 | 0.1 | 0.2 | 1.5 | × 0.5 every 250 episodes | × γ^t |
+    /// | cliff-walking | 0.05 | 0.3 | 0.3 | 2 | × 0.5 every 250 episodes | even |
+    /// | acrobot | 0.1 | 0.4 | 0.8 | 0 | – | × γ^t |
+    ///
+    /// (cliff-walking-terminal has cliff-walking's numbers, its actor steps × γ^t.)
     ///
     /// The grid settings were tuned on base seeds 100–139, which the tests do not use; β
     /// decays for the reason given at [`ActorCriticConfig::for_env`]. On the gridworld the
     /// previous α_θ 0.5, λ 0.8 (no entropy) left the median run just under 0.98·V* on 12 of
     /// 40 base seeds; on Cliff Walking λ 0.5 let a run's greedy policy loop on 3 of 20, and
     /// β 2 (was 1; see [`ActorCriticConfig::for_env`] for why) cut the runs that loop from 15
-    /// to 3 of 1800 (base seeds 100–139, 200–239, 300–339, runs 0–14; 6 with β 1.5); on
+    /// to 3 of 1800 (base seeds 100–139, 200–239, 300–339, runs 0–14; 6 with β 1.5), and
+    /// weighting the actor's steps evenly (see there) from 10 to 2 of 5400 (runs 0–44; evenly
+    /// with β 1, β 3 and α_θ 0.1: 2, 0 and 0; restarting I at 1 after each fall instead: 26
+    /// of runs 0–14); on
     /// Cat vs Monsters λ 0.4 and β 1 left a run below 0.95·V* on 2 of 80 (100–139, 200–239),
     /// and β halved every 400 episodes let a run drift late, in cells off the path such as
     /// (0,2) and (0,3), to V 2.458: runs below 0.95·V* of 1000 (base seeds 7000–7079,
@@ -411,7 +426,7 @@ impl<S, F: Features<S>> Online<S> for ActorCritic<'_, F> {
             0.5 * delta * delta,
             0,
         );
-        self.discount *= gamma;
+        self.discount *= self.rates.actor_gamma;
         losses
     }
 
@@ -955,7 +970,7 @@ impl<S, F: Features<S>, const N: usize> Online<S> for ActorCriticLambda<'_, F, N
             0.5 * delta * delta,
             evicted,
         );
-        self.discount *= gamma;
+        self.discount *= self.rates.actor_gamma;
         losses
     }
 

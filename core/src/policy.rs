@@ -215,11 +215,25 @@ pub struct LearnerConfig {
     /// explore early and then settle on its greedy choice (a fixed β keeps it soft where two
     /// actions are close, and a soft policy's values can prefer the wrong one).
     pub entropy_schedule: Schedule,
+    /// How the actor's steps within an episode are weighted (I in the learners' updates).
+    pub actor_weight: ActorWeight,
+}
+
+/// How the actor's step at step t of an episode is weighted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ActorWeight {
+    /// By I = γ^t (Sutton & Barto §13.3–13.6): the gradient of the start state's value, so
+    /// states reached late in an episode are barely trained.
+    Discounted,
+    /// Every step alike (I = 1), as most practical actor-critics do (Thomas 2014, "Bias in
+    /// natural actor-critic algorithms"): not the gradient of the start's value, but every
+    /// visited state's policy is trained, which a greedy policy judged in every cell needs.
+    Even,
 }
 
 impl LearnerConfig {
     /// The plain algorithm: discount γ, step sizes α_θ and α_w, held constant, no entropy
-    /// bonus.
+    /// bonus, the actor's steps weighted by γ^t.
     pub const fn plain(gamma: f64, alpha_policy: f64, alpha_value: f64) -> Self {
         Self {
             gamma,
@@ -228,12 +242,16 @@ impl LearnerConfig {
             entropy: 0.0,
             schedule: Schedule::Constant,
             entropy_schedule: Schedule::Constant,
+            actor_weight: ActorWeight::Discounted,
         }
     }
 
     /// The defaults tuned for `id`: its learning γ ([`learning_gamma`]), the step sizes
     /// held constant, and the entropy bonus β with its schedule. Each learner's `for_env`
-    /// picks the numbers.
+    /// picks the numbers. The actor's steps are weighted evenly on Cliff Walking, where a
+    /// fall sends the agent back to the start mid-episode (see
+    /// [`ActorCriticConfig::for_env`](crate::actor_critic::ActorCriticConfig::for_env)), and
+    /// by γ^t elsewhere.
     pub(crate) const fn tuned(
         id: EnvId,
         (alpha_policy, alpha_value): (f64, f64),
@@ -247,6 +265,10 @@ impl LearnerConfig {
             entropy,
             schedule: Schedule::Constant,
             entropy_schedule,
+            actor_weight: match id {
+                EnvId::CliffWalking => ActorWeight::Even,
+                _ => ActorWeight::Discounted,
+            },
         }
     }
 
@@ -279,6 +301,10 @@ impl LearnerConfig {
         let multiplier = self.schedule.multiplier(episode);
         Rates {
             gamma: self.gamma as f32,
+            actor_gamma: match self.actor_weight {
+                ActorWeight::Discounted => self.gamma as f32,
+                ActorWeight::Even => 1.0,
+            },
             alpha_policy: saturate(self.alpha_policy * multiplier),
             alpha_value: saturate(self.alpha_value * multiplier),
             entropy: saturate(self.entropy * self.entropy_schedule.multiplier(episode)),
@@ -293,6 +319,9 @@ impl LearnerConfig {
 pub(crate) struct Rates {
     /// γ.
     pub(crate) gamma: f32,
+    /// What the actor's weight I is multiplied by after each step: γ, or 1 for
+    /// [`ActorWeight::Even`].
+    pub(crate) actor_gamma: f32,
     /// α_θ times the schedule's multiplier for the episode.
     pub(crate) alpha_policy: f32,
     /// α_w times the schedule's multiplier for the episode.

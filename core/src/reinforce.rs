@@ -10,7 +10,10 @@
 //! θ ← θ + (α_θ / n) · γ^t · (δ · ∇ln π(A_t | S_t) + β · ∇H(π(· | S_t)))
 //! ```
 //!
-//! where n is the number of active features of S_t. With a normalise rate r > 0 the policy
+//! where n is the number of active features of S_t (γ^t is 1 with
+//! [`ActorWeight::Even`](crate::policy::ActorWeight::Even)).
+//!
+//! With a normalise rate r > 0 the policy
 //! step uses δ/σ instead of δ, where σ² ← σ² + r·(δ² − σ²) is a running mean square of δ over
 //! all steps so far (it starts at the first δ²). That makes α_θ independent of the scale of
 //! the rewards: on Cliff Walking a fall returns −100 while the choices that matter later
@@ -45,12 +48,14 @@ impl ReinforceConfig {
     /// the 687-Gridworld, 0.925 on Cat vs Monsters, 0.9 on Cliff Walking, 1 on Acrobot). The
     /// grid worlds use [`crate::features::OneHot`], Acrobot [`TileCoder::acrobot`].
     ///
-    /// | environment | α_θ | α_w | β (entropy) | β decay | normalise rate | schedule |
-    /// |---|---|---|---|---|---|---|
-    /// | gridworld | 0.03 | 0.05 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant |
-    /// | cliff-walking | 0.2 | 0.1 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant |
-    /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant |
-    /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03 | constant |
+    /// | environment | α_θ | α_w | β (entropy) | β decay | normalise rate | schedule | actor steps |
+    /// |---|---|---|---|---|---|---|---|
+    /// | gridworld | 0.03 | 0.05 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant | × γ^t |
+    /// | cliff-walking | 0.2 | 0.1 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant | even |
+    /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant | × γ^t |
+    /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03 | constant | × γ^t |
+    ///
+    /// (cliff-walking-terminal has cliff-walking's numbers, its actor steps × γ^t.)
     ///
     /// Normalising δ takes the reward scale out of α_θ, so Cliff Walking and Cat vs Monsters
     /// share one α_θ.
@@ -64,7 +69,17 @@ impl ReinforceConfig {
     /// baseline learns twice as fast as on the gridworld (α_w 0.1): with 0.05 a run's greedy
     /// policy was left looping somewhere in 8 of 1000 runs (base seeds 0–9, 100–139, 200–239,
     /// 300–339, 400–449, 5000–5019), with 0.1 in 1 (0.08 and 0.15: 1 of 400 each on 100–139
-    /// and 200–239, so the gain is not a knife-edge). On the gridworld the actor steps at
+    /// and 200–239, so the gain is not a knife-edge), and the actor's steps are weighted
+    /// evenly, not by γ^t, for the reason given at
+    /// [`ActorCriticConfig::for_env`](crate::actor_critic::ActorCriticConfig::for_env): runs
+    /// whose greedy policy loops, of 5400 (base seeds 100–139, 200–239, 300–339, runs 0–44),
+    /// 19 with γ^t, 6 evenly (evenly with α_θ 0.1 or 0.3: 5 and 20 of runs 0–14; with β 0.5:
+    /// 2 of 5400). The one inspected of those left (base 311, run 2) locked the start into a
+    /// bump within 100 episodes, its stochastic policy too. On Cat vs Monsters weighting the
+    /// steps evenly did not help: base seeds with a failing median or a trapped run, of 200
+    /// (7000–7079, 8000–8079, 100–139), 4 with γ^t, 12 evenly.
+    ///
+    /// On the gridworld the actor steps at
     /// α_θ 0.03 (0.2 before): the normalised δ keeps a step's noise from shrinking as the
     /// returns settle, and with 0.2 a run now and then ended on the worse of two close moves
     /// next to the start ((0,0) down instead of right: V 6.196 against V* 6.393). Runs below
@@ -295,7 +310,7 @@ where
                 stats.value_loss += f64::from(0.5 * delta * delta);
                 stats.policy_loss += f64::from(policy_loss(discount * policy_delta, p[action]));
             }
-            discount *= gamma;
+            discount *= rates.actor_gamma;
         }
         if stats.length > 0 {
             stats.value_loss /= f64::from(stats.length);

@@ -27,7 +27,7 @@ use tinyrl::env::{
     StepError,
 };
 use tinyrl::features::{Features, MAX_ACTIVE, MAX_TILES, OneHot, TileCoder, TileError, TileShape};
-use tinyrl::policy::{LearnError, LearnerConfig, Linear, MAX_ACTIONS, Schedule};
+use tinyrl::policy::{ActorWeight, LearnError, LearnerConfig, Linear, MAX_ACTIONS, Schedule};
 use tinyrl::rng::{self, Xoshiro256PlusPlus};
 
 /// The most steps one input drives; enough to walk into goals, cliffs and time limits.
@@ -594,6 +594,7 @@ struct Hyper {
     trace_threshold: f64,
     entropy: f64,
     schedule: Schedule,
+    actor_weight: ActorWeight,
 }
 
 fn arbitrary_hyper(u: &mut Unstructured) -> Result<Hyper> {
@@ -618,6 +619,11 @@ fn arbitrary_hyper(u: &mut Unstructured) -> Result<Hyper> {
         trace_threshold: half(u)? * 0.1,
         entropy: half(u)?,
         schedule,
+        actor_weight: if u.arbitrary()? {
+            ActorWeight::Even
+        } else {
+            ActorWeight::Discounted
+        },
     })
 }
 
@@ -709,6 +715,7 @@ where
         entropy: h.entropy,
         schedule: h.schedule,
         entropy_schedule: h.schedule,
+        actor_weight: h.actor_weight,
     };
     let one_step = ActorCriticConfig { common };
     let lambda = ActorCriticLambdaConfig {

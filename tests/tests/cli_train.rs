@@ -180,6 +180,8 @@ fn whether_the_greedy_policy_ends_everywhere_agrees_with_walking_it() {
         "0.1",
         "--normalise",
         "0.03",
+        "--actor-weight",
+        "discounted",
         "--json",
     ]);
     assert_eq!(report["settings"]["normalise"], 0.03);
@@ -425,6 +427,7 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
         (&["--decay", "x/y"], "'x/y'"),
         (&["--entropy-decay", "0/250"], "decay factor 0"),
         (&["--entropy-decay", "0.5"], "'0.5'"),
+        (&["--actor-weight", "half"], "'half'"),
         (&["--eval", "0"], "0"),
         (&["--episodes", "0"], "0"),
         (&["--velocity-span", "0,5"], "0 is out of range"),
@@ -538,4 +541,55 @@ fn help_documents_the_defaults_of_every_environment() {
     assert_eq!(row("acrobot", "actor-critic-lambda")[7], "-");
     assert_eq!(row("cliff-walking", "reinforce")[8], "0.03");
     assert_eq!(row("gridworld", "actor-critic")[9], "2000");
+    let words = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(
+        words.contains(
+            "evenly (--actor-weight even) for cliff-walking reinforce, cliff-walking \
+             actor-critic, cliff-walking actor-critic-lambda."
+        ),
+        "{words}"
+    );
+}
+
+/// Cliff Walking's defaults weight the actor's steps evenly, the others by γ^t; `--actor-weight`
+/// overrides either way, and the JSON records the weighting only when it is even.
+#[test]
+fn the_actor_weight_is_a_default_and_an_option() {
+    for (env, flag, expected) in [
+        ("cliff-walking", None, Some("even")),
+        ("cliff-walking", Some("discounted"), None),
+        ("gridworld", None, None),
+        ("gridworld", Some("even"), Some("even")),
+    ] {
+        let mut args = vec![
+            "train",
+            "--algo",
+            "actor-critic",
+            "--env",
+            env,
+            "--episodes",
+            "5",
+            "--runs",
+            "1",
+        ];
+        if let Some(weight) = flag {
+            args.extend(["--actor-weight", weight]);
+        }
+        let (code, text, err) = tinyrl(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        assert_eq!(
+            text.contains("actor steps weighted evenly"),
+            expected.is_some(),
+            "{args:?}: {text}"
+        );
+        args.push("--json");
+        let report = json(&args);
+        assert_eq!(
+            report["settings"]
+                .get("actor_weight")
+                .and_then(Value::as_str),
+            expected,
+            "{args:?}"
+        );
+    }
 }

@@ -20,7 +20,7 @@ use tinyrl::actor_critic::{
 };
 use tinyrl::env::{Environment, Step, StepError};
 use tinyrl::features::{Active, Features};
-use tinyrl::policy::{EpisodeStats, Learner, LearnerConfig, Linear};
+use tinyrl::policy::{ActorWeight, EpisodeStats, Learner, LearnerConfig, Linear};
 use tinyrl::reinforce::{Reinforce, ReinforceConfig};
 
 const S0: u8 = 0;
@@ -294,4 +294,66 @@ fn actor_critic_lambda_bootstraps_on_truncation() {
     let mut ac = lambda(&mut theta, &mut w);
     assert!(episode(&mut ac, 1).truncated);
     assert_weights("AC(λ), truncated", &ac, FIRST_STEP);
+}
+
+/// The chain's learners with [`ActorWeight::Even`]: the actor's step in s1 is weighted 1,
+/// not I = γ = 0.5, so it doubles; the critic and the step in s0 (I = 1) are as before.
+///
+/// REINFORCE t = 1: θ(·, f1/f2) += 0.4/2 · 1 · 1.25 · (1[b = 1] − ½) = ∓0.125.
+/// AC step 2: θ(·, f1/f2) += 0.4/2 · 1 · 1.25 · (1[b = 1] − ½) = ∓0.125.
+/// AC(λ) step 2: z_θ(·, f1/f2) = 1·(1[b = 1] − ½) = ∓0.5, θ(·, f1/f2) += 0.25·z_θ = ∓0.125;
+///               θ(·, f0) gets 0.25 · ±0.125 as before, → ±0.10625.
+#[test]
+fn even_actor_weight_steps_late_states_in_full() {
+    let even = LearnerConfig {
+        actor_weight: ActorWeight::Even,
+        ..COMMON
+    };
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let config = ReinforceConfig {
+        common: even,
+        normalise: 0.0,
+    };
+    let mut learner =
+        Reinforce::<_, _, 8>::new(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();
+    episode(&mut learner, 10);
+    assert_weights(
+        "REINFORCE, even",
+        &learner,
+        (
+            [0.2, -0.125, -0.125, 0.0, -0.2, 0.125, 0.125, 0.0],
+            [1.3, 0.6875, 0.4375, 4.0],
+        ),
+    );
+
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let config = ActorCriticConfig { common: even };
+    let mut ac = ActorCritic::new::<u8>(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();
+    episode(&mut ac, 10);
+    assert_weights(
+        "AC, even",
+        &ac,
+        (
+            [0.075, -0.125, -0.125, 0.0, -0.075, 0.125, 0.125, 0.0],
+            ACTOR_CRITIC_EPISODE.1,
+        ),
+    );
+
+    let (mut theta, mut w) = ([0.0f32; 8], W0);
+    let config = ActorCriticLambdaConfig {
+        common: even,
+        lambda: 0.5,
+        trace_threshold: 0.0,
+    };
+    let mut ac =
+        ActorCriticLambda::<_, 8>::new::<u8>(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();
+    episode(&mut ac, 10);
+    assert_weights(
+        "AC(λ), even",
+        &ac,
+        (
+            [0.10625, -0.125, -0.125, 0.0, -0.10625, 0.125, 0.125, 0.0],
+            [1.159375, 0.6875, 0.4375, 4.0],
+        ),
+    );
 }

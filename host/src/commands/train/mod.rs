@@ -26,7 +26,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use tinyrl::env::EnvId;
 use tinyrl::features::{NARROW_VELOCITY_SPAN, TileShape};
-use tinyrl::policy::Schedule;
+use tinyrl::policy::{ActorWeight, Schedule};
 
 /// REINFORCE's episode buffer: the longest time limit of the bundled environments (grids
 /// 1000, Acrobot 500), so only an unusual environment fills it (reported as overflow).
@@ -113,6 +113,10 @@ pub(crate) struct Args {
     /// [default: below].
     #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
     pub(crate) entropy_decay: Option<Schedule>,
+    /// How the actor's step at step t of an episode is weighted: discounted (by γ^t, the
+    /// textbook form) or even (every step alike) [default: below].
+    #[arg(long, value_name = "W", value_parser = parse_actor_weight)]
+    pub(crate) actor_weight: Option<ActorWeight>,
     /// Acrobot: number of offset tilings, 1 to 32 [default: 8].
     #[arg(long, value_name = "T", value_parser = args::whole)]
     pub(crate) tilings: Option<u32>,
@@ -158,6 +162,24 @@ pub(crate) fn parse_decay(text: &str) -> Result<Schedule, String> {
     Ok(schedule)
 }
 
+/// `discounted` or `even` as an [`ActorWeight`].
+pub(crate) fn parse_actor_weight(text: &str) -> Result<ActorWeight, String> {
+    [ActorWeight::Discounted, ActorWeight::Even]
+        .into_iter()
+        .find(|&w| actor_weight_name(w) == text)
+        .ok_or_else(|| {
+            format!("'{text}' is not an actor weighting: give discounted (by γ^t) or even")
+        })
+}
+
+/// The command-line name of an [`ActorWeight`].
+pub(crate) fn actor_weight_name(weight: ActorWeight) -> &'static str {
+    match weight {
+        ActorWeight::Discounted => "discounted",
+        ActorWeight::Even => "even",
+    }
+}
+
 /// `W1,W2` (multiples of π) as the half-widths of the velocity ranges, checked by the core.
 pub(crate) fn parse_span(text: &str) -> Result<[f64; 2], String> {
     let parts = args::list(text, args::positive)?;
@@ -180,6 +202,7 @@ pub(crate) fn defaults_help() -> String {
         "  {:<23}{:<20}{:>6}{:>6}{:>6}{:>5}{:>5}{:>9}{:>5}{:>9}",
         "env", "algo", "gamma", "a_pol", "a_val", "lam", "beta", "beta_dec", "norm", "episodes"
     );
+    let mut even = Vec::new();
     for env in EnvId::ALL {
         for algo in Algo::ALL {
             let s = Settings::defaults(env, algo);
@@ -203,19 +226,25 @@ pub(crate) fn defaults_help() -> String {
                 normalise,
                 s.episodes
             );
+            if s.common.actor_weight == ActorWeight::Even {
+                even.push(format!("{} {}", env.name(), algo.name()));
+            }
         }
     }
     let tiles = TileShape::ACROBOT;
     let _ = write!(
         text,
         "Step sizes are constant by default; beta_dec 0.5/250 halves β every 250 episodes \
-         (--entropy-decay). Acrobot is tile-coded with {} tilings × {} tiles per \
-         dimension hashed into {} entries (angles over [-pi, pi], wrapping; velocities over \
+         (--entropy-decay). The actor's step at step t of an episode is weighted by γ^t \
+         (--actor-weight discounted), but evenly (--actor-weight even) for {}. Acrobot is \
+         tile-coded with {} tilings × {} tiles per dimension hashed into {} entries (angles \
+         over [-pi, pi], wrapping; velocities over \
          ±{}pi and ±{}pi, faster ones in the end tiles; `--velocity-span 4,9` tiles the clip ranges) \
          and evaluated over 100 episodes per policy. Grid \
          policies are evaluated exactly from the layout's start; cliff-walking and \
          cliff-walking-terminal train from uniform starts, as the study did. Runs of one \
          setting are identical for any number of threads.",
+        even.join(", "),
         tiles.tilings,
         tiles.tiles,
         tiles.table_size,

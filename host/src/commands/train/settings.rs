@@ -1,7 +1,7 @@
 //! What one run depends on: [`Settings`], from the tuned defaults and the options, checked
 //! by the core, and the core configuration it becomes.
 
-use super::{Algo, Args, MAX_TABLE};
+use super::{Algo, Args, MAX_TABLE, actor_weight_name};
 use crate::args::UsageError;
 use crate::dispatch::AnyEnv;
 use serde::Serialize;
@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 use tinyrl::actor_critic::{ActorCriticConfig, ActorCriticLambdaConfig};
 use tinyrl::env::EnvId;
 use tinyrl::features::{TileCoder, TileError, TileShape};
-use tinyrl::policy::{LearnError, LearnerConfig, Schedule};
+use tinyrl::policy::{ActorWeight, LearnError, LearnerConfig, Schedule};
 use tinyrl::reinforce::ReinforceConfig;
 
 /// Everything one run depends on. [`Settings::defaults`] gives the tuned defaults of the core
@@ -121,6 +121,7 @@ impl Settings {
         c.entropy = args.entropy.unwrap_or(c.entropy);
         c.schedule = args.decay.unwrap_or(c.schedule);
         c.entropy_schedule = args.entropy_decay.unwrap_or(c.entropy_schedule);
+        c.actor_weight = args.actor_weight.unwrap_or(c.actor_weight);
         s.lambda = args.lambda.or(s.lambda);
         s.normalise = args.normalise.or(s.normalise);
         if let Some(coder) = s.tiles {
@@ -224,6 +225,9 @@ impl Settings {
         if let Some(rate) = self.normalise.filter(|&r| r > 0.0) {
             let _ = write!(text, ", δ normalised at rate {rate}");
         }
+        if self.common.actor_weight == ActorWeight::Even {
+            text.push_str(", actor steps weighted evenly");
+        }
         let _ = write!(text, ", {}", describe_schedule(self.common.schedule));
         if let Some(coder) = self.tiles {
             let (shape, span) = (coder.shape(), coder.velocity_span());
@@ -260,6 +264,8 @@ impl Settings {
             lambda: self.lambda,
             entropy: c.entropy,
             normalise: self.normalise,
+            actor_weight: (c.actor_weight != ActorWeight::Discounted)
+                .then(|| actor_weight_name(c.actor_weight)),
             decay: decay(c.schedule),
             entropy_decay: decay(c.entropy_schedule),
             features: match self.tiles {
@@ -286,7 +292,7 @@ impl Settings {
 }
 
 /// [`Settings`] as the JSON summary records them; λ and the normalise rate only where the
-/// algorithm has them.
+/// algorithm has them, the actor weighting only where it is even.
 #[derive(Debug, Serialize)]
 pub(crate) struct SettingsRecord {
     episodes: u32,
@@ -300,6 +306,10 @@ pub(crate) struct SettingsRecord {
     entropy: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     normalise: Option<f64>,
+    /// `"even"` when the actor's steps are weighted evenly; absent for γ^t, the textbook
+    /// form.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    actor_weight: Option<&'static str>,
     /// `null` for constant step sizes.
     decay: Option<Decay>,
     entropy_decay: Option<Decay>,
