@@ -68,8 +68,6 @@ impl ActorCriticConfig {
     /// | cliff-walking | 0.1 | 0.3 | 2 | × 0.5 every 250 episodes | even |
     /// | acrobot | 0.03 | 0.3 | 0 | – | × γ^t |
     ///
-    /// (cliff-walking-terminal has cliff-walking's numbers, its actor steps × γ^t.)
-    ///
     /// A large β that decays (as for [`crate::reinforce::ReinforceConfig::for_env`]) keeps
     /// the policy exploring until it has found the way past the monsters or along the cliff,
     /// then lets it commit: with a constant β the softmax policy stays soft where two moves
@@ -94,9 +92,14 @@ impl ActorCriticConfig {
     /// greedy policy is judged in every cell, so every visit's step should count alike.
     /// Runs whose greedy policy loops, of 5400 (base seeds 100–139, 200–239, 300–339, runs
     /// 0–44): 15 with γ^t, 1 with even (5 and 0 of runs 0–14; restarting I at 1 after each
-    /// fall instead: 0 of those 1800, but 26 for AC(λ)). β 2 (was 1) had kept the start's
+    /// fall instead: 0 of those 1800, but 26 for AC(λ)); on 17000–17079, looked at once,
+    /// base seeds with a looping run 2 and 0 of 80. β 2 (was 1) had kept the start's
     /// preferences closer through the early episodes: 19 loops of runs 0–14 with β 1, 6
-    /// with 1.5, 5 with 2 (α_θ 0.2: 21 of 600), all with γ^t.
+    /// with 1.5, 5 with 2 (α_θ 0.2: 21 of 600), all with γ^t. With uniform training starts
+    /// the start is rarely an episode's first state even where a fall ends the episode
+    /// (cliff-walking-terminal), and even steps helped there too: loops of runs 0–14 with γ^t
+    /// and evenly, REINFORCE 17 and 2, Actor-Critic 1 and 0, AC(λ) 1 and 0; on 17000–17079,
+    /// looked at once, base seeds with a looping run 6 and 1, 0 and 0, 2 and 0 of 80.
     ///
     /// [`ActorWeight::Even`]: crate::policy::ActorWeight::Even
     pub const fn for_env(id: EnvId) -> Self {
@@ -150,8 +153,6 @@ impl ActorCriticLambdaConfig {
     /// | cliff-walking | 0.05 | 0.3 | 0.3 | 2 | × 0.5 every 250 episodes | even |
     /// | acrobot | 0.1 | 0.4 | 0.8 | 0 | – | × γ^t |
     ///
-    /// (cliff-walking-terminal has cliff-walking's numbers, its actor steps × γ^t.)
-    ///
     /// The grid settings were tuned on base seeds 100–139, which the tests do not use; β
     /// decays for the reason given at [`ActorCriticConfig::for_env`]. On the gridworld the
     /// previous α_θ 0.5, λ 0.8 (no entropy) left the median run just under 0.98·V* on 12 of
@@ -160,7 +161,8 @@ impl ActorCriticLambdaConfig {
     /// to 3 of 1800 (base seeds 100–139, 200–239, 300–339, runs 0–14; 6 with β 1.5), and
     /// weighting the actor's steps evenly (see there) from 10 to 2 of 5400 (runs 0–44; evenly
     /// with β 1, β 3 and α_θ 0.1: 2, 0 and 0; restarting I at 1 after each fall instead: 26
-    /// of runs 0–14); on
+    /// of runs 0–14; on 17000–17079, looked at once, base seeds with a looping run 1 and 0 of
+    /// 80); on
     /// Cat vs Monsters λ 0.4 and β 1 left a run below 0.95·V* on 2 of 80 (100–139, 200–239),
     /// and β halved every 400 episodes let a run drift late, in cells off the path such as
     /// (0,2) and (0,3), to V 2.458: runs below 0.95·V* of 1000 (base seeds 7000–7079,

@@ -248,8 +248,8 @@ impl LearnerConfig {
 
     /// The defaults tuned for `id`: its learning γ ([`learning_gamma`]), the step sizes
     /// held constant, and the entropy bonus β with its schedule. Each learner's `for_env`
-    /// picks the numbers. The actor's steps are weighted evenly on Cliff Walking, where a
-    /// fall sends the agent back to the start mid-episode (see
+    /// picks the numbers. The actor's steps are weighted evenly on both Cliff Walkings,
+    /// whose start is mostly reached late in an episode (see
     /// [`ActorCriticConfig::for_env`](crate::actor_critic::ActorCriticConfig::for_env)), and
     /// by γ^t elsewhere.
     pub(crate) const fn tuned(
@@ -266,7 +266,7 @@ impl LearnerConfig {
             schedule: Schedule::Constant,
             entropy_schedule,
             actor_weight: match id {
-                EnvId::CliffWalking => ActorWeight::Even,
+                EnvId::CliffWalking | EnvId::CliffWalkingTerminal => ActorWeight::Even,
                 _ => ActorWeight::Discounted,
             },
         }

@@ -55,8 +55,6 @@ impl ReinforceConfig {
     /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant | × γ^t |
     /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03 | constant | × γ^t |
     ///
-    /// (cliff-walking-terminal has cliff-walking's numbers, its actor steps × γ^t.)
-    ///
     /// Normalising δ takes the reward scale out of α_θ, so Cliff Walking and Cat vs Monsters
     /// share one α_θ.
     /// β starts high and halves every 250 episodes: early on the policy must keep trying
@@ -74,7 +72,8 @@ impl ReinforceConfig {
     /// [`ActorCriticConfig::for_env`](crate::actor_critic::ActorCriticConfig::for_env): runs
     /// whose greedy policy loops, of 5400 (base seeds 100–139, 200–239, 300–339, runs 0–44),
     /// 19 with γ^t, 6 evenly (evenly with α_θ 0.1 or 0.3: 5 and 20 of runs 0–14; with β 0.5:
-    /// 2 of 5400). The one inspected of those left (base 311, run 2) locked the start into a
+    /// 2 of 5400; on 17000–17079, looked at once, base seeds with a looping run 1 and 0 of
+    /// 80). The one inspected of those left (base 311, run 2) locked the start into a
     /// bump within 100 episodes, its stochastic policy too. On Cat vs Monsters weighting the
     /// steps evenly did not help: base seeds with a failing median or a trapped run, of 200
     /// (7000–7079, 8000–8079, 100–139), 4 with γ^t, 12 evenly.

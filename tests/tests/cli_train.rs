@@ -545,7 +545,8 @@ fn help_documents_the_defaults_of_every_environment() {
     assert!(
         words.contains(
             "evenly (--actor-weight even) for cliff-walking reinforce, cliff-walking \
-             actor-critic, cliff-walking actor-critic-lambda."
+             actor-critic, cliff-walking actor-critic-lambda, cliff-walking-terminal reinforce, \
+             cliff-walking-terminal actor-critic, cliff-walking-terminal actor-critic-lambda."
         ),
         "{words}"
     );
