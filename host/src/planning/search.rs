@@ -43,14 +43,18 @@ pub(crate) trait PlanEnv: Environment + Sync {
         action: usize,
         each: &mut OutcomeFn<'_, Self::State>,
     ) -> bool;
-    /// Each action's Bellman sums from an exact model (see [`OutcomeModel::bellman_sums`]).
+    /// Each action's Bellman sums from an exact model (see [`OutcomeModel::bellman_sums`]);
+    /// without one (the default), none.
     fn bellman_sums<F: FnMut(&Self::State) -> Option<f32>>(
         &self,
         state: &Self::State,
         gamma: f32,
         value: F,
         out: &mut [Option<(f32, f32)>],
-    );
+    ) {
+        let _ = (state, gamma, value);
+        out.fill(None);
+    }
 }
 
 impl PlanEnv for GridWorld {
@@ -184,15 +188,6 @@ impl PlanEnv for Acrobot {
     }
     fn outcomes(&self, _: &AcrobotState, _: usize, _: &mut OutcomeFn<'_, AcrobotState>) -> bool {
         false
-    }
-    fn bellman_sums<F: FnMut(&AcrobotState) -> Option<f32>>(
-        &self,
-        _: &AcrobotState,
-        _: f32,
-        _: F,
-        out: &mut [Option<(f32, f32)>],
-    ) {
-        out.fill(None);
     }
 }
 
