@@ -48,6 +48,16 @@ pub(crate) fn check_dir(option: &str, dir: &Path) -> Result<(), UsageError> {
         })
 }
 
+/// [`check_dir`] for the directory a file given as `option` goes into (`.` for a bare name).
+///
+/// # Errors
+///
+/// As [`check_dir`].
+pub(crate) fn check_file(option: &str, path: &Path) -> Result<(), UsageError> {
+    let parent = path.parent().filter(|d| !d.as_os_str().is_empty());
+    check_dir(option, parent.unwrap_or(Path::new(".")))
+}
+
 /// A CSV document: a header and rows of already formatted fields.
 pub(crate) fn csv_bytes<R, F>(header: &[&str], rows: R) -> anyhow::Result<Vec<u8>>
 where

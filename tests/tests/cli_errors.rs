@@ -136,6 +136,7 @@ fn an_unwritable_out_is_bad_input() {
             "--export",
             "/proc/x/w.bin",
         ],
+        &["policy", "--env", "gridworld", "--svg", "/proc/x/p.svg"],
     ] {
         refused(args, &["/proc/x", "cannot be written"]);
     }

@@ -46,6 +46,9 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         crate::args::usage!("'{}' has no tabular model", args.env)
     };
     let plan = args.search.resolve(args.env)?;
+    if let Some(path) = &args.svg {
+        output::check_file("--svg", path)?;
+    }
     let solution = solve(args.env, plan.gamma, POLICY_TOLERANCE)?;
     let found = find_policy(world, &plan, plan.seed, true)?;
     let n = world.num_states();
