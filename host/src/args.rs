@@ -68,10 +68,13 @@ fn checked<T: FromStr + fmt::Display + Copy>(
 ) -> Result<T, String> {
     let trimmed = text.trim();
     // A number the type cannot hold (a negative count, 2^32 for a u32) is out of range, not
-    // "not a number".
+    // "not a number"; one it holds, written as a float (1e3), is told how to write it.
     let x: T = trimmed.parse().map_err(|_| match trimmed.parse::<f64>() {
         Ok(y) if y.is_finite() && y.fract() != 0.0 => {
             format!("{trimmed} is not a whole number: {allowed}")
+        }
+        Ok(y) if y.is_finite() && y.to_string().parse::<T>().is_ok() => {
+            format!("{trimmed} is not written as a whole number (write {y}): {allowed}")
         }
         Ok(_) => format!("{trimmed} is out of range: {allowed}"),
         Err(_) => format!("'{text}' is not a number: {allowed}"),
@@ -181,6 +184,16 @@ mod tests {
         assert!(e.starts_with("4294967296 is out of range"), "{e}");
         assert!(count("1.5").unwrap_err().contains("not a whole number"));
         assert!(count("abc").unwrap_err().contains("'abc' is not a number"));
+        let e = count("1e3").unwrap_err();
+        assert!(
+            e.starts_with("1e3 is not written as a whole number (write 1000)"),
+            "{e}"
+        );
+        assert!(
+            count("1e10")
+                .unwrap_err()
+                .starts_with("1e10 is out of range")
+        );
         assert!(seed("-1").unwrap_err().contains("out of range"));
         assert_eq!(seed("18446744073709551615"), Ok(u64::MAX));
     }
