@@ -16,6 +16,11 @@
 //! indices inside its table for any point (NaN, ±∞, huge); a learner with any
 //! hyperparameters is refused exactly when one is bad, and otherwise an update from any
 //! states, action, reward and ending keeps finite weights finite.
+//!
+//! The weights target reads files as `tinyrl play` and a firmware's build script do: a header
+//! made of valid and invalid fields, any length field and a body of any length is refused
+//! exactly when the format's documented rules say so, and a file it accepts encodes back to
+//! the same bytes.
 
 use arbitrary::{Result, Unstructured};
 use core::f64::consts::PI;
@@ -29,6 +34,7 @@ use tinyrl::env::{
 use tinyrl::features::{Features, MAX_ACTIVE, MAX_TILES, OneHot, TileCoder, TileError, TileShape};
 use tinyrl::policy::{ActorWeight, LearnError, LearnerConfig, Linear, MAX_ACTIONS, Schedule};
 use tinyrl::rng::{self, Xoshiro256PlusPlus};
+use tinyrl::weights::{self, ActorWeights, HEADER_LEN, MAGIC, VERSION};
 
 /// The most steps one input drives; enough to walk into goals, cliffs and time limits.
 const MAX_STEPS: usize = 64;
@@ -794,4 +800,91 @@ impl<S, F: Features<S>, const N: usize> Update<S> for ActorCriticLambda<'_, F, N
         let mut weights = policy.weights().iter().chain(value.weights());
         weights.all(|x| x.is_finite())
     }
+}
+
+/// Decodes `data` into a weights file (each header field usually valid, sometimes not; a body
+/// usually as long as the length field asks) and checks [`ActorWeights::parse`] against the
+/// format's rules and against [`weights::encode`].
+pub fn fuzz_weights_file(data: &[u8]) {
+    let _ = drive_weights_file(&mut Unstructured::new(data));
+}
+
+/// The most weights a decoded body holds: larger shapes get a short body, refused by size.
+const MAX_BODY_WEIGHTS: u64 = 1 << 14;
+
+fn drive_weights_file(u: &mut Unstructured) -> Result<()> {
+    let good_magic = u.ratio(15, 16)?;
+    let version = if u.ratio(15, 16)? {
+        VERSION
+    } else {
+        u.arbitrary()?
+    };
+    let actions: u16 = match u.int_in_range(0u8..=3)? {
+        0..=2 => u.int_in_range(0..=MAX_ACTIONS as u16 + 1)?,
+        _ => u.arbitrary()?,
+    };
+    let shape = arbitrary_shape(u)?;
+    let span = if u.arbitrary()? {
+        TileCoder::acrobot().velocity_span()
+    } else {
+        [edgy_f64(u, 4.0 * PI)?, edgy_f64(u, 9.0 * PI)?]
+    };
+    let expected = u64::from(actions) * u64::from(shape.table_size);
+    let length: u32 = match u.int_in_range(0u8..=3)? {
+        0 | 1 => u32::try_from(expected).unwrap_or(u32::MAX),
+        2 => u32::try_from(expected).unwrap_or(u32::MAX) ^ 1,
+        _ => u.arbitrary()?,
+    };
+    let body = match u.int_in_range(0u8..=3)? {
+        0..=2 if u64::from(length) <= MAX_BODY_WEIGHTS => 4 * length as usize,
+        _ => u.int_in_range(0..=4 * MAX_BODY_WEIGHTS as usize + 3)?,
+    };
+    let mut file = Vec::with_capacity(HEADER_LEN + body);
+    file.extend_from_slice(if good_magic { &MAGIC } else { b"TRLX" });
+    file.extend_from_slice(&version.to_le_bytes());
+    file.extend_from_slice(&actions.to_le_bytes());
+    for field in [shape.tilings, shape.tiles, shape.table_size] {
+        file.extend_from_slice(&field.to_le_bytes());
+    }
+    file.extend_from_slice(&span[0].to_le_bytes());
+    file.extend_from_slice(&span[1].to_le_bytes());
+    file.extend_from_slice(&length.to_le_bytes());
+    file.extend((0..body).map(|_| u.arbitrary::<u8>().unwrap_or(0)));
+    // Sometimes cut the file anywhere, header included.
+    if u.ratio(1, 8)? {
+        let cut = u.int_in_range(0..=file.len())?;
+        file.truncate(cut);
+    }
+    let input = (
+        good_magic,
+        version,
+        actions,
+        shape,
+        span,
+        length,
+        file.len(),
+    );
+    let valid = file.len() >= HEADER_LEN
+        && good_magic
+        && version == VERSION
+        && (1..=MAX_ACTIONS).contains(&usize::from(actions))
+        && shape_error(shape).is_none()
+        && span.iter().all(|w| w.is_finite() && *w > 0.0)
+        && u64::from(length) == expected
+        && file.len() == HEADER_LEN + 4 * length as usize;
+    match ActorWeights::parse(&file) {
+        Err(e) => assert!(!valid, "{input:?} refused: {e:?}"),
+        Ok(read) => {
+            assert!(valid, "{input:?} accepted");
+            assert_eq!(read.num_actions(), usize::from(actions), "{input:?}");
+            assert_eq!(read.coder().shape(), shape, "{input:?}");
+            assert_eq!(read.len(), length as usize, "{input:?}");
+            let theta: Vec<f32> = read.weights().collect();
+            let mut again = vec![0u8; file.len()];
+            let written = weights::encode(&read.coder(), read.num_actions(), &theta, &mut again);
+            assert_eq!(written, Ok(file.len()), "{input:?}");
+            assert!(again == file, "{input:?} does not encode back to its bytes");
+        }
+    }
+    Ok(())
 }
