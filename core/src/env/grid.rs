@@ -215,7 +215,8 @@ pub enum LayoutError {
     StartCount(usize),
     /// The slip probabilities are negative, not finite, or do not sum to 1 (within 1e-12).
     Slip,
-    /// A reward is not finite.
+    /// A reward is not finite, or too large for `f32` (the search's statistics hold rewards
+    /// in `f32`: [`Environment::step_f32`](crate::env::Environment::step_f32)).
     Reward,
 }
 
@@ -236,7 +237,7 @@ impl fmt::Display for LayoutError {
                 write!(f, "the map has {n} start cells 'S': it needs exactly one")
             }
             Self::Slip => f.write_str("slip probabilities must be non-negative and sum to 1"),
-            Self::Reward => f.write_str("rewards must be finite"),
+            Self::Reward => f.write_str("rewards must be finite, within f32's range"),
         }
     }
 }
@@ -315,6 +316,11 @@ const MOVES: [u8; 16] = {
     moves
 };
 
+/// Whether `x` is finite and stays finite as the `f32` the search adds up.
+const fn fits_f32(x: f64) -> bool {
+    x.is_finite() && x.abs() <= f32::MAX as f64
+}
+
 /// ⌈c·2⁵³⌉ for 0 ≤ c (saturating): the least 53-bit integer x with x·2⁻⁵³ ≥ c, the
 /// threshold [`rng::uniform_f64`]'s draw is compared against. Multiplying by 2⁵³ is exact.
 const fn ceil_53(c: f64) -> u64 {
@@ -335,7 +341,7 @@ impl GridWorld {
     /// A [`LayoutError`] naming what is wrong with the layout.
     ///
     /// ```
-    /// use tinyrl::env::{CliffRule, GridWorld, Layout, Rewards, Slip, StartRule};
+    /// use tinyrl::env::{CliffRule, GridWorld, Layout, LayoutError, Rewards, Slip, StartRule};
     /// let corridor = Layout {
     ///     map: "S..G",
     ///     slip: Slip::DETERMINISTIC,
@@ -346,7 +352,9 @@ impl GridWorld {
     /// };
     /// let world = GridWorld::new(corridor).unwrap();
     /// assert_eq!((world.rows(), world.cols()), (1, 4));
-    /// assert!(GridWorld::new(Layout { map: "..G", ..corridor }).is_err());
+    /// assert!(GridWorld::new(Layout { map: "..G", ..corridor }).is_err()); // no start
+    /// let huge = Rewards { goal: 1e39, ..corridor.rewards }; // infinite as an `f32`
+    /// assert_eq!(GridWorld::new(Layout { rewards: huge, ..corridor }), Err(LayoutError::Reward));
     /// ```
     pub const fn new(layout: Layout) -> Result<GridWorld, LayoutError> {
         let bytes = layout.map.as_bytes();
@@ -406,11 +414,7 @@ impl GridWorld {
             return Err(LayoutError::Slip);
         }
         let r = layout.rewards;
-        if !(r.step.is_finite()
-            && r.goal.is_finite()
-            && r.hazard.is_finite()
-            && r.cliff.is_finite())
-        {
+        if !(fits_f32(r.step) && fits_f32(r.goal) && fits_f32(r.hazard) && fits_f32(r.cliff)) {
             return Err(LayoutError::Reward);
         }
         // Index the states: non-terminal ones first would change the row-major order users
