@@ -41,6 +41,10 @@
 //! - **No panics on caller input.** Invalid arguments are small `Copy` error types that
 //!   implement [`core::error::Error`].
 //!
+//! The crate has no cargo features: it is always `no_std` and needs neither `alloc` nor an
+//! allocator, on any target (CI builds it for `thumbv6m-none-eabi`, a Cortex-M0). The
+//! firmware examples to start from are in the repository's `embedded/examples/`.
+//!
 //! ## Example
 //!
 //! Solve the 687-Gridworld exactly, then walk its optimal policy for a few steps:
