@@ -3,7 +3,8 @@
 //! in-process.
 //!
 //! Exit codes: 0 success, 1 a failure while running (an unwritable file, say), 2 bad input —
-//! always reported as one line that names the value and what is allowed.
+//! always reported as one line that names the value and what is allowed (no command at all
+//! gets the help, on stderr).
 
 #![deny(missing_docs)]
 
@@ -38,6 +39,11 @@ where
         Err(e) if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) => {
             let _ = write!(out, "{e}");
             return 0;
+        }
+        // `tinyrl` alone: the list of commands is the useful answer, not its first line.
+        Err(e) if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = write!(err, "{e}");
+            return 2;
         }
         Err(e) => {
             let _ = writeln!(err, "{}", one_line(&e.render().to_string()));

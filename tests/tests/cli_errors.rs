@@ -169,3 +169,14 @@ fn a_terminal_start_is_refused_alike_on_every_environment() {
     ]);
     assert_eq!(code, 0, "{err}");
 }
+
+/// `tinyrl` alone lists the commands (on stderr, exit 2), not just the program's first line.
+#[test]
+fn no_command_gets_the_list_of_commands() {
+    let (code, out, err) = tinyrl(&[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(out.is_empty(), "{out}");
+    for command in ["Usage: tinyrl <COMMAND>", "envs", "train", "reproduce"] {
+        assert!(err.contains(command), "{err} does not name {command}");
+    }
+}
