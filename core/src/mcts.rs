@@ -36,7 +36,8 @@
 //! - [`WhenFull::Recycle`]: memory-bounded MCTS (Powley, Cowling and Whitehouse, AIIDE 2017).
 //!   Nodes sit on a least-recently-visited list; a full pool reclaims the least recently
 //!   visited leaf that is not on the current path, so the tree keeps growing where the search
-//!   goes.
+//!   goes. A Bellman search of a shared tree solves a node's value for the outcomes that stay
+//!   in its state or have no node, so a state grown again does not keep its leaf value.
 //!
 //! Any capacity ≥ 1 works, and the [`SearchResult`] says `pool_limited` and how many nodes
 //! were `recycled`. A node holds its state, [`MAX_ACTIONS`] edges (visits `u32`, value `f32`,
@@ -1589,11 +1590,14 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     /// of 160 instead of 13 (both, 19 000–19 079). A one-node pool keeps the max: its root is
     /// the frontier, and its mean return made Cat vs Monsters' policies worse (mean −7.52 →
     /// −16.86, seeds 0–19). Recycled pools, whose region moves, gained nothing (as many runs
-    /// worse as better) and keep the max.
+    /// worse as better) from it, and solve their nodes' values instead ([`Mcts::solved_value`]).
     fn node_value<K: Key<E::State>>(&self, tree: &mut Tree<'_, E::State, K>, index: u32) -> f32 {
         let n = self.env.num_actions().min(MAX_ACTIONS);
         if tree.pool[index as usize].is_terminal() {
             return tree.pool[index as usize].value;
+        }
+        if tree.limited && self.settings.when_full == WhenFull::Recycle && tree.shared.is_some() {
+            return self.solved_value(tree, index, n);
         }
         let mut sums = [None; MAX_ACTIONS];
         self.bellman_sums(tree, index, &mut sums[..n]);
@@ -1620,6 +1624,75 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         let node = &mut tree.pool[index as usize];
         if !complete || frontier {
             return node.value;
+        }
+        node.value = best;
+        best
+    }
+
+    /// The Bellman value of node `index` (`n` actions) in a full recycled shared pool
+    /// ([`WhenFull::Recycle`]), solved for its own: an outcome without a node counts as staying
+    /// in the state (its reward kept), and each action is worth taking it until it reaches
+    /// another stored state, `(Σ p·(r + γ·V) over those + Σ p·r over the rest) / (1 − γ·P(rest))`;
+    /// the max over actions is then the exact value of the state given the stored ones. Such a
+    /// pool forgets states and grows them again, and the max had read the node's own value
+    /// through its wall bumps and slips: a state grown again with the optimistic leaf kept most
+    /// of it, and on Gridworld (16 nodes) the held region looked up to 0.9 better than it is,
+    /// more than the gaps between the true values of the actions, so the best-valued root
+    /// action was the one last regrown. With the best preset and pools of 1, 4, 16 and 64
+    /// recycled nodes, a larger pool then found a worse policy than a smaller one on 0 of 80
+    /// curves instead of 7 (Gridworld 100–139 and 16 000–16 039, tuned on), on 0 of 40 as before
+    /// (Cat vs Monsters and Cliff Walking, 0–19) and on 0 of 180 instead of 3 (Gridworld and Cat
+    /// vs Monsters 22 000–22 079, Cliff Walking 22 000–22 019, looked at once). Gridworld's
+    /// 16-node mean rose from 8.42 to 9.16 (100–139; 8.60 to 9.16 on 22 000–22 079), its 4-node
+    /// one moved from 2.11 to 1.39 (1.79 to 1.86).
+    fn solved_value<K: Key<E::State>>(
+        &self,
+        tree: &mut Tree<'_, E::State, K>,
+        index: u32,
+        n: usize,
+    ) -> f32 {
+        let own = tree.pool[index as usize].value;
+        // The sums with the node's state and the outcomes without a node read as `own`, then as
+        // `own + 1`: the difference is the action's weight on its own value, γ·P(rest).
+        let (mut sums, mut raised) = ([None; MAX_ACTIONS], [None; MAX_ACTIONS]);
+        for (v, out) in [(own, &mut sums), (own + 1.0, &mut raised)] {
+            let value = |next: &E::State| match tree.lookup(next) {
+                j if j == NONE || j == index => Some(v),
+                j => Some(tree.pool[j as usize].value),
+            };
+            let state = &tree.pool[index as usize].state;
+            self.model
+                .bellman_sums(state, self.gamma, value, &mut out[..n]);
+        }
+        let known = |a: usize| match (sums[a], raised[a]) {
+            (Some((total, weight)), Some((up, _))) if weight > 0.0 => {
+                Some((total, weight, up - total))
+            }
+            _ => None,
+        };
+        let mut best = f32::NEG_INFINITY;
+        let mut complete = true;
+        for a in 0..n {
+            match known(a) {
+                Some((total, weight, slope)) if weight > slope => {
+                    best = best.max((total - slope * own) / (weight - slope));
+                }
+                Some((total, weight, _)) => best = best.max(total / weight),
+                None if tree.pool[index as usize].edges[a].visits > 0 => {
+                    best = best.max(tree.pool[index as usize].edges[a].value);
+                }
+                None => complete = false,
+            }
+        }
+        let node = &mut tree.pool[index as usize];
+        if !complete {
+            return node.value;
+        }
+        // The edges read the solved value where their outcomes stay.
+        for (a, edge) in node.edges[..n].iter_mut().enumerate() {
+            if let (Some((total, weight, slope)), true) = (known(a), edge.visits > 0) {
+                edge.value = (total + slope * (best - own)) / weight;
+            }
         }
         node.value = best;
         best
