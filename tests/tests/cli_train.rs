@@ -541,6 +541,10 @@ fn help_documents_the_defaults_of_every_environment() {
     assert_eq!(row("acrobot", "actor-critic-lambda")[7], "-");
     assert_eq!(row("cliff-walking", "reinforce")[8], "0.03");
     assert_eq!(row("gridworld", "actor-critic")[9], "2000");
+    // REINFORCE leaves Cat vs Monsters' trap late and gets 1000 more episodes there.
+    assert_eq!(row("cat-monsters", "reinforce")[9], "3000");
+    assert_eq!(row("cat-monsters", "actor-critic")[9], "2000");
+    assert_eq!(row("cat-monsters-cs687", "reinforce")[9], "2000");
     let words = text.split_whitespace().collect::<Vec<_>>().join(" ");
     assert!(
         words.contains(

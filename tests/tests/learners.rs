@@ -31,6 +31,9 @@ const SEEDS: u64 = 5;
 /// base seeds 100–139, and the README's figures confirmed on 5000–5019).
 const BASES: std::ops::Range<u64> = 0..10;
 const EPISODES: u32 = 2000;
+/// REINFORCE's episodes on Cat vs Monsters, as `tinyrl train` trains it (it leaves the trap
+/// late and then needs the episodes to learn the cells off its path).
+const CAT_REINFORCE_EPISODES: u32 = 3000;
 
 /// Runs `check` on every base seed of [`BASES`] in parallel; fails naming each base seed
 /// whose check failed, with what it found.
@@ -132,13 +135,18 @@ fn median(mut xs: Vec<f64>) -> f64 {
     xs[xs.len() / 2]
 }
 
-/// Greedy exact values at the start, one per run of base seed `base`.
+/// Greedy exact values at the start, one per run of base seed `base`, after the episodes
+/// `tinyrl train` trains by default.
 fn start_values(id: EnvId, env: &GridWorld, algo: Algo, base: u64) -> Vec<f64> {
     let grid = id.grid().unwrap();
     let gamma = learning_gamma(id);
+    let episodes = match (id, algo) {
+        (EnvId::CatMonsters, Algo::Reinforce) => CAT_REINFORCE_EPISODES,
+        _ => EPISODES,
+    };
     (0..SEEDS)
         .map(|run| {
-            let theta = train_grid(id, env, algo, base, run);
+            let theta = train_grid_for(id, env, algo, (base, run), episodes);
             greedy_values(grid, gamma, &theta)[grid.start_index()]
         })
         .collect()

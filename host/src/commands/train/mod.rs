@@ -75,7 +75,8 @@ pub(crate) struct Args {
     /// Environment (see `tinyrl envs`).
     #[arg(long, value_name = "ID", value_parser = args::env_id)]
     pub(crate) env: EnvId,
-    /// Training episodes per run [default: 2000 on the grids; on acrobot 500, REINFORCE 1000].
+    /// Training episodes per run [default: 2000 on the grids, cat-monsters REINFORCE 3000; on
+    /// acrobot 500, REINFORCE 1000].
     #[arg(long, value_name = "N", value_parser = args::count)]
     pub(crate) episodes: Option<u32>,
     /// Independent runs, run r training from the random stream (seed, r); run in parallel.

@@ -47,6 +47,16 @@ pub(crate) fn uniform_starts(env: EnvId) -> bool {
     matches!(env, EnvId::CliffWalking | EnvId::CliffWalkingTerminal)
 }
 
+/// REINFORCE trains 3000 episodes on Cat vs Monsters, the other grid learners 2000. It leaves
+/// the wall-bumping trap late (episode 750–1250 in most runs), and what undoes its greedy
+/// value is then off-path cells it has had too few episodes to learn, such as (0,2) beside
+/// the monster going down instead of left (Q* 2.535 against 2.812). Runs below 0.95·V* of
+/// 2000 (base seeds 100–339, 7000–7079, 8000–8079, 5 runs each): 245 with 2000 episodes, 167
+/// with 3000, one run trapped either way (the same). Holding the step sizes until episode
+/// 1000 and then halving them every 250 episodes gave 185 of 1200 on 100–339 (136 with
+/// constant steps), 7 of them trapped.
+const CAT_MONSTERS_REINFORCE_EPISODES: u32 = 3000;
+
 impl Settings {
     /// The tuned defaults for `algo` on `env`, seed 0.
     pub(crate) fn defaults(env: EnvId, algo: Algo) -> Settings {
@@ -60,6 +70,9 @@ impl Settings {
             }
         };
         let (episodes, tiles) = match (AnyEnv::of(env), algo) {
+            (AnyEnv::Grid(_), Algo::Reinforce) if env == EnvId::CatMonsters => {
+                (CAT_MONSTERS_REINFORCE_EPISODES, None)
+            }
             (AnyEnv::Grid(_), _) => (2000, None),
             (AnyEnv::Acrobot(_), Algo::Reinforce) => (1000, Some(TileCoder::acrobot())),
             (AnyEnv::Acrobot(_), _) => (500, Some(TileCoder::acrobot())),
