@@ -84,3 +84,26 @@ pub mod reinforce;
 pub mod rng;
 pub mod selftest;
 pub mod weights;
+
+/// Whether `x` is finite and stays finite as an `f32`: the learners and the search keep
+/// their numbers in `f32`, so a larger step size or reward would be infinite there.
+pub(crate) const fn fits_f32(x: f64) -> bool {
+    x.is_finite() && x.abs() <= f32::MAX as f64
+}
+
+/// What a step size, an entropy coefficient, a trace threshold or `c` must be.
+pub(crate) const NON_NEGATIVE_F32: &str =
+    "it must be non-negative and finite as an f32 (at most 3.4e38)";
+
+/// A number in an error message as a user would write it: `1e40`, not forty-one digits.
+pub(crate) struct Shown(pub(crate) f64);
+
+impl core::fmt::Display for Shown {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        if self.0.abs() >= 1e16 && self.0.is_finite() {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
+}

@@ -111,7 +111,8 @@ pub enum MctsError {
     Budget(u32),
     /// The depth limit must be at least one step.
     Depth(u32),
-    /// The exploration constant `c` must be finite and non-negative.
+    /// The exploration constant `c` must be non-negative and finite as an `f32` (the
+    /// search's).
     Exploration(f64),
     /// γ must be in (0, 1].
     Gamma(f64),
@@ -133,7 +134,9 @@ impl fmt::Display for MctsError {
             Self::Exploration(c) => {
                 write!(
                     f,
-                    "c {c} is not allowed: it must be finite and non-negative"
+                    "c {} is not allowed: {}",
+                    crate::Shown(c),
+                    crate::NON_NEGATIVE_F32
                 )
             }
             Self::Gamma(g) => write!(f, "gamma {g} is not allowed: it must be in (0, 1]"),
@@ -238,7 +241,7 @@ impl Settings {
         if self.depth == 0 {
             return Err(MctsError::Depth(self.depth));
         }
-        if !(self.c >= 0.0 && self.c.is_finite()) {
+        if !(self.c >= 0.0 && crate::fits_f32(self.c)) {
             return Err(MctsError::Exploration(self.c));
         }
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
@@ -563,7 +566,7 @@ impl<'p, S: Copy + PartialEq, K: Key<S>> Tree<'p, S, K> {
     /// let shared = Some(Transpositions { table: &mut table, key: &GRIDWORLD }); // its index_of
     /// let mut tree = Tree::with_transpositions(&mut pool, shared, GRIDWORLD.start_cell())?;
     /// let settings = Settings { budget: 2000, backup: Backup::Bellman, ..Settings::default() };
-    /// let mcts = Mcts::new(&GRIDWORLD, settings)?.with_model(GRIDWORLD);
+    /// let mcts = Mcts::new(&GRIDWORLD, settings)?.with_model(&GRIDWORLD);
     /// let result = mcts.search(&mut tree, &mut tinyrl::rng::seeded(0))?;
     /// assert!(result.action == 1 || result.action == 2); // right or down, towards the goal
     /// assert!(!result.pool_limited && result.nodes_used <= 22);
@@ -1148,6 +1151,28 @@ pub trait OutcomeModel<S> {
     }
 }
 
+/// A borrowed model is the model: `with_model(&GRIDWORLD)` shares a world instead of copying
+/// it (about 1 KB) into the search, which counts on a board's stack.
+impl<S, M: OutcomeModel<S> + ?Sized> OutcomeModel<S> for &M {
+    fn probability(&self, state: &S, action: usize, next: &S) -> Option<f64> {
+        (**self).probability(state, action, next)
+    }
+
+    fn outcomes(&self, state: &S, action: usize, each: &mut OutcomeFn<'_, S>) -> bool {
+        (**self).outcomes(state, action, each)
+    }
+
+    fn bellman_sums<F: FnMut(&S) -> Option<f32>>(
+        &self,
+        state: &S,
+        gamma: f32,
+        value: F,
+        out: &mut [Option<(f32, f32)>],
+    ) {
+        (**self).bellman_sums(state, gamma, value, out);
+    }
+}
+
 /// No model: outcomes are weighted by how often they were sampled.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Empirical;
@@ -1331,6 +1356,10 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     /// Like [`Mcts::search`], but asks `stop(iterations done in this call)` before every
     /// iteration and ends early when it says `true` — a firmware's deadline or a host's
     /// clock. The result is valid after any number of iterations, even none.
+    ///
+    /// # Errors
+    ///
+    /// As [`Mcts::search`].
     ///
     /// ```
     /// use tinyrl::env::{Cell, GRIDWORLD};

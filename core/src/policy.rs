@@ -35,7 +35,7 @@ pub type ActionValues = [f32; MAX_ACTIONS];
 /// Why a learner or a function approximator refused its settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LearnError {
-    /// A step size must be finite and non-negative.
+    /// A step size must be non-negative and finite as an `f32` (the learners step in `f32`).
     StepSize {
         /// Which step size (`"alpha_policy"` or `"alpha_value"`).
         name: &'static str,
@@ -50,9 +50,9 @@ pub enum LearnError {
     DecayFactor(f64),
     /// A step schedule must decay every 1 or more episodes.
     DecayEvery,
-    /// The entropy coefficient must be finite and non-negative.
+    /// The entropy coefficient must be non-negative and finite as an `f32`.
     Entropy(f64),
-    /// The trace threshold must be finite and non-negative.
+    /// The trace threshold must be non-negative and finite as an `f32`.
     TraceThreshold(f64),
     /// The rate of REINFORCE's running scale of δ must be in [0, 1].
     NormaliseRate(f64),
@@ -72,7 +72,9 @@ impl fmt::Display for LearnError {
         match *self {
             Self::StepSize { name, value } => write!(
                 f,
-                "{name} {value} is not allowed: it must be finite and non-negative"
+                "{name} {} is not allowed: {}",
+                crate::Shown(value),
+                crate::NON_NEGATIVE_F32
             ),
             Self::Gamma(g) => write!(f, "gamma {g} is not allowed: it must be in (0, 1]"),
             Self::Lambda(l) => write!(f, "lambda {l} is not allowed: it must be in [0, 1]"),
@@ -82,11 +84,15 @@ impl fmt::Display for LearnError {
             Self::DecayEvery => f.write_str("decay every 0 episodes is not allowed: at least 1"),
             Self::Entropy(x) => write!(
                 f,
-                "entropy coefficient {x} is not allowed: it must be finite and non-negative"
+                "entropy coefficient {} is not allowed: {}",
+                crate::Shown(x),
+                crate::NON_NEGATIVE_F32
             ),
             Self::TraceThreshold(x) => write!(
                 f,
-                "trace threshold {x} is not allowed: it must be finite and non-negative"
+                "trace threshold {} is not allowed: {}",
+                crate::Shown(x),
+                crate::NON_NEGATIVE_F32
             ),
             Self::NormaliseRate(r) => write!(
                 f,
@@ -289,14 +295,15 @@ impl LearnerConfig {
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
             return Err(LearnError::Gamma(self.gamma));
         }
-        if !(self.entropy >= 0.0 && self.entropy.is_finite()) {
+        let fits = |x: f64| x >= 0.0 && crate::fits_f32(x);
+        if !fits(self.entropy) {
             return Err(LearnError::Entropy(self.entropy));
         }
         for (name, value) in [
             ("alpha_policy", self.alpha_policy),
             ("alpha_value", self.alpha_value),
         ] {
-            if !(value >= 0.0 && value.is_finite()) {
+            if !fits(value) {
                 return Err(LearnError::StepSize { name, value });
             }
         }

@@ -412,6 +412,9 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
     for (extra, expected) in [
         (&["--alpha-policy", "-0.1"][..], "-0.1"),
         (&["--alpha-value", "NaN"], "NaN"),
+        // Infinite in the learners' f32 steps.
+        (&["--alpha-policy", "1e40"], "alpha_policy 1e40"),
+        (&["--entropy", "1e39"], "entropy coefficient 1e39"),
         (&["--lambda", "1.5"], "1.5"),
         (&["--lambda", "-0.5"], "-0.5"),
         (&["--gamma", "0"], "gamma 0"),

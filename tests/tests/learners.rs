@@ -356,7 +356,7 @@ proptest! {
         theta in prop::collection::vec(-1e30f32..1e30, 4 * 23),
         w in prop::collection::vec(-1e30f32..1e30, 23),
         reward in -1e300f64..1e300,
-        alpha in 0.0f64..1e300,
+        alpha in 0.0f64..=f64::from(f32::MAX),
         lambda in 0.0f64..=1.0,
         action in 0usize..4,
         (s, t) in (0usize..23, 0usize..23),

@@ -213,6 +213,8 @@ fn bad_hyperparameters_are_typed_errors() {
         (Settings { budget: 0, ..base }, MctsError::Budget(0)),
         (Settings { depth: 0, ..base }, MctsError::Depth(0)),
         (Settings { c: -1.0, ..base }, MctsError::Exploration(-1.0)),
+        // The search keeps c in f32, where 1e39 would be infinite.
+        (Settings { c: 1e39, ..base }, MctsError::Exploration(1e39)),
         (Settings { gamma: 1.5, ..base }, MctsError::Gamma(1.5)),
         (Settings { gamma: 0.0, ..base }, MctsError::Gamma(0.0)),
     ];
@@ -423,7 +425,7 @@ fn a_shared_tree_holds_one_node_per_state_and_finds_the_optimal_action() {
             key,
         });
         let mut tree = Tree::with_transpositions(&mut pool, shared, world.start_cell()).unwrap();
-        let mcts = Mcts::new(world, settings).unwrap().with_model(*world);
+        let mcts = Mcts::new(world, settings).unwrap().with_model(world);
         let result = mcts
             .search(&mut tree, &mut tinyrl::rng::seeded(seed))
             .unwrap();
@@ -456,7 +458,7 @@ fn a_tree_with_no_transpositions_is_the_plain_tree() {
             backup,
             ..Settings::default()
         };
-        let mcts = Mcts::new(world, settings).unwrap().with_model(*world);
+        let mcts = Mcts::new(world, settings).unwrap().with_model(world);
         let mut plain_pool = vec![Node::vacant(Cell::new(0, 0)); 200];
         let mut pool = plain_pool.clone();
         let mut table = [Entry::VACANT; 23];
@@ -657,7 +659,7 @@ fn a_full_shared_pool_chooses_the_best_valued_action() {
         when_full: WhenFull::Recycle,
         ..Settings::default()
     };
-    let mcts = Mcts::new(world, settings).unwrap().with_model(*world);
+    let mcts = Mcts::new(world, settings).unwrap().with_model(world);
     let result = mcts.search(&mut tree, &mut tinyrl::rng::seeded(3)).unwrap();
     assert!(result.pool_limited);
     let best = result.values[..4]
@@ -706,7 +708,7 @@ fn a_full_kept_pool_values_frontier_nodes_by_their_mean_return() {
             when_full,
             ..Settings::default()
         };
-        let mcts = Mcts::new(world, settings).unwrap().with_model(*world);
+        let mcts = Mcts::new(world, settings).unwrap().with_model(world);
         assert!(
             mcts.search(&mut tree, &mut tinyrl::rng::seeded(3))
                 .unwrap()
@@ -788,7 +790,7 @@ fn a_full_recycled_pool_solves_each_node_for_the_outcomes_that_stay() {
         when_full: WhenFull::Recycle,
         ..Settings::default()
     };
-    let mcts = Mcts::new(world, settings).unwrap().with_model(*world);
+    let mcts = Mcts::new(world, settings).unwrap().with_model(world);
     let result = mcts.search(&mut tree, &mut tinyrl::rng::seeded(3)).unwrap();
     assert!(result.pool_limited && result.recycled > 0);
     let root = tree.root_index();

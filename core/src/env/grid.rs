@@ -3,7 +3,7 @@
 
 use super::{Environment, Step, StepError};
 use crate::model::{Outcomes, TabularModel, Transition};
-use crate::rng;
+use crate::{fits_f32, rng};
 use core::fmt;
 use rand_core::RngCore;
 
@@ -315,11 +315,6 @@ const MOVES: [u8; 16] = {
     }
     moves
 };
-
-/// Whether `x` is finite and stays finite as the `f32` the search adds up.
-const fn fits_f32(x: f64) -> bool {
-    x.is_finite() && x.abs() <= f32::MAX as f64
-}
 
 /// ⌈c·2⁵³⌉ for 0 ≤ c (saturating): the least 53-bit integer x with x·2⁻⁵³ ≥ c, the
 /// threshold [`rng::uniform_f64`]'s draw is compared against. Multiplying by 2⁵³ is exact.

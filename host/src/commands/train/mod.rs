@@ -23,7 +23,7 @@ use clap::ValueEnum;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use tinyrl::env::EnvId;
 use tinyrl::features::{NARROW_VELOCITY_SPAN, TileShape};
 use tinyrl::policy::{ActorWeight, Schedule};
@@ -265,8 +265,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     let settings = Settings::from_args(args)?;
     if let Some(path) = &args.export {
         crate::commands::play::check_export(&settings)?;
-        let parent = path.parent().filter(|d| !d.as_os_str().is_empty());
-        output::check_dir("--export", parent.unwrap_or(Path::new(".")))?;
+        output::check_file("--export", path)?;
     }
     if let Some(dir) = &args.out {
         output::check_dir("--out", dir)?;
