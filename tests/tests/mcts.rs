@@ -205,6 +205,18 @@ proptest! {
     }
 }
 
+/// A Gridworld tree over `pool` whose nodes are shared by state through `table` (the grid is
+/// its own transposition key).
+fn shared_grid_tree<'p>(
+    pool: &'p mut [Node<Cell>],
+    table: &'p mut [Entry],
+) -> Tree<'p, Cell, &'static GridWorld> {
+    let shared = Some(Transpositions {
+        table,
+        key: &GRIDWORLD,
+    });
+    Tree::with_transpositions(pool, shared, GRIDWORLD.start_cell()).unwrap()
+}
 #[test]
 fn bad_hyperparameters_are_typed_errors() {
     let world = &tinyrl::env::GRIDWORLD;
@@ -411,7 +423,6 @@ fn a_shared_tree_holds_one_node_per_state_and_finds_the_optimal_action() {
     let mut v = vec![0.0; world.num_states()];
     value_iteration(world, 0.99, Tolerance::default(), &mut v).unwrap();
     let optimal = greedy_actions(world, 0.99, &v, world.start_index(), 1e-9).unwrap();
-    let key = |c: &Cell| world.index_of(*c);
     for seed in 0..10 {
         let mut table = vec![Entry::VACANT; world.num_states()];
         let mut pool = vec![Node::vacant(Cell::new(0, 0)); 3000];
@@ -420,11 +431,7 @@ fn a_shared_tree_holds_one_node_per_state_and_finds_the_optimal_action() {
             backup: Backup::Bellman,
             ..Settings::default()
         };
-        let shared = Some(Transpositions {
-            table: &mut table,
-            key,
-        });
-        let mut tree = Tree::with_transpositions(&mut pool, shared, world.start_cell()).unwrap();
+        let mut tree = shared_grid_tree(&mut pool, &mut table);
         let mcts = Mcts::new(world, settings).unwrap().with_model(world);
         let result = mcts
             .search(&mut tree, &mut tinyrl::rng::seeded(seed))
@@ -645,14 +652,9 @@ fn best_preset_policy_finding_with_64_nodes_meets_the_thresholds() {
 #[test]
 fn a_full_shared_pool_chooses_the_best_valued_action() {
     let world = &GRIDWORLD;
-    let key = |c: &Cell| world.index_of(*c);
     let mut table = [Entry::VACANT; 23];
     let mut pool = [Node::vacant(world.start_cell()); 4];
-    let shared = Some(Transpositions {
-        table: &mut table,
-        key,
-    });
-    let mut tree = Tree::with_transpositions(&mut pool, shared, world.start_cell()).unwrap();
+    let mut tree = shared_grid_tree(&mut pool, &mut table);
     let settings = Settings {
         budget: 2000,
         backup: Backup::Bellman,
@@ -690,18 +692,12 @@ fn a_full_shared_pool_chooses_the_best_valued_action() {
 #[test]
 fn a_full_kept_pool_values_frontier_nodes_by_their_mean_return() {
     let world = &GRIDWORLD;
-    let key = |c: &Cell| world.index_of(*c);
     let n = Environment::num_actions(world);
     for (capacity, when_full, below_max) in [(8, WhenFull::Keep, true), (1, WhenFull::Keep, false)]
     {
         let mut table = [Entry::VACANT; 23];
         let mut pool = [Node::vacant(world.start_cell()); 8];
-        let shared = Some(Transpositions {
-            table: &mut table,
-            key,
-        });
-        let mut tree =
-            Tree::with_transpositions(&mut pool[..capacity], shared, world.start_cell()).unwrap();
+        let mut tree = shared_grid_tree(&mut pool[..capacity], &mut table);
         let settings = Settings {
             budget: 2000,
             backup: Backup::Bellman,
@@ -774,15 +770,10 @@ fn a_full_kept_pool_values_frontier_nodes_by_their_mean_return() {
 #[test]
 fn a_full_recycled_pool_solves_each_node_for_the_outcomes_that_stay() {
     let world = &GRIDWORLD;
-    let key = |c: &Cell| world.index_of(*c);
     let gamma = 0.99;
     let mut table = [Entry::VACANT; 23];
     let mut pool = [Node::vacant(world.start_cell()); 8];
-    let shared = Some(Transpositions {
-        table: &mut table,
-        key,
-    });
-    let mut tree = Tree::with_transpositions(&mut pool, shared, world.start_cell()).unwrap();
+    let mut tree = shared_grid_tree(&mut pool, &mut table);
     let settings = Settings {
         budget: 2000,
         gamma,
