@@ -595,6 +595,20 @@ fn best_policy(
     (plan, found.actions, found.values, v)
 }
 
+/// The oracle check of the pool rules: Gridworld's best preset with `pool` nodes, `when_full`,
+/// finds ≥ 0.95·V*(start) on each of `seeds`.
+fn assert_near_optimal_start(pool: &str, when_full: &str, seeds: &[u64]) {
+    for &seed in seeds {
+        let (_, _, values, v) = best_policy(EnvId::Gridworld, pool, when_full, seed);
+        let start = GRIDWORLD.start_index();
+        assert!(
+            values[start] >= 0.95 * v[start],
+            "{pool} nodes, {when_full}, seed {seed}: V_mcts(start) {} vs V* {}",
+            values[start],
+            v[start]
+        );
+    }
+}
 /// The acceptance thresholds of `--preset best` with a 64-node pool (5 KB: 80 bytes a node), kept or recycled
 /// when full: at budget 10 000 per state, policy finding picks an optimal action in ≥ 90% of
 /// the states and its exact value at the start is ≥ 0.95·V*(start) (on Cliff Walking, where
@@ -669,16 +683,7 @@ fn a_full_shared_pool_chooses_the_best_valued_action() {
         .copied()
         .fold(f64::NEG_INFINITY, f64::max);
     assert_eq!(result.values[result.action], best, "{result:?}");
-    for (pool, when_full, seed) in [("16", "keep", 106), ("16", "keep", 136)] {
-        let (_, _, values, v) = best_policy(EnvId::Gridworld, pool, when_full, seed);
-        let start = world.start_index();
-        assert!(
-            values[start] >= 0.95 * v[start],
-            "{pool} nodes, {when_full}, seed {seed}: V_mcts(start) {} vs V* {}",
-            values[start],
-            v[start]
-        );
-    }
+    assert_near_optimal_start("16", "keep", &[106, 136]);
 }
 
 /// A shared Bellman search whose full pool of more than one node keeps its nodes values a
@@ -748,16 +753,7 @@ fn a_full_kept_pool_values_frontier_nodes_by_their_mean_return() {
             "{capacity} {when_full:?}"
         );
     }
-    for seed in [112, 134] {
-        let (_, _, values, v) = best_policy(EnvId::Gridworld, "16", "keep", seed);
-        let start = world.start_index();
-        assert!(
-            values[start] >= 0.95 * v[start],
-            "seed {seed}: V_mcts(start) {} vs V* {}",
-            values[start],
-            v[start]
-        );
-    }
+    assert_near_optimal_start("16", "keep", &[112, 134]);
 }
 
 /// A full recycled shared pool solves a node's Bellman value for the outcomes that stay in its
@@ -839,16 +835,7 @@ fn a_full_recycled_pool_solves_each_node_for_the_outcomes_that_stay() {
             );
         }
     }
-    for seed in [121, 137] {
-        let (_, _, values, v) = best_policy(EnvId::Gridworld, "16", "recycle", seed);
-        let start = world.start_index();
-        assert!(
-            values[start] >= 0.95 * v[start],
-            "seed {seed}: V_mcts(start) {} vs V* {}",
-            values[start],
-            v[start]
-        );
-    }
+    assert_near_optimal_start("16", "recycle", &[121, 137]);
 }
 
 #[test]
