@@ -373,7 +373,7 @@ fn drive_search<E: Fuzzable + Sync>(env: &E, u: &mut Unstructured) -> Result<()>
     let valid = settings.budget > 0
         && settings.depth > 0
         && settings.c >= 0.0
-        && settings.c.is_finite()
+        && settings.c <= f64::from(f32::MAX)
         && settings.gamma > 0.0
         && settings.gamma <= 1.0;
     let mcts = match Mcts::new(env, settings) {
@@ -629,7 +629,8 @@ fn arbitrary_hyper(u: &mut Unstructured) -> Result<Hyper> {
 
 /// Whether the documented rules accept `h` (λ and the threshold only for AC(λ)).
 fn hyper_ok(h: &Hyper, traces: bool) -> bool {
-    let non_negative = |x: f64| x >= 0.0 && x.is_finite();
+    // Finite as the f32 the learners step in.
+    let non_negative = |x: f64| x >= 0.0 && x <= f64::from(f32::MAX);
     let schedule = match h.schedule {
         Schedule::Constant => true,
         Schedule::StepDecay { factor, every } => factor > 0.0 && factor <= 1.0 && every >= 1,
