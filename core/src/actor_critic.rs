@@ -233,7 +233,7 @@ impl ActorCriticLambdaConfig {
         if !(0.0..=1.0).contains(&self.lambda) {
             return Err(LearnError::Lambda(self.lambda));
         }
-        if !(self.trace_threshold >= 0.0 && crate::fits_f32(self.trace_threshold)) {
+        if !crate::non_negative_f32(self.trace_threshold) {
             return Err(LearnError::TraceThreshold(self.trace_threshold));
         }
         Ok(())

@@ -91,6 +91,12 @@ pub(crate) const fn fits_f32(x: f64) -> bool {
     x.is_finite() && x.abs() <= f32::MAX as f64
 }
 
+/// Whether `x` is what a step size, an entropy coefficient, a trace threshold or `c` must be
+/// ([`NON_NEGATIVE_F32`] says it).
+pub(crate) const fn non_negative_f32(x: f64) -> bool {
+    x >= 0.0 && fits_f32(x)
+}
+
 /// What a step size, an entropy coefficient, a trace threshold or `c` must be.
 pub(crate) const NON_NEGATIVE_F32: &str =
     "it must be non-negative and finite as an f32 (at most 3.4e38)";

@@ -241,7 +241,7 @@ impl Settings {
         if self.depth == 0 {
             return Err(MctsError::Depth(self.depth));
         }
-        if !(self.c >= 0.0 && crate::fits_f32(self.c)) {
+        if !crate::non_negative_f32(self.c) {
             return Err(MctsError::Exploration(self.c));
         }
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
@@ -1183,7 +1183,6 @@ impl<S> OutcomeModel<S> for Empirical {
     }
 }
 
-/// A grid world's exact transition probabilities.
 /// A grid world keys its cells by [`GridWorld::index_of`], so a table of
 /// [`GridWorld::num_states`] entries holds every state: `key: &world`.
 impl Key<Cell> for &GridWorld {
@@ -1192,6 +1191,7 @@ impl Key<Cell> for &GridWorld {
     }
 }
 
+/// A grid world's exact transition probabilities.
 impl OutcomeModel<Cell> for GridWorld {
     fn probability(&self, state: &Cell, action: usize, next: &Cell) -> Option<f64> {
         let (s, n) = (self.index_of(*state)?, self.index_of(*next)?);

@@ -295,15 +295,14 @@ impl LearnerConfig {
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
             return Err(LearnError::Gamma(self.gamma));
         }
-        let fits = |x: f64| x >= 0.0 && crate::fits_f32(x);
-        if !fits(self.entropy) {
+        if !crate::non_negative_f32(self.entropy) {
             return Err(LearnError::Entropy(self.entropy));
         }
         for (name, value) in [
             ("alpha_policy", self.alpha_policy),
             ("alpha_value", self.alpha_value),
         ] {
-            if !fits(value) {
+            if !crate::non_negative_f32(value) {
                 return Err(LearnError::StepSize { name, value });
             }
         }
