@@ -42,7 +42,7 @@
 //! Any capacity ≥ 1 works, and the [`SearchResult`] says `pool_limited` and how many nodes
 //! were `recycled`. A node holds its state, [`MAX_ACTIONS`] edges (visits `u32`, value `f32`,
 //! first outcome `u32`) and its own links and statistics: **80 bytes** for a grid world's
-//! 2-byte [`Cell`], **112 bytes** for [`AcrobotState`](crate::env::AcrobotState) (four `f64`).
+//! 2-byte [`Cell`], **112 bytes** for [`AcrobotState`] (four `f64`).
 //!
 //! With a transposition table ([`Tree::with_transpositions`]) there is one node per *state*,
 //! not per path: the table maps a state to its node and every path through the state shares
@@ -80,7 +80,7 @@
 //! # Ok::<(), Box<dyn core::error::Error>>(())
 //! ```
 
-use crate::env::{Cell, Environment, GridWorld, Step, StepError};
+use crate::env::{Acrobot, AcrobotState, Cell, Environment, GridWorld, Step, StepError};
 use crate::model::TabularModel;
 use core::fmt;
 use rand_core::RngCore;
@@ -1220,6 +1220,20 @@ impl OutcomeModel<Cell> for GridWorld {
         out: &mut [Option<(f32, f32)>],
     ) {
         self.slip_sums(*state, gamma, value, out);
+    }
+}
+
+/// Acrobot's steps are deterministic but its states continuous, so no model lists their
+/// outcomes: Bellman backups weight what was sampled (one outcome per action), as with
+/// [`Empirical`]. Its planners can take the world as their model, like a grid's.
+impl OutcomeModel<AcrobotState> for Acrobot {
+    fn probability(
+        &self,
+        _state: &AcrobotState,
+        _action: usize,
+        _next: &AcrobotState,
+    ) -> Option<f64> {
+        None
     }
 }
 

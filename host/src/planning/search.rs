@@ -13,8 +13,11 @@ use tinyrl::rng::Xoshiro256PlusPlus;
 
 use super::{Leaf, POLICY_TOLERANCE, Plan};
 
-/// What the host needs from an environment beyond [`Environment`].
-pub(crate) trait PlanEnv: Environment + Sync {
+/// What the host needs from an environment beyond [`Environment`] and its [`OutcomeModel`]
+/// (the exact one of a grid; none listed for Acrobot).
+pub(crate) trait PlanEnv:
+    Environment + OutcomeModel<<Self as Environment>::State> + Sync
+{
     /// The state's slot in a transposition table, if states are shared.
     fn key(&self, state: &Self::State) -> Option<usize>;
     /// Slots a transposition table needs.
@@ -33,28 +36,6 @@ pub(crate) trait PlanEnv: Environment + Sync {
         gamma: f64,
         rng: &mut R,
     ) -> Result<f64, StepError>;
-    /// P(next | state, action) from an exact model, if there is one.
-    fn probability(&self, state: &Self::State, action: usize, next: &Self::State) -> Option<f64>;
-    /// Lists the outcomes of `action` in `state` from an exact model (see
-    /// [`OutcomeModel::outcomes`]).
-    fn outcomes(
-        &self,
-        state: &Self::State,
-        action: usize,
-        each: &mut OutcomeFn<'_, Self::State>,
-    ) -> bool;
-    /// Each action's Bellman sums from an exact model (see [`OutcomeModel::bellman_sums`]);
-    /// without one (the default), none.
-    fn bellman_sums<F: FnMut(&Self::State) -> Option<f32>>(
-        &self,
-        state: &Self::State,
-        gamma: f32,
-        value: F,
-        out: &mut [Option<(f32, f32)>],
-    ) {
-        let _ = (state, gamma, value);
-        out.fill(None);
-    }
 }
 
 impl PlanEnv for GridWorld {
@@ -86,21 +67,6 @@ impl PlanEnv for GridWorld {
             }
             _ => 0.0,
         })
-    }
-    fn probability(&self, state: &Cell, action: usize, next: &Cell) -> Option<f64> {
-        OutcomeModel::probability(self, state, action, next)
-    }
-    fn outcomes(&self, state: &Cell, action: usize, each: &mut OutcomeFn<'_, Cell>) -> bool {
-        OutcomeModel::outcomes(self, state, action, each)
-    }
-    fn bellman_sums<F: FnMut(&Cell) -> Option<f32>>(
-        &self,
-        state: &Cell,
-        gamma: f32,
-        value: F,
-        out: &mut [Option<(f32, f32)>],
-    ) {
-        OutcomeModel::bellman_sums(self, state, gamma, value, out);
     }
 }
 
@@ -182,12 +148,6 @@ impl PlanEnv for Acrobot {
             }
             _ => Ok(0.0),
         }
-    }
-    fn probability(&self, _: &AcrobotState, _: usize, _: &AcrobotState) -> Option<f64> {
-        None
-    }
-    fn outcomes(&self, _: &AcrobotState, _: usize, _: &mut OutcomeFn<'_, AcrobotState>) -> bool {
-        false
     }
 }
 
