@@ -56,6 +56,11 @@ pub enum LearnError {
     TraceThreshold(f64),
     /// The rate of REINFORCE's running scale of δ must be in [0, 1].
     NormaliseRate(f64),
+    /// The clip of REINFORCE's per-state scale must be positive and finite as an `f32`.
+    StateScaleClip(f64),
+    /// REINFORCE's per-state scale supports at most
+    /// [`STATE_SCALE_STATES`](crate::reinforce::STATE_SCALE_STATES) features.
+    StateScaleFeatures(usize),
     /// The number of actions must be 1 to [`MAX_ACTIONS`].
     Actions(usize),
     /// A weight slice does not fit the features and actions.
@@ -97,6 +102,16 @@ impl fmt::Display for LearnError {
             Self::NormaliseRate(r) => write!(
                 f,
                 "normalise rate {r} is not allowed: it must be in [0, 1] (0 turns it off)"
+            ),
+            Self::StateScaleClip(x) => write!(
+                f,
+                "state-scale clip {} is not allowed: it must be positive and finite as an f32",
+                crate::Shown(x)
+            ),
+            Self::StateScaleFeatures(n) => write!(
+                f,
+                "a per-state scale over {n} features is not allowed: at most {}",
+                crate::reinforce::STATE_SCALE_STATES
             ),
             Self::Actions(n) => write!(
                 f,

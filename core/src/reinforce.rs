@@ -20,6 +20,14 @@
 //! differ by tenths, and without it the first few episodes' huge steps lock the start cell
 //! into bumping a wall. Since σ² ≥ r·δ², one step never exceeds α_θ/√r.
 //!
+//! That σ is biased against rare outcomes: the current δ² is folded in before dividing, and
+//! within an episode the steps before a rare big loss already carry it, so the loss is
+//! shrunk more than the frequent mild outcomes. A [`StateScale`] removes the bias once the
+//! early episodes are over: from then on δ is divided by σ_s, a running RMS of δ kept per
+//! state (by its first active feature, at the same rate r) and taken before the current δ, so
+//! independent of it; |δ/σ_s| is clipped, since a state's σ_s can be small when a rare δ
+//! comes.
+//!
 //! On truncation the return is completed
 //! with γ^{T−t}·v(S_T) (the clock ran out; the state still has a future); on termination it
 //! is not. A buffer of `N` steps that fills up cuts the episode there, treated as a
@@ -41,7 +49,34 @@ pub struct ReinforceConfig {
     /// Rate r in [0, 1] of the running mean square of δ by whose root the policy step divides
     /// δ (module docs); 0 is the plain algorithm.
     pub normalise: f64,
+    /// Late per-state scale of δ (module docs); `None` keeps the one running σ throughout.
+    /// Only with a normalise rate above 0.
+    pub state_scale: Option<StateScale>,
 }
+
+/// REINFORCE's per-state scale of δ: from episode `from` on, the policy step divides δ by the
+/// state's own running RMS σ_s, taken before the current δ (module docs), and clips the
+/// result to ±`clip`. Until then it uses the one running σ, which damps the large δ of the
+/// first episodes.
+///
+/// The per-state mean squares live in the learner, one for each of the first
+/// [`STATE_SCALE_STATES`] features: the features may have at most that many.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StateScale {
+    /// The first episode (from 0) whose policy steps use σ_s.
+    pub from: u32,
+    /// Bound on |δ/σ_s|: positive and finite as an `f32`.
+    pub clip: f64,
+}
+
+/// The most features a [`StateScale`] supports: every bundled grid world but Cliff Walking.
+pub const STATE_SCALE_STATES: usize = 32;
+
+/// Cat vs Monsters: σ_s from episode 1500 with |δ/σ_s| ≤ 3 ([`ReinforceConfig::for_env`]).
+const CAT_STATE_SCALE: StateScale = StateScale {
+    from: 1500,
+    clip: 3.0,
+};
 
 impl ReinforceConfig {
     /// Tuned defaults for each bundled environment (γ is the study's for learning: 0.95 on
@@ -52,7 +87,8 @@ impl ReinforceConfig {
     /// |---|---|---|---|---|---|---|---|
     /// | gridworld | 0.03 | 0.05 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant | × γ^t |
     /// | cliff-walking | 0.2 | 0.1 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant | even |
-    /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant | × γ^t |
+    /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1, per state from episode 1500 | constant | × γ^t |
+    /// | cat-monsters-cs687 | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant | × γ^t |
     /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03 | constant | × γ^t |
     ///
     /// Normalising δ takes the reward scale out of α_θ, so Cliff Walking and Cat vs Monsters
@@ -63,7 +99,18 @@ impl ReinforceConfig {
     /// lets that trap set in: 3 of 50 runs with a constant β 0.1); later a small β lets the
     /// policy commit where two moves are close. On Cat vs Monsters a faster running scale
     /// (rate 0.1) follows δ down as the monster hits become rare: at 0.03 the median run fell
-    /// just short of 0.95·V* on 1 of 80 base seeds, at 0.1 on none. On Cliff Walking the
+    /// just short of 0.95·V* on 1 of 80 base seeds, at 0.1 on none. There, from episode 1500,
+    /// δ is divided by its RMS per state ([`StateScale`], clip 3): the one running σ shrinks
+    /// the rare monster hits below the cell beside the monster, (0,2), so its policy drifts to
+    /// down (Q* 2.535) instead of left (2.812), against the run's own Q^π; a σ per state taken
+    /// before δ does not. Until 1500 the one σ damps the big early δ that would lock the start
+    /// into bumping a wall (a per-state σ from the start: 3 runs trapped, against 1). Runs
+    /// below 0.95·V*, runs ≤ 0, base seeds with a median below 0.95·V* (5 runs each; base seeds
+    /// 100–339, 7000–7079, 8000–8079, then 340–499): one σ 167, 1, 2 of 2000 and 72, 0, 0 of
+    /// 800; per state from 1500 133, 1, 1 and 51, 0, 0 (from 1000: 157, 1, 2; from 1250: 160,
+    /// 1, 2; from 2000: 153, 1, 2); on 23000–23079, looked at once, 39 and 25 of 400 below,
+    /// the same one run trapped (by episode 1500, so either way).
+    /// On Cliff Walking the
     /// baseline learns twice as fast as on the gridworld (α_w 0.1): with 0.05 a run's greedy
     /// policy was left looping somewhere in 8 of 1000 runs (base seeds 0–9, 100–139, 200–239,
     /// 300–339, 400–449, 5000–5019), with 0.1 in 1 (0.08 and 0.15: 1 of 400 each on 100–139
@@ -113,6 +160,10 @@ impl ReinforceConfig {
                 entropy_schedule,
             ),
             normalise,
+            state_scale: match id {
+                EnvId::CatMonsters => Some(CAT_STATE_SCALE),
+                _ => None,
+            },
         }
     }
 
@@ -125,6 +176,11 @@ impl ReinforceConfig {
         self.common.check()?;
         if !(0.0..=1.0).contains(&self.normalise) {
             return Err(LearnError::NormaliseRate(self.normalise));
+        }
+        if let Some(scale) = self.state_scale
+            && !(scale.clip > 0.0 && crate::fits_f32(scale.clip))
+        {
+            return Err(LearnError::StateScaleClip(scale.clip));
         }
         Ok(())
     }
@@ -146,7 +202,11 @@ struct Stored<S> {
 /// use tinyrl::features::OneHot;
 /// use tinyrl::policy::{Learner, LearnerConfig};
 /// use tinyrl::reinforce::{Reinforce, ReinforceConfig};
-/// let config = ReinforceConfig { common: LearnerConfig::plain(0.95, 0.1, 0.1), normalise: 0.0 };
+/// let config = ReinforceConfig {
+///     common: LearnerConfig::plain(0.95, 0.1, 0.1),
+///     normalise: 0.0,
+///     state_scale: None,
+/// };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = Reinforce::<_, _, 1000>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
 /// let mut rng = tinyrl::rng::seeded(0);
@@ -171,7 +231,8 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
     ///
     /// # Errors
     ///
-    /// [`LearnError`] for a bad hyperparameter or weight slices of the wrong length.
+    /// [`LearnError`] for a bad hyperparameter, weight slices of the wrong length, or a
+    /// [`StateScale`] over more than [`STATE_SCALE_STATES`] features.
     pub fn new(
         config: ReinforceConfig,
         features: F,
@@ -180,7 +241,11 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
         w: &'w mut [f32],
     ) -> Result<Self, LearnError> {
         config.check()?;
-        let (policy, value) = linear_pair(features.num_features(), actions, theta, w)?;
+        let n = features.num_features();
+        if config.state_scale.is_some() && n > STATE_SCALE_STATES {
+            return Err(LearnError::StateScaleFeatures(n));
+        }
+        let (policy, value) = linear_pair(n, actions, theta, w)?;
         Ok(Self {
             config,
             features,
@@ -188,7 +253,10 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
             value,
             buffer: heapless::Vec::new(),
             episodes: 0,
-            scale: DeltaScale { square: 0.0 },
+            scale: DeltaScale {
+                square: 0.0,
+                states: [0.0; STATE_SCALE_STATES],
+            },
         })
     }
 
@@ -198,26 +266,49 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
     }
 }
 
-/// The running scale σ of δ (module docs).
+/// The running scales of δ (module docs).
 #[derive(Clone, Copy, Debug)]
 struct DeltaScale {
     /// σ², 0 until the first nonzero δ.
     square: f32,
+    /// σ_s² by the state's first active feature, 0 until its first nonzero δ; kept only
+    /// with a [`StateScale`].
+    states: [f32; STATE_SCALE_STATES],
+}
+
+/// `mean` moved toward `square` at `rate`, or set to it while `mean` is 0.
+fn fold(mean: f32, square: f32, rate: f32) -> f32 {
+    if mean == 0.0 {
+        square
+    } else {
+        (mean + rate * (square - mean)).min(f32::MAX)
+    }
 }
 
 impl DeltaScale {
-    /// δ as the policy step uses it: δ/σ after updating σ² at `rate`, or δ itself at rate 0.
-    fn apply(&mut self, delta: f32, rate: f32) -> f32 {
+    /// δ as the policy step uses it, or δ itself at rate 0: δ/σ after updating σ² at `rate`,
+    /// or with `state` = (the state's first active feature, the clip of a [`StateScale`] once
+    /// it is on) δ/σ_s from before this δ, clipped, where σ_s² is already nonzero. `state` is
+    /// given whenever a [`StateScale`] is set, so σ_s² is learnt from the first episode.
+    fn apply(&mut self, delta: f32, rate: f32, state: Option<(u32, Option<f32>)>) -> f32 {
         if rate == 0.0 {
             return delta;
         }
         // Clamped so a huge δ saturates σ² instead of making ∞ − ∞ = NaN later.
         let square = (delta * delta).min(f32::MAX);
-        self.square = if self.square == 0.0 {
-            square
-        } else {
-            (self.square + rate * (square - self.square)).min(f32::MAX)
-        };
+        self.square = fold(self.square, square, rate);
+        // `new` checked that every feature has a slot.
+        if let Some((feature, clip)) = state
+            && let Some(mean) = self.states.get_mut(feature as usize)
+        {
+            let before = *mean;
+            *mean = fold(before, square, rate);
+            if let Some(clip) = clip
+                && before > 0.0
+            {
+                return (delta / libm::sqrtf(before)).clamp(-clip, clip);
+            }
+        }
         if self.square > 0.0 {
             delta / libm::sqrtf(self.square)
         } else {
@@ -249,6 +340,10 @@ where
         let c = &self.config;
         let rates = c.common.rates(self.episodes);
         let (gamma, rate) = (rates.gamma, c.normalise as f32);
+        // Some(clip) once the per-state scale is on.
+        let state_clip = c
+            .state_scale
+            .map(|s| (self.episodes >= s.from).then_some(s.clip as f32));
         let mut stats = EpisodeStats::default();
 
         // 1. Roll out one episode into the buffer.
@@ -299,7 +394,8 @@ where
                 self.value.step(&x, alpha_w / n * delta);
                 let p = self.policy.probabilities(&x);
                 let action = usize::from(stored.action);
-                let policy_delta = self.scale.apply(delta, rate);
+                let state = state_clip.map(|clip| (x[0], clip));
+                let policy_delta = self.scale.apply(delta, rate, state);
                 self.policy
                     .step(&x, action, &p, alpha_theta / n * discount * policy_delta);
                 if entropy > 0.0 {
@@ -330,6 +426,7 @@ mod tests {
         ReinforceConfig {
             common: LearnerConfig::plain(0.9, 0.1, 0.1),
             normalise: 0.0,
+            state_scale: None,
         }
     }
 
@@ -361,5 +458,42 @@ mod tests {
             &mut w,
         );
         assert!(matches!(err, Err(LearnError::WeightLength { .. })));
+        for clip in [0.0, -1.0, f64::NAN, 1e39] {
+            let mut bad = config();
+            bad.state_scale = Some(StateScale { from: 0, clip });
+            assert!(matches!(bad.check(), Err(LearnError::StateScaleClip(_))));
+        }
+        let mut wide = config();
+        wide.state_scale = Some(StateScale { from: 0, clip: 3.0 });
+        let (mut theta, mut w) = ([0.0f32; 4 * 38], [0.0f32; 38]);
+        let err =
+            Reinforce::<_, _, 5>::new(wide, OneHot::new(&CLIFF_WALKING), 4, &mut theta, &mut w);
+        assert!(matches!(err, Err(LearnError::StateScaleFeatures(38))));
+    }
+
+    /// The per-state scale by hand, at rate 0.5 with clip 2.5: σ² and σ_0² both start at the
+    /// first δ², and while σ_s² is 0 (or before `from`) the one running σ divides δ.
+    #[test]
+    fn the_state_scale_divides_by_the_states_rms_from_before_this_delta() {
+        let mut scale = DeltaScale {
+            square: 0.0,
+            states: [0.0; STATE_SCALE_STATES],
+        };
+        let on = |feature| Some((feature, Some(2.5)));
+        // σ² = σ_0² = 4; σ_0² was 0, so 2/√4.
+        assert_eq!(scale.apply(2.0, 0.5, on(0)), 1.0);
+        // σ_0² was 4: −6/2 = −3, clipped (the one σ, now √20, would give −1.34).
+        assert_eq!(scale.apply(-6.0, 0.5, on(0)), -2.5);
+        assert_eq!((scale.square, scale.states[0]), (20.0, 20.0));
+        // State 1 has no σ_1² yet: σ² = 20 + 0.5·(16 − 20) = 18, so 4/√18.
+        let x = scale.apply(4.0, 0.5, on(1));
+        assert!((x - 4.0 / libm::sqrtf(18.0)).abs() < 1e-6, "{x}");
+        // Before `from` σ_0² is still learnt (20 → 18), but the one σ (18 → 17) divides.
+        let x = scale.apply(4.0, 0.5, Some((0, None)));
+        assert!((x - 4.0 / libm::sqrtf(17.0)).abs() < 1e-6, "{x}");
+        assert_eq!(scale.states[..2], [18.0, 16.0]);
+        // Unclipped, from σ_0² = 18 before this δ: 3/√18.
+        let x = scale.apply(3.0, 0.5, Some((0, Some(10.0))));
+        assert!((x - 3.0 / libm::sqrtf(18.0)).abs() < 1e-6, "{x}");
     }
 }

@@ -897,6 +897,7 @@ const GRID_REINFORCE: ReinforceConfig = ReinforceConfig {
         ..LearnerConfig::plain(0.95, 0.1, 0.3)
     },
     normalise: 0.0,
+    state_scale: None,
 };
 
 /// REINFORCE's episode buffer: 128 steps of 16 bytes on the stack (longer episodes are cut).

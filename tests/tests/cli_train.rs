@@ -517,6 +517,54 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
             ],
             "--velocity-span",
         ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "cat-monsters",
+                "--state-scale",
+                "100/0",
+            ],
+            "--state-scale: state-scale clip 0",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "cliff-walking",
+                "--state-scale",
+                "100/3",
+            ],
+            "--state-scale: a per-state scale over 38 features",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "actor-critic",
+                "--env",
+                "cat-monsters",
+                "--state-scale",
+                "100/3",
+            ],
+            "--state-scale",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "cat-monsters",
+                "--state-scale",
+                "on",
+            ],
+            "'on' is not a state scale",
+        ),
         (&["train", "--algo", "sarsa", "--env", "gridworld"], "sarsa"),
         (&["train", "--algo", "reinforce", "--env", "pong"], "pong"),
     ] {
@@ -564,6 +612,55 @@ fn help_documents_the_defaults_of_every_environment() {
         ),
         "{words}"
     );
+    assert!(
+        words.contains(
+            "REINFORCE scales δ per state late in training (--state-scale) for cat-monsters \
+             reinforce (1500/3)."
+        ),
+        "{words}"
+    );
+}
+
+/// REINFORCE on Cat vs Monsters scales δ per state from episode 1500 by default, nowhere else;
+/// `--state-scale` sets or turns it off, the JSON and the text record it, and off trains as
+/// the one running scale does.
+#[test]
+fn the_state_scale_is_a_default_and_an_option() {
+    for (env, flag, expected) in [
+        ("cat-monsters", None, Some((1500, 3.0))),
+        ("cat-monsters", Some("off"), None),
+        ("cat-monsters-cs687", None, None),
+        ("gridworld", Some("2/2.5"), Some((2, 2.5))),
+    ] {
+        let mut args = one_short_run("reinforce", env);
+        if let Some(scale) = flag {
+            args.extend(["--state-scale", scale]);
+        }
+        let (code, text, err) = tinyrl(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        assert_eq!(
+            text.contains("per state from episode"),
+            expected.is_some(),
+            "{args:?}: {text}"
+        );
+        args.push("--json");
+        let scale = &json(&args)["settings"]["state_scale"];
+        let found = (!scale.is_null()).then(|| {
+            (
+                scale["from"].as_u64().unwrap(),
+                scale["clip"].as_f64().unwrap(),
+            )
+        });
+        assert_eq!(found, expected, "{args:?}");
+    }
+    // From episode 0 the per-state scale changes a 5-episode run; from episode 5 it does not.
+    let runs = |scale: &str| {
+        let mut args = one_short_run("reinforce", "cat-monsters");
+        args.extend(["--state-scale", scale, "--json"]);
+        json(&args)["runs"].clone()
+    };
+    assert_eq!(runs("5/3"), runs("off"));
+    assert_ne!(runs("0/0.5"), runs("off"));
 }
 
 /// Cliff Walking's defaults weight the actor's steps evenly, the others by γ^t; `--actor-weight`

@@ -155,6 +155,7 @@ fn reinforce<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> Reinforce<'w, u8, Ch
     let config = ReinforceConfig {
         common: COMMON,
         normalise: 0.0,
+        state_scale: None,
     };
     Reinforce::new(config, ChainFeatures, 2, theta, w).unwrap()
 }
@@ -313,6 +314,7 @@ fn even_actor_weight_steps_late_states_in_full() {
     let config = ReinforceConfig {
         common: even,
         normalise: 0.0,
+        state_scale: None,
     };
     let mut learner =
         Reinforce::<_, _, 8>::new(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();

@@ -27,6 +27,7 @@ use std::path::PathBuf;
 use tinyrl::env::EnvId;
 use tinyrl::features::{NARROW_VELOCITY_SPAN, TileShape};
 use tinyrl::policy::{ActorWeight, Schedule};
+use tinyrl::reinforce::StateScale;
 
 /// REINFORCE's episode buffer: the longest time limit of the bundled environments (grids
 /// 1000, Acrobot 500), so only an unusual environment fills it (reported as overflow).
@@ -106,6 +107,12 @@ pub(crate) struct Args {
     /// [0, 1]; 0 turns it off [default: below].
     #[arg(long, value_name = "R", allow_negative_numbers = true)]
     pub(crate) normalise: Option<f64>,
+    /// REINFORCE only: from episode FROM on, divide δ by its running RMS in its own state
+    /// (taken before this δ, so not biased against rare outcomes) and clip that to ±CLIP > 0;
+    /// off keeps the one running RMS throughout. Needs --normalise above 0, and at most 32
+    /// features [default: below].
+    #[arg(long, value_name = "FROM/CLIP|off", value_parser = parse_state_scale)]
+    pub(crate) state_scale: Option<MaybeStateScale>,
     /// Step decay: both step sizes times FACTOR in (0, 1] after every EVERY episodes, e.g.
     /// 0.5/500; 1/1 keeps them constant [default: below].
     #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
@@ -163,6 +170,27 @@ pub(crate) fn parse_decay(text: &str) -> Result<Schedule, String> {
     Ok(schedule)
 }
 
+/// A per-state scale or none (`off`). An alias, so clap reads `Option<MaybeStateScale>` as an
+/// option that takes a value, not as one whose value is optional.
+pub(crate) type MaybeStateScale = Option<StateScale>;
+
+/// `FROM/CLIP` as a per-state scale, or `off` for none; the clip is checked by the core.
+pub(crate) fn parse_state_scale(text: &str) -> Result<Option<StateScale>, String> {
+    if text == "off" {
+        return Ok(None);
+    }
+    let parsed = text
+        .split_once('/')
+        .and_then(|(f, c)| Some((f.trim().parse().ok()?, c.trim().parse().ok()?)));
+    let Some((from, clip)) = parsed else {
+        return Err(format!(
+            "'{text}' is not a state scale: give FROM/CLIP with FROM a whole number of \
+             episodes and CLIP > 0, e.g. 1500/3, or off"
+        ));
+    };
+    Ok(Some(StateScale { from, clip }))
+}
+
 /// `discounted` or `even` as an [`ActorWeight`].
 pub(crate) fn parse_actor_weight(text: &str) -> Result<ActorWeight, String> {
     [ActorWeight::Discounted, ActorWeight::Even]
@@ -205,6 +233,7 @@ pub(crate) fn defaults_help() -> String {
     );
     let mut even = Vec::new();
     let mut decaying = Vec::new();
+    let mut per_state = Vec::new();
     for env in EnvId::ALL {
         for algo in Algo::ALL {
             let s = Settings::defaults(env, algo);
@@ -234,6 +263,9 @@ pub(crate) fn defaults_help() -> String {
             if let Schedule::StepDecay { factor, every } = s.common.schedule {
                 decaying.push(format!("{} {} ({factor}/{every})", env.name(), algo.name()));
             }
+            if let Some(StateScale { from, clip }) = s.state_scale {
+                per_state.push(format!("{} {} ({from}/{clip})", env.name(), algo.name()));
+            }
         }
     }
     let tiles = TileShape::ACROBOT;
@@ -242,7 +274,8 @@ pub(crate) fn defaults_help() -> String {
         "Step sizes are constant by default, but decay (--decay) for {}; beta_dec 0.5/250 \
          halves β every 250 episodes (--entropy-decay). The actor's step at step t of an \
          episode is weighted by γ^t (--actor-weight discounted), but evenly (--actor-weight \
-         even) for {}. Acrobot is \
+         even) for {}. REINFORCE scales δ per state late in training (--state-scale) for \
+         {}. Acrobot is \
          tile-coded with {} tilings × {} tiles per dimension hashed into {} entries (angles \
          over [-pi, pi], wrapping; velocities over \
          ±{}pi and ±{}pi, faster ones in the end tiles; `--velocity-span 4,9` tiles the clip ranges) \
@@ -252,6 +285,7 @@ pub(crate) fn defaults_help() -> String {
          setting are identical for any number of threads.",
         decaying.join(", "),
         even.join(", "),
+        per_state.join(", "),
         tiles.tilings,
         tiles.tiles,
         tiles.table_size,

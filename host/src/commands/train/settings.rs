@@ -9,9 +9,9 @@ use std::f64::consts::PI;
 use std::fmt::Write as _;
 use tinyrl::actor_critic::{ActorCriticConfig, ActorCriticLambdaConfig};
 use tinyrl::env::EnvId;
-use tinyrl::features::{TileCoder, TileError, TileShape};
+use tinyrl::features::{Features, OneHot, TileCoder, TileError, TileShape};
 use tinyrl::policy::{ActorWeight, LearnError, LearnerConfig, Schedule};
-use tinyrl::reinforce::ReinforceConfig;
+use tinyrl::reinforce::{ReinforceConfig, STATE_SCALE_STATES, StateScale};
 
 /// Everything one run depends on. [`Settings::defaults`] gives the tuned defaults of the core
 /// (`*Config::for_env`); change fields, then [`Settings::check`].
@@ -27,6 +27,8 @@ pub(crate) struct Settings {
     pub(crate) lambda: Option<f64>,
     /// REINFORCE's normalise rate; `Some` exactly for [`Algo::Reinforce`].
     pub(crate) normalise: Option<f64>,
+    /// REINFORCE's late per-state scale of δ; `None` for the other algorithms.
+    pub(crate) state_scale: Option<StateScale>,
     /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
     pub(crate) tiles: Option<TileCoder>,
     /// Acrobot: evaluation episodes of each policy.
@@ -60,7 +62,9 @@ const CAT_MONSTERS_REINFORCE_EPISODES: u32 = 3000;
 impl Settings {
     /// The tuned defaults for `algo` on `env`, seed 0.
     pub(crate) fn defaults(env: EnvId, algo: Algo) -> Settings {
-        let normalise = (algo == Algo::Reinforce).then(|| ReinforceConfig::for_env(env).normalise);
+        let reinforce = (algo == Algo::Reinforce).then(|| ReinforceConfig::for_env(env));
+        let normalise = reinforce.map(|c| c.normalise);
+        let state_scale = reinforce.and_then(|c| c.state_scale);
         let (common, lambda) = match algo {
             Algo::Reinforce => (ReinforceConfig::for_env(env).common, None),
             Algo::ActorCritic => (ActorCriticConfig::for_env(env).common, None),
@@ -85,6 +89,7 @@ impl Settings {
             common,
             lambda,
             normalise,
+            state_scale,
             tiles,
             eval: 100,
         }
@@ -106,6 +111,12 @@ impl Settings {
         if args.normalise.is_some() && args.algo != Algo::Reinforce {
             return Err(UsageError(format!(
                 "--normalise is not allowed with --algo {}: only reinforce normalises δ",
+                args.algo.name()
+            )));
+        }
+        if args.state_scale.is_some() && args.algo != Algo::Reinforce {
+            return Err(UsageError(format!(
+                "--state-scale is not allowed with --algo {}: only reinforce scales δ",
                 args.algo.name()
             )));
         }
@@ -137,6 +148,7 @@ impl Settings {
         c.actor_weight = args.actor_weight.unwrap_or(c.actor_weight);
         s.lambda = args.lambda.or(s.lambda);
         s.normalise = args.normalise.or(s.normalise);
+        s.state_scale = args.state_scale.unwrap_or(s.state_scale);
         if let Some(coder) = s.tiles {
             let default = coder.shape();
             let shape = TileShape {
@@ -173,6 +185,20 @@ impl Settings {
                 self.algo.name()
             )));
         }
+        if self.state_scale.is_some() && self.algo != Algo::Reinforce {
+            return Err(UsageError(format!(
+                "--state-scale is set for {}: only reinforce scales δ",
+                self.algo.name()
+            )));
+        }
+        // The core checks this when the learner is built; here it is a usage error.
+        let features = match (AnyEnv::of(self.env), self.tiles) {
+            (AnyEnv::Grid(world), _) => OneHot::new(world).num_features(),
+            (AnyEnv::Acrobot(_), coder) => coder.map_or(0, |c| c.num_features()),
+        };
+        if self.state_scale.is_some() && features > STATE_SCALE_STATES {
+            return Err(learn_usage(LearnError::StateScaleFeatures(features)));
+        }
         if self.tiles.is_some() == matches!(AnyEnv::of(self.env), AnyEnv::Grid(_)) {
             return Err(UsageError(format!(
                 "a tile shape is set for {}: it must be given exactly for acrobot",
@@ -202,6 +228,7 @@ impl Settings {
             Algo::Reinforce => Config::Reinforce(ReinforceConfig {
                 common,
                 normalise: self.normalise.unwrap_or(0.0),
+                state_scale: self.state_scale,
             }),
             Algo::ActorCritic => Config::ActorCritic(ActorCriticConfig { common }),
             Algo::ActorCriticLambda => {
@@ -237,6 +264,9 @@ impl Settings {
         }
         if let Some(rate) = self.normalise.filter(|&r| r > 0.0) {
             let _ = write!(text, ", δ normalised at rate {rate}");
+            if let Some(StateScale { from, clip }) = self.state_scale {
+                let _ = write!(text, ", per state from episode {from} (clip {clip})");
+            }
         }
         if self.common.actor_weight == ActorWeight::Even {
             text.push_str(", actor steps weighted evenly");
@@ -277,6 +307,9 @@ impl Settings {
             lambda: self.lambda,
             entropy: c.entropy,
             normalise: self.normalise,
+            state_scale: self
+                .state_scale
+                .map(|StateScale { from, clip }| StateScaleRecord { from, clip }),
             actor_weight: (c.actor_weight != ActorWeight::Discounted)
                 .then(|| actor_weight_name(c.actor_weight)),
             decay: decay(c.schedule),
@@ -319,6 +352,9 @@ pub(crate) struct SettingsRecord {
     entropy: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     normalise: Option<f64>,
+    /// REINFORCE's per-state scale of δ; absent when it has none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    state_scale: Option<StateScaleRecord>,
     /// `"even"` when the actor's steps are weighted evenly; absent for γ^t, the textbook
     /// form.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -328,6 +364,13 @@ pub(crate) struct SettingsRecord {
     entropy_decay: Option<Decay>,
     #[serde(flatten)]
     features: FeaturesRecord,
+}
+
+/// A per-state scale of δ: from episode `from`, clipped to ±`clip`.
+#[derive(Debug, Serialize)]
+struct StateScaleRecord {
+    from: u32,
+    clip: f64,
 }
 
 /// A step decay: × `factor` every `every` episodes.
@@ -375,6 +418,7 @@ fn learn_usage(e: LearnError) -> UsageError {
         LearnError::DecayFactor(_) | LearnError::DecayEvery => "--decay: ",
         LearnError::Entropy(_) => "--entropy: ",
         LearnError::NormaliseRate(_) => "--normalise: ",
+        LearnError::StateScaleClip(_) | LearnError::StateScaleFeatures(_) => "--state-scale: ",
         _ => "",
     };
     UsageError(format!("{flag}{e}"))
