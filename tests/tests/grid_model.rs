@@ -6,6 +6,7 @@ use proptest::test_runner::FileFailurePersistence;
 use tinyrl::env::{Cell, CellKind, CliffRule, EnvId, Environment, GridWorld, Step, StepError};
 use tinyrl::model::{TabularModel, Transition};
 use tinyrl::rng;
+use tinyrl_tests::HalfDraws;
 
 /// Every grid world that ships, with its id for messages.
 fn grids() -> impl Iterator<Item = (EnvId, &'static GridWorld)> {
@@ -217,7 +218,8 @@ fn step_written_out(world: &GridWorld, cell: Cell, action: usize, x: u64) -> Ste
 /// `step` and a rollout's `random_step` (one 64-bit draw: the action in its lowest 2 bits,
 /// the slip in its highest 53) agree with [`step_written_out`] on every draw, from every
 /// live cell of every grid: the compiled tables are the layout, bit for bit. (The rollout's
-/// `random_return` is checked against `random_step` in the search's tests.)
+/// `random_return`, two steps per draw, is checked against `random_step` on the halves of the
+/// draws in the search's tests.)
 #[test]
 fn steps_are_the_layout_written_out_draw_by_draw() {
     use rand_core::RngCore;
@@ -327,7 +329,8 @@ fn holm_rejects_step_down() {
 /// Every stochastic (state, action) pair of every grid, sampled [`DRAWS`] times on its own
 /// stream, against the model by Pearson's chi-square test, with Holm's correction over all
 /// pairs at [`FAMILY_ALPHA`]: a correct sampler fails at most 0.1 % of seeds, so a failure
-/// is a bug to look into, never a seed to change.
+/// is a bug to look into, never a seed to change. Each pair is sampled from whole draws (a
+/// step's) and from half draws (a rollout's slip, from 30 bits: see [`HalfDraws`]).
 #[test]
 fn sampled_steps_follow_the_model_chi_square() {
     let mut pairs: Vec<(String, f64, f64)> = Vec::new();
@@ -343,31 +346,37 @@ fn sampled_steps_follow_the_model_chi_square() {
                     }
                     continue;
                 }
-                // An independent stream per (state, action) pair, so the counts do not
-                // depend on the order the pairs are visited in.
-                let mut rng = rng::stream(0x00C4_15C0, pairs.len() as u64);
-                let mut counts = [0u32; 4];
-                for _ in 0..DRAWS {
-                    let step = world.step(&cell, a, &mut rng).unwrap();
-                    counts[find_outcome(world, &outcomes, step)] += 1;
-                }
-                let statistic: f64 = outcomes
-                    .iter()
-                    .zip(counts)
-                    .map(|(t, observed)| {
-                        let expected = t.probability * f64::from(DRAWS);
-                        assert!(expected >= 5.0, "{id}: too few expected draws");
-                        (f64::from(observed) - expected).powi(2) / expected
-                    })
-                    .sum();
-                let dof = outcomes.len() - 1;
-                pairs.push((
+                for halves in [false, true] {
+                    // An independent stream per sampled pair, so the counts do not depend on the
+                    // order the pairs are visited in.
+                    let stream = rng::stream(0x00C4_15C0, pairs.len() as u64);
+                    let (mut whole, mut half) = (stream.clone(), HalfDraws::new(stream));
+                    let rng: &mut dyn rand_core::RngCore =
+                        if halves { &mut half } else { &mut whole };
+                    let mut counts = [0u32; 4];
+                    for _ in 0..DRAWS {
+                        let step = world.step(&cell, a, rng).unwrap();
+                        counts[find_outcome(world, &outcomes, step)] += 1;
+                    }
+                    let statistic: f64 = outcomes
+                        .iter()
+                        .zip(counts)
+                        .map(|(t, observed)| {
+                            let expected = t.probability * f64::from(DRAWS);
+                            assert!(expected >= 5.0, "{id}: too few expected draws");
+                            (f64::from(observed) - expected).powi(2) / expected
+                        })
+                        .sum();
+                    let dof = outcomes.len() - 1;
+                    let draws = if halves { "half draws" } else { "draws" };
+                    pairs.push((
                     format!(
-                        "{id} state {s} {cell}, action {a}: counts {counts:?}, model {outcomes:?}"
+                        "{id} state {s} {cell}, action {a}, {draws}: counts {counts:?}, model {outcomes:?}"
                     ),
                     statistic,
                     chi_square_survival(statistic, dof),
                 ));
+                }
             }
         }
     }

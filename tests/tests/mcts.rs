@@ -15,7 +15,7 @@ use tinyrl::mcts::{
 use tinyrl::model::{
     Outcomes, TabularModel, Tolerance, Transition, greedy_actions, q_value, value_iteration,
 };
-use tinyrl_tests::tinyrl;
+use tinyrl_tests::{HalfDraws, tinyrl};
 
 /// A node's record for comparing trees: everything but the links, in depth-first order.
 type Record<S> = (usize, S, u32, u32, u32, bool, usize);
@@ -1161,9 +1161,9 @@ fn acrobot_rollouts_are_the_random_steps() {
 /// The search's steps ([`Environment::step_f32`], [`Environment::step_f32_from`]) and
 /// rollouts ([`Environment::random_return`]) on the grids, which walk their own tables: on
 /// every grid, from every cell (valid or not, terminal or not), with every action (valid or
-/// not), they make the same draws as `step` and `random_step`, reach the same successor with
-/// the reward rounded to `f32`, and a rollout's return has the bits of the one written out
-/// here from `random_step`.
+/// not), the steps make the same draws as `step`, and reach the same successor with the
+/// reward rounded to `f32`; a rollout, two steps per draw, has the return bits and the draws
+/// of the one written out here from `random_step` on the halves of the draws ([`HalfDraws`]).
 #[test]
 fn the_search_steps_and_rollouts_are_the_environment_steps_in_f32() {
     use rand_core::RngCore;
@@ -1199,8 +1199,9 @@ fn the_search_steps_and_rollouts_are_the_environment_steps_in_f32() {
                 for (steps, gamma) in [(0, 0.9), (1, 0.9), (7, 1.0), (300, 0.99), (1000, 0.925)] {
                     let (mut want_rng, mut got_rng) =
                         (tinyrl::rng::seeded(seed), tinyrl::rng::seeded(seed));
-                    let want = rollout_written_out(world, cell, steps, gamma, &mut want_rng)
-                        .map(f32::to_bits);
+                    let halves = &mut HalfDraws::new(&mut want_rng);
+                    let want =
+                        rollout_written_out(world, cell, steps, gamma, halves).map(f32::to_bits);
                     let got = world
                         .random_return(&cell, steps, gamma, &mut got_rng)
                         .map(f32::to_bits);

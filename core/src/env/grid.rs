@@ -288,6 +288,10 @@ pub struct GridWorld {
     /// reaches: rounding never picks past that outcome, and the count of thresholds at or
     /// below a draw is the slip outcome.
     thresholds: [u64; 3],
+    /// The same thresholds on 30 random bits, ⌈c·2³⁰⌉ (`u32::MAX` where `thresholds` is
+    /// `u64::MAX`), for the rollout, which takes two steps from one 64-bit draw: x ≥ ⌈c·2³⁰⌉
+    /// exactly when x·2²³ ≥ ⌈c·2⁵³⌉, so each outcome's probability is off by less than 2⁻³⁰.
+    half_thresholds: [u32; 3],
     /// The rewards (step, goal, hazard, cliff) rounded to `f32`, for the search's steps.
     rewards_f32: [f32; 4],
     /// Whether a move draws its slip (the intended move has probability below 1), decided
@@ -489,12 +493,14 @@ impl GridWorld {
             }
             k += 1;
         }
-        let mut thresholds = [u64::MAX; 3];
+        let (mut thresholds, mut half_thresholds) = ([u64::MAX; 3], [u32::MAX; 3]);
         let mut total = 0.0;
         let mut k = 0;
         while k < last_slip {
             total += probabilities[k];
             thresholds[k] = ceil_53(total);
+            // ⌈⌈c·2⁵³⌉ / 2²³⌉ = ⌈c·2³⁰⌉, at most 2³⁰.
+            half_thresholds[k] = thresholds[k].div_ceil(1 << 23) as u32;
             k += 1;
         }
         Ok(GridWorld {
@@ -513,6 +519,7 @@ impl GridWorld {
             terminals,
             cells: cells_at,
             thresholds,
+            half_thresholds,
             rewards_f32: [
                 r.step as f32,
                 r.goal as f32,
@@ -693,6 +700,20 @@ impl GridWorld {
     #[inline(always)]
     fn random_arrival(&self, offset: usize, x: u64) -> Arrival {
         self.arrival(offset, (x & 3) as usize, self.slip(x >> 11))
+    }
+
+    /// Where a uniformly random action arrives from the cell at `offset`, given 32 random bits
+    /// `x`: the action in the lowest 2, as in [`GridWorld::random_arrival`], and the slip from
+    /// the other 30, on [`GridWorld::half_thresholds`] — the step `random_arrival` takes from
+    /// the draw `(x >> 2) << 34 | (x & 3)`.
+    #[inline(always)]
+    fn half_arrival(&self, offset: usize, x: u32) -> Arrival {
+        let slip = self
+            .half_thresholds
+            .iter()
+            .filter(|&&t| x >> 2 >= t)
+            .count();
+        self.arrival(offset, (x & 3) as usize, slip)
     }
 
     /// Which slip outcome the 53 random bits `x` of a uniform draw pick: the first whose
@@ -876,8 +897,12 @@ impl Environment for GridWorld {
         Ok(self.arrive(self.move_at(offset, action, rng), &self.rewards_f32))
     }
 
-    /// The same walk as the default, on cell offsets and the precomputed tables: one 64-bit
-    /// draw, three comparisons, two lookups and two `f32` operations per step.
+    /// The default walk, on cell offsets and the precomputed tables, with two steps from each
+    /// 64-bit draw (its low half first; the other half of the last one is left unused): each
+    /// step is the one `random_step` takes from the draw `(h >> 2) << 34 | (h & 3)` for its
+    /// half `h` (see `half_arrival`), three comparisons, two lookups and two
+    /// `f32` operations, and half a draw. The action is exactly uniform; a slip outcome's
+    /// probability is off by less than 2⁻³⁰.
     fn random_return<R: RngCore + ?Sized>(
         &self,
         state: &Cell,
@@ -892,14 +917,17 @@ impl Environment for GridWorld {
         let mut offset = self.steppable(*state)? % MAX_CELLS;
         let (mut total, mut discount, mut left) = (0.0, 1.0, steps);
         loop {
-            let arrival = self.random_arrival(offset, rng.next_u64());
-            total += discount * self.rewards_f32[usize::from(arrival >> 6)];
-            offset = usize::from(arrival % MAX_CELLS as u8);
-            left -= 1;
-            if left == 0 || self.is_terminal_offset(offset) {
-                return Ok(total);
+            let x = rng.next_u64();
+            for half in [x as u32, (x >> 32) as u32] {
+                let arrival = self.half_arrival(offset, half);
+                total += discount * self.rewards_f32[usize::from(arrival >> 6)];
+                offset = usize::from(arrival % MAX_CELLS as u8);
+                left -= 1;
+                if left == 0 || self.is_terminal_offset(offset) {
+                    return Ok(total);
+                }
+                discount *= gamma;
             }
-            discount *= gamma;
         }
     }
 }

@@ -188,7 +188,9 @@ pub trait Environment {
     /// [`Environment::random_step`] with its reward rounded to `f32`; the return is summed as
     /// `total += discount · reward`, `discount *= gamma` after every step but a terminal one.
     /// 0 from a terminal state or for no steps. An environment may walk faster on its own
-    /// representation if it makes the same draws and gets the same bits.
+    /// representation if it makes the same draws and gets the same bits, or take its steps
+    /// from fewer random bits if it says how far from exact that leaves their distribution
+    /// (a grid takes two steps from each draw: [`GridWorld`]'s `random_return`).
     ///
     /// # Errors
     ///
