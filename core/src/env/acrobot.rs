@@ -1,5 +1,6 @@
 //! Acrobot, Gymnasium's `Acrobot-v1` with its "book" dynamics, ported in the same operation
-//! order so that it agrees with Gymnasium to about 1e-13 per step.
+//! order (but for its trigonometry: see `derivatives`) so that it agrees with Gymnasium to
+//! about 1e-14 per step.
 
 use super::{Environment, Step, StepError, discounted_walk};
 use crate::rng;
@@ -98,10 +99,11 @@ impl AcrobotState {
         ]
     }
 
-    /// Height of the tip above the pivot, in link lengths: `−cos θ1 − cos(θ1 + θ2)`.
-    /// The episode terminates when it exceeds 1.
+    /// Height of the tip above the pivot, in link lengths: `−cos θ1 − cos(θ1 + θ2)`, with
+    /// `cos(θ1 + θ2)` expanded over the two angles' sines and cosines, which the next step's
+    /// dynamics reuse. The episode terminates when it exceeds 1.
     pub fn tip_height(&self) -> f64 {
-        -cos(self.theta1) - cos(self.theta2 + self.theta1)
+        Trig::of(self).tip_height()
     }
 
     /// The pendulum's mechanical energy (kinetic plus potential, potential 0 at the pivot),
@@ -177,22 +179,60 @@ impl Default for Acrobot {
 /// `(θ1, θ2, ω1, ω2, torque)`: the state augmented with the held torque, as RK4 integrates it.
 type Augmented = [f64; 5];
 
-/// Time derivative of the augmented state under the book dynamics, in Gymnasium's operation
-/// order (the order matters for bit-level agreement). `cos θ2` and `sin θ2`, which Gymnasium
-/// evaluates two and three times, come from one `sincos`: the same values (see the test
-/// `sincos_is_sin_and_cos`) for less than half the trigonometry.
-fn derivatives(s: &Augmented) -> Augmented {
-    let (theta1, theta2, dtheta1, dtheta2, torque) = (s[0], s[1], s[2], s[3], s[4]);
+/// The sines and cosines of a state's two angles, from one `sincos` each (the same values
+/// as `sin` and `cos`: see the test `sincos_is_sin_and_cos`).
+#[derive(Clone, Copy, Debug)]
+struct Trig {
+    sin1: f64,
+    cos1: f64,
+    sin2: f64,
+    cos2: f64,
+}
+
+impl Trig {
+    /// The trigonometry of `(θ1, θ2)`.
+    fn angles(theta1: f64, theta2: f64) -> Self {
+        let ((sin1, cos1), (sin2, cos2)) = (libm::sincos(theta1), libm::sincos(theta2));
+        Self {
+            sin1,
+            cos1,
+            sin2,
+            cos2,
+        }
+    }
+
+    fn of(s: &AcrobotState) -> Self {
+        Self::angles(s.theta1, s.theta2)
+    }
+
+    /// `sin(θ1 + θ2)`, by the angle sum.
+    fn sin12(&self) -> f64 {
+        self.sin1 * self.cos2 + self.cos1 * self.sin2
+    }
+
+    /// [`AcrobotState::tip_height`]: `−cos θ1 − cos(θ1 + θ2)`, the second by the angle sum.
+    fn tip_height(&self) -> f64 {
+        -self.cos1 - (self.cos1 * self.cos2 - self.sin1 * self.sin2)
+    }
+}
+
+/// Time derivative of the augmented state `s`, whose angles' trigonometry is `t`, under the
+/// book dynamics in Gymnasium's operation order. Gymnasium's `cos(θ1 − π/2)` and
+/// `cos(θ1 + θ2 − π/2)` are `sin θ1` and `sin(θ1 + θ2)` here, so that two `sincos` per stage
+/// are all its trigonometry (it calls `cos` and `sin` seven times); they differ from
+/// Gymnasium's by rounding only (the fixture test checks every step to 1e-12).
+fn derivatives(s: &Augmented, t: &Trig) -> Augmented {
+    let (dtheta1, dtheta2, torque) = (s[2], s[3], s[4]);
     let (m1, m2, l1, lc1, lc2, i1, i2, g) = (
         MASS_1, MASS_2, LENGTH_1, COM_1, COM_2, INERTIA_1, INERTIA_2, GRAVITY,
     );
-    let (sin2, cos2) = libm::sincos(theta2);
+    let (sin2, cos2) = (t.sin2, t.cos2);
     let d1 = m1 * (lc1 * lc1) + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * cos2) + i1 + i2;
     let d2 = m2 * (lc2 * lc2 + l1 * lc2 * cos2) + i2;
-    let phi2 = m2 * lc2 * g * cos(theta1 + theta2 - PI / 2.0);
+    let phi2 = m2 * lc2 * g * t.sin12();
     let phi1 = -m2 * l1 * lc2 * (dtheta2 * dtheta2) * sin2
         - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * sin2
-        + (m1 * lc1 + m2 * l1) * g * cos(theta1 - PI / 2.0)
+        + (m1 * lc1 + m2 * l1) * g * t.sin1
         + phi2;
     let ddtheta2 = (torque + d2 / d1 * phi1 - m2 * l1 * lc2 * (dtheta1 * dtheta1) * sin2 - phi2)
         / (m2 * (lc2 * lc2) + i2 - (d2 * d2) / d1);
@@ -200,18 +240,23 @@ fn derivatives(s: &Augmented) -> Augmented {
     [dtheta1, dtheta2, ddtheta1, ddtheta2, 0.0]
 }
 
+/// [`derivatives`] at `y`, with its own trigonometry.
+fn derivatives_at(y: &Augmented) -> Augmented {
+    derivatives(y, &Trig::angles(y[0], y[1]))
+}
+
 /// `y + h·k`, element-wise.
 fn offset(y: &Augmented, h: f64, k: &Augmented) -> Augmented {
     core::array::from_fn(|i| y[i] + h * k[i])
 }
 
-/// One classic Runge–Kutta step of length [`DT`].
-fn rk4(y: &Augmented) -> Augmented {
+/// One classic Runge–Kutta step of length [`DT`] from `y`, whose angles' trigonometry is `t`.
+fn rk4(y: &Augmented, t: &Trig) -> Augmented {
     let half = DT / 2.0;
-    let k1 = derivatives(y);
-    let k2 = derivatives(&offset(y, half, &k1));
-    let k3 = derivatives(&offset(y, half, &k2));
-    let k4 = derivatives(&offset(y, DT, &k3));
+    let k1 = derivatives(y, t);
+    let k2 = derivatives_at(&offset(y, half, &k1));
+    let k3 = derivatives_at(&offset(y, half, &k2));
+    let k4 = derivatives_at(&offset(y, DT, &k3));
     core::array::from_fn(|i| y[i] + DT / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
 }
 
@@ -265,18 +310,18 @@ impl Environment for Acrobot {
         if !state.is_valid() {
             return Err(StepError::InvalidState);
         }
-        if self.is_terminal(state) {
+        let trig = Trig::of(state);
+        if trig.tip_height() > 1.0 {
             return Err(StepError::TerminalState);
         }
-        Ok(advance(state, torque))
+        Ok(advance(state, torque, &trig).0)
     }
 
     fn time_limit(&self) -> u32 {
         self.time_limit
     }
 
-    /// Skips the validity and terminal checks of a reached state (two of a step's sixteen
-    /// trigonometric calls).
+    /// Skips the validity and terminal checks of a reached state.
     fn step_f32_from<R: RngCore + ?Sized>(
         &self,
         state: &AcrobotState,
@@ -288,14 +333,14 @@ impl Environment for Acrobot {
             return self.step_f32(state, action, rng);
         }
         let torque = torque(action)?;
-        Ok(advance(state, torque).to_f32())
+        Ok(advance(state, torque, &Trig::of(state)).0.to_f32())
     }
 
     /// The default walk, without asking whether each state it reaches is terminal: the step
-    /// into it has said so already, and the walk ends there. That saves two of the sixteen
-    /// trigonometric calls of a step. Only the start is checked for validity: `advance`
-    /// from a valid state reaches a valid one (angles wrapped, velocities clipped, finite
-    /// dynamics). The draws and the bits are the default's.
+    /// into it has said so already from the state's trigonometry, which the walk then carries
+    /// into the step from it (two of a step's ten `sincos`). Only the start is checked for
+    /// validity: `advance` from a valid state reaches a valid one (angles wrapped, velocities
+    /// clipped, finite dynamics). The draws and the bits are the default's.
     fn random_return<R: RngCore + ?Sized>(
         &self,
         state: &AcrobotState,
@@ -303,7 +348,11 @@ impl Environment for Acrobot {
         gamma: f32,
         rng: &mut R,
     ) -> Result<f32, StepError> {
-        if steps == 0 || self.is_terminal(state) {
+        if steps == 0 {
+            return Ok(0.0);
+        }
+        let trig = Trig::of(state);
+        if trig.tip_height() > 1.0 {
             return Ok(0.0);
         }
         if !state.is_valid() {
@@ -311,9 +360,14 @@ impl Environment for Acrobot {
             rng::below(rng, 3);
             return Err(StepError::InvalidState);
         }
-        discounted_walk(*state, steps, gamma, |s| {
+        discounted_walk((*state, trig), steps, gamma, |(s, trig)| {
             let torque = TORQUES[rng::below(&mut *rng, 3) as usize % 3];
-            Ok(advance(s, torque))
+            let (step, next) = advance(s, torque, trig);
+            Ok(Step {
+                state: (step.state, next),
+                reward: step.reward,
+                terminated: step.terminated,
+            })
         })
     }
 }
@@ -326,22 +380,25 @@ fn torque(action: usize) -> Result<f64, StepError> {
         .ok_or(StepError::InvalidAction { action, actions: 3 })
 }
 
-/// One step from a valid, non-terminal state under `torque`: RK4, then the angles wrapped
-/// and the velocities clipped; terminated when the new state is.
-fn advance(s: &AcrobotState, torque: f64) -> Step<AcrobotState> {
-    let next = rk4(&[s.theta1, s.theta2, s.omega1, s.omega2, torque]);
+/// One step from a valid, non-terminal state `s` (its angles' trigonometry `t`) under
+/// `torque`: RK4, then the angles wrapped and the velocities clipped; terminated when the new
+/// state is. Also returns the new state's trigonometry, for a step from it.
+fn advance(s: &AcrobotState, torque: f64, t: &Trig) -> (Step<AcrobotState>, Trig) {
+    let next = rk4(&[s.theta1, s.theta2, s.omega1, s.omega2, torque], t);
     let next = AcrobotState {
         theta1: wrap(next[0]),
         theta2: wrap(next[1]),
         omega1: next[2].clamp(-MAX_VELOCITY_1, MAX_VELOCITY_1),
         omega2: next[3].clamp(-MAX_VELOCITY_2, MAX_VELOCITY_2),
     };
-    let terminated = next.tip_height() > 1.0;
-    Step {
+    let trig = Trig::of(&next);
+    let terminated = trig.tip_height() > 1.0;
+    let step = Step {
         state: next,
         reward: if terminated { 0.0 } else { -1.0 },
         terminated,
-    }
+    };
+    (step, trig)
 }
 
 #[cfg(test)]
