@@ -1053,6 +1053,46 @@ impl<E: Environment + ?Sized, F: Fn(&E::State) -> f64> Evaluator<E> for Heuristi
     }
 }
 
+/// A leaf value looked up in a table by the state's [`Key`]: for example the distance-aware
+/// upper bounds of [`crate::model::goal_distance_bounds`], indexed as a grid's states are.
+///
+/// ```
+/// use tinyrl::env::GRIDWORLD;
+/// use tinyrl::mcts::{Mcts, Settings, StateValues};
+/// use tinyrl::model::{goal_distance_bounds, TabularModel};
+/// let mut bounds = [0.0f32; 23];
+/// goal_distance_bounds(&GRIDWORLD, 0.99, &mut bounds)?;
+/// let leaf = StateValues { values: &bounds[..], key: &GRIDWORLD };
+/// let mcts = Mcts::new(&GRIDWORLD, Settings::default())?.with_evaluator(leaf);
+/// # Ok::<(), Box<dyn core::error::Error>>(())
+/// ```
+#[derive(Clone, Copy, Debug)]
+pub struct StateValues<'a, K> {
+    /// One value per key.
+    pub values: &'a [f32],
+    /// The state's index into `values`.
+    pub key: K,
+}
+
+impl<E: Environment + ?Sized, K: Key<E::State>> Evaluator<E> for StateValues<'_, K> {
+    /// # Errors
+    ///
+    /// [`StepError::InvalidState`] for a state without a key or with one past the table.
+    fn evaluate<R: RngCore + ?Sized>(
+        &self,
+        _env: &E,
+        state: &E::State,
+        _remaining: u32,
+        _gamma: f32,
+        _rng: &mut R,
+    ) -> Result<f32, StepError> {
+        self.key
+            .key(state)
+            .and_then(|k| self.values.get(k).copied())
+            .ok_or(StepError::InvalidState)
+    }
+}
+
 /// Prior probabilities over actions for PUCT (for example from a learned policy).
 pub trait Prior<S> {
     /// Writes π(a | state) into `out` (one entry per action) and returns `true`, or returns

@@ -65,6 +65,9 @@ pub enum SolveError {
     Policy(usize),
     /// The model refused an index it announced.
     Model(StepError),
+    /// At γ = 1 a step that does not end the episode pays this positive reward, so returns
+    /// have no finite upper bound.
+    Unbounded(f64),
 }
 
 impl fmt::Display for SolveError {
@@ -90,6 +93,10 @@ impl fmt::Display for SolveError {
                 )
             }
             Self::Model(e) => write!(f, "the model failed: {e}"),
+            Self::Unbounded(b) => write!(
+                f,
+                "returns are unbounded: at gamma 1 a step that does not end the episode pays {b} > 0"
+            ),
         }
     }
 }
@@ -427,6 +434,146 @@ pub fn reaches_terminal<M: TabularModel + ?Sized, P: TabularPolicy + ?Sized>(
         }
     }
     Ok(reach.iter().filter(|&&r| r).count())
+}
+
+/// Writes into `out` an upper bound U(s) on every return from each state s that is tight in
+/// the fewest steps d(s) to a terminal state, and returns how many states reach one (terminal
+/// states included).
+///
+/// d(s) counts steps along outcomes of positive probability, so a slip can only shorten it.
+/// With b the largest reward of a step that does not end the episode and g the largest of one
+/// that does, an episode that ends at step k ≥ d(s) returns at most
+/// b·(1 + γ + … + γ^(k−2)) + γ^(k−1)·g = b/(1−γ) + γ^(k−1)·(g − b/(1−γ)), and one that never
+/// ends at most b/(1−γ). So for γ < 1
+///
+/// U(s) = b/(1−γ) + γ^(d(s)−1)·max(0, g − b/(1−γ)),
+///
+/// and U(s) = b/(1−γ) where no terminal state is reachable. At γ = 1 (which needs b ≤ 0)
+/// U(s) = max(g + (d(s)−1)·b, 0 if b = 0); a state that reaches no terminal state gets 0 if
+/// b = 0 and [`f32::MIN`] (no finite return) if b < 0. Terminal states get 0. Unlike one constant
+/// bound for every state, a search that values its unexpanded states by U prefers those nearer
+/// the goal. Values are computed in `f64`, rounded to `f32` and kept within its finite range.
+///
+/// # Errors
+///
+/// [`SolveError::Length`] if `out` has not one entry per state, [`SolveError::Gamma`] for γ
+/// outside (0, 1], [`SolveError::Unbounded`] for γ = 1 with b > 0, [`SolveError::Model`] if the
+/// model refuses an index.
+///
+/// ```
+/// use tinyrl::env::GRIDWORLD;
+/// use tinyrl::model::{goal_distance_bounds, value_iteration, TabularModel, Tolerance};
+/// let (gamma, n) = (0.99, GRIDWORLD.num_states());
+/// let mut bound = vec![0.0f32; n];
+/// assert_eq!(goal_distance_bounds(&GRIDWORLD, gamma, &mut bound)?, n);
+/// let mut v = vec![0.0; n];
+/// value_iteration(&GRIDWORLD, gamma, Tolerance::default(), &mut v)?;
+/// // Rewards 0 a step and 10 for the goal: U = 10·γ^(d−1), at least V*, and 8 steps from the start.
+/// let start = GRIDWORLD.start_index();
+/// assert!((f64::from(bound[start]) - 10.0 * 0.99f64.powi(7)).abs() < 1e-5);
+/// assert!((0..n).all(|s| f64::from(bound[s]) >= v[s] - 1e-5));
+/// assert!(goal_distance_bounds(&GRIDWORLD, gamma, &mut bound[1..]).is_err());
+/// # Ok::<(), tinyrl::model::SolveError>(())
+/// ```
+pub fn goal_distance_bounds<M: TabularModel + ?Sized>(
+    model: &M,
+    gamma: f64,
+    out: &mut [f32],
+) -> Result<usize, SolveError> {
+    let n = model.num_states();
+    if out.len() != n {
+        return Err(SolveError::Length {
+            expected: n,
+            actual: out.len(),
+        });
+    }
+    if !(gamma > 0.0 && gamma <= 1.0) {
+        return Err(SolveError::Gamma(gamma));
+    }
+    // A step ends the episode if it says so or enters a terminal state (worth 0 either way).
+    let ends = |t: &Transition| t.terminal || model.is_terminal_index(t.next);
+    let (mut b, mut g) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for s in (0..n).filter(|&s| !model.is_terminal_index(s)) {
+        for a in 0..model.num_actions() {
+            for t in model
+                .transitions(s, a)?
+                .iter()
+                .filter(|t| t.probability > 0.0)
+            {
+                if ends(t) {
+                    g = g.max(t.reward);
+                } else {
+                    b = b.max(t.reward);
+                }
+            }
+        }
+    }
+    if gamma == 1.0 && b > 0.0 {
+        return Err(SolveError::Unbounded(b));
+    }
+    // Distances in `out`, by relaxation: each sweep settles at least one more distance.
+    for (s, d) in out.iter_mut().enumerate() {
+        *d = if model.is_terminal_index(s) {
+            0.0
+        } else {
+            f32::INFINITY
+        };
+    }
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for s in (0..n).filter(|&s| !model.is_terminal_index(s)) {
+            let mut best = out[s];
+            for a in 0..model.num_actions() {
+                for t in model
+                    .transitions(s, a)?
+                    .iter()
+                    .filter(|t| t.probability > 0.0)
+                {
+                    let after = if ends(t) {
+                        0.0
+                    } else {
+                        // A next state out of range has no known way to end.
+                        out.get(t.next).copied().unwrap_or(f32::INFINITY)
+                    };
+                    best = best.min(after + 1.0);
+                }
+            }
+            if best < out[s] {
+                out[s] = best;
+                changed = true;
+            }
+        }
+    }
+    // Every non-terminal step pays at most b: the bound of an episode that never ends.
+    let forever = if gamma < 1.0 {
+        b / (1.0 - gamma)
+    } else if b == 0.0 {
+        0.0
+    } else {
+        f64::NEG_INFINITY
+    };
+    let mut reaching = 0;
+    for u in out.iter_mut() {
+        let d = f64::from(*u);
+        if d.is_finite() {
+            reaching += 1;
+        }
+        if d == 0.0 {
+            continue;
+        }
+        let ends = if !d.is_finite() {
+            f64::NEG_INFINITY
+        } else if d == 1.0 {
+            g
+        } else if gamma < 1.0 {
+            forever + libm::pow(gamma, d - 1.0) * (g - forever)
+        } else {
+            g + (d - 1.0) * b
+        };
+        *u = (ends.max(forever) as f32).clamp(f32::MIN, f32::MAX);
+    }
+    Ok(reaching)
 }
 
 /// A set of actions (at most 8), as a bit mask; used for optimal actions with ties.

@@ -852,6 +852,7 @@ fn bad_mcts_options_are_one_line_errors_with_exit_code_2() {
         &["mcts", "--env", "gridworld", "--leaf", "magic"],
         &["mcts", "--env", "gridworld", "--leaf", "energy"],
         &["mcts", "--env", "gridworld", "--leaf", "pump"],
+        &["mcts", "--env", "acrobot", "--leaf", "bound"],
         &["policy", "--env", "acrobot"],
         &[
             "sweep",

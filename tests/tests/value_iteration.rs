@@ -3,11 +3,12 @@
 //! its source (one published, the others from this solver or a closed form).
 
 use tinyrl::env::{
-    CAT_MONSTERS, CLIFF_WALKING, CLIFF_WALKING_TERMINAL, EnvId, GRIDWORLD, GridWorld,
+    CAT_MONSTERS, CLIFF_WALKING, CLIFF_WALKING_TERMINAL, CliffRule, EnvId, GRIDWORLD, GridWorld,
+    Layout, Rewards, Slip, StartRule,
 };
 use tinyrl::model::{
     Convergence, DeterministicPolicy, SolveError, TabularModel, TabularPolicy, Tolerance,
-    UniformPolicy, evaluate_policy, reaches_terminal, value_iteration,
+    UniformPolicy, evaluate_policy, goal_distance_bounds, reaches_terminal, value_iteration,
 };
 
 /// Solves `a · x = b` for a square, non-singular `a` (row-major, `n × n`) by Gaussian
@@ -331,4 +332,189 @@ fn reaches_terminal_refuses_a_wrong_length() {
             actual: 3
         })
     );
+}
+
+/// U from [`goal_distance_bounds`] and V* from value iteration for `world` at `gamma`.
+fn bound_and_v_star(world: &GridWorld, gamma: f64) -> (Vec<f32>, Vec<f64>) {
+    let mut u = vec![f32::NAN; world.num_states()];
+    goal_distance_bounds(world, gamma, &mut u).unwrap();
+    let mut v = vec![0.0; world.num_states()];
+    assert!(
+        value_iteration(world, gamma, Tolerance::default(), &mut v)
+            .unwrap()
+            .converged
+    );
+    (u, v)
+}
+
+/// Asserts U(s) ≥ V*(s) in every state, up to the rounding of U to `f32`.
+fn assert_bounds_v_star(world: &GridWorld, gamma: f64) {
+    let (u, v) = bound_and_v_star(world, gamma);
+    for (s, (&u, &v)) in u.iter().zip(&v).enumerate() {
+        let slack = 1e-6 * (1.0 + v.abs());
+        assert!(
+            f64::from(u) >= v - slack,
+            "γ {gamma}, state {s}: U {u} < V* {v}"
+        );
+    }
+}
+
+/// The distance-aware bound is an upper bound on V* on every built-in grid.
+#[test]
+fn goal_distance_bounds_are_at_least_v_star_on_every_grid() {
+    for (id, world) in grids() {
+        for gamma in [id.default_gamma(), 0.9, 0.5] {
+            assert_bounds_v_star(world, gamma);
+        }
+        let mut u = vec![0.0; world.num_states()];
+        assert_eq!(
+            goal_distance_bounds(world, 0.9, &mut u),
+            Ok(world.num_states()),
+            "{id}"
+        );
+    }
+}
+
+/// A one-row deterministic corridor `S...G`, whose only choice is how fast to walk.
+fn corridor(map: &'static str, step: f64, goal: f64) -> GridWorld {
+    GridWorld::new(Layout {
+        map,
+        slip: Slip::DETERMINISTIC,
+        rewards: Rewards {
+            step,
+            goal,
+            hazard: 0.0,
+            cliff: 0.0,
+        },
+        cliff: CliffRule::BackToStart,
+        start: StartRule::Fixed,
+        time_limit: 100,
+    })
+    .unwrap()
+}
+
+/// Where walking straight to the goal is optimal, the bound is V* itself: with rewards
+/// 0 and 10 (V* = 10·γ^(d−1)) and with −1 a step (V* = −(1 − γ^(d−1))/(1 − γ), or −(d − 1) at γ = 1).
+#[test]
+fn goal_distance_bounds_equal_v_star_on_a_deterministic_corridor() {
+    for (step, goal, gammas) in [
+        (0.0, 10.0, &[0.99, 0.5, 1.0][..]),
+        (-1.0, 0.0, &[0.9, 1.0][..]),
+    ] {
+        let world = corridor("S.....G", step, goal);
+        for &gamma in gammas {
+            let (u, v) = bound_and_v_star(&world, gamma);
+            for (s, (&u, &v)) in u.iter().zip(&v).enumerate() {
+                assert!(
+                    (f64::from(u) - v).abs() <= 1e-5 * (1.0 + v.abs()),
+                    "γ {gamma}, {s}: {u} vs {v}"
+                );
+            }
+        }
+    }
+}
+
+/// States walled off from every terminal get the bound of an endless episode, b/(1 − γ).
+#[test]
+fn goal_distance_bounds_without_a_reachable_terminal_are_the_endless_bound() {
+    let world = corridor("S.#G", -1.0, 5.0);
+    let mut u = vec![0.0; world.num_states()];
+    // Two open cells reach nothing; the goal is terminal (and unreachable).
+    assert_eq!(goal_distance_bounds(&world, 0.9, &mut u), Ok(1));
+    for s in (0..world.num_states()).filter(|&s| !world.is_terminal_index(s)) {
+        assert!((f64::from(u[s]) - -10.0).abs() < 1e-5, "{s}: {}", u[s]);
+    }
+}
+
+#[test]
+fn goal_distance_bounds_refuse_bad_inputs() {
+    let mut u = vec![0.0; 3];
+    assert_eq!(
+        goal_distance_bounds(&GRIDWORLD, 0.9, &mut u),
+        Err(SolveError::Length {
+            expected: GRIDWORLD.num_states(),
+            actual: 3
+        })
+    );
+    let mut u = vec![0.0; GRIDWORLD.num_states()];
+    for gamma in [0.0, -0.5, 1.5, f64::NAN] {
+        assert!(matches!(
+            goal_distance_bounds(&GRIDWORLD, gamma, &mut u),
+            Err(SolveError::Gamma(_))
+        ));
+    }
+    // At γ = 1 a positive reward forever has no bound.
+    let world = corridor("S..G", 1.0, 0.0);
+    let mut u = vec![0.0; world.num_states()];
+    assert_eq!(
+        goal_distance_bounds(&world, 1.0, &mut u),
+        Err(SolveError::Unbounded(1.0))
+    );
+    assert!(goal_distance_bounds(&world, 0.9, &mut u).is_ok());
+}
+
+/// A random layout of up to 5 × 6 cells: one start, the other cells drawn from every glyph.
+fn random_layout() -> impl proptest::strategy::Strategy<Value = Layout> {
+    use proptest::prelude::*;
+    let reward = || -10.0..10.0f64;
+    (
+        1usize..=5,
+        1usize..=6,
+        proptest::collection::vec(0usize..7, 30),
+        any::<prop::sample::Index>(),
+        prop_oneof![
+            Just(Slip::DETERMINISTIC),
+            Just(GRIDWORLD.layout().slip),
+            (0.0..1.0f64).prop_map(|p| Slip {
+                intended: 1.0 - p,
+                veer_right: p / 2.0,
+                veer_left: p / 4.0,
+                stay: p / 4.0
+            }),
+        ],
+        (reward(), reward(), reward(), reward()),
+        any::<bool>(),
+    )
+        .prop_map(
+            |(rows, cols, glyphs, start, slip, (step, goal, hazard, cliff), ends)| {
+                let mut cells: Vec<u8> = glyphs[..rows * cols]
+                    .iter()
+                    .map(|&g| b".#GWMC."[g])
+                    .collect();
+                cells[start.index(rows * cols)] = b'S';
+                let map: Vec<String> = cells
+                    .chunks(cols)
+                    .map(|r| String::from_utf8(r.to_vec()).unwrap())
+                    .collect();
+                Layout {
+                    map: Box::leak(map.join("\n").into_boxed_str()),
+                    slip,
+                    rewards: Rewards {
+                        step,
+                        goal,
+                        hazard,
+                        cliff,
+                    },
+                    cliff: if ends {
+                        CliffRule::EndsEpisode
+                    } else {
+                        CliffRule::BackToStart
+                    },
+                    start: StartRule::Fixed,
+                    time_limit: 100,
+                }
+            },
+        )
+}
+
+proptest::proptest! {
+    /// On random layouts, slips and rewards, U(s) ≥ V*(s) in every state.
+    #[test]
+    fn goal_distance_bounds_are_at_least_v_star_on_random_layouts(
+        layout in random_layout(),
+        gamma in 0.3..0.99f64,
+    ) {
+        let world = GridWorld::new(layout).unwrap();
+        assert_bounds_v_star(&world, gamma);
+    }
 }

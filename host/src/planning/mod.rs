@@ -61,6 +61,9 @@ pub(crate) enum Leaf {
     Pump,
     /// An upper bound on the return (optimism drives the search to unexplored states).
     Optimistic,
+    /// Grids only: an upper bound on the return that grows as the fewest steps to a terminal
+    /// state shrink ([`tinyrl::model::goal_distance_bounds`]).
+    Bound,
     /// Zero.
     Zero,
 }
@@ -267,8 +270,11 @@ impl SearchArgs {
         plan.model = self.model.unwrap_or(plan.model);
         if matches!(plan.leaf, Leaf::Energy | Leaf::Pump) && grid {
             crate::args::usage!(
-                "--leaf energy and pump are for acrobot only: use rollout, optimistic or zero"
+                "--leaf energy and pump are for acrobot only: use rollout, optimistic, bound or zero"
             )
+        }
+        if plan.leaf == Leaf::Bound && !grid {
+            crate::args::usage!("--leaf bound is for the grid worlds only")
         }
         if !grid && plan.transpositions {
             crate::args::usage!("--transpositions is for the grid worlds only")

@@ -6,9 +6,11 @@ use serde::Serialize;
 use tinyrl::env::{Acrobot, AcrobotState, Cell, Environment, Episode, GridWorld, StepError};
 use tinyrl::mcts::{
     Entry, Evaluator, Key, Mcts, Node, OutcomeFn, OutcomeModel, RandomRollout, SearchResult,
-    Transpositions, Tree,
+    StateValues, Transpositions, Tree,
 };
-use tinyrl::model::{DeterministicPolicy, TabularModel, evaluate_policy};
+use tinyrl::model::{
+    DeterministicPolicy, SolveError, TabularModel, evaluate_policy, goal_distance_bounds,
+};
 use tinyrl::rng::Xoshiro256PlusPlus;
 
 use super::{Leaf, POLICY_TOLERANCE, Plan};
@@ -36,6 +38,13 @@ pub(crate) trait PlanEnv:
         gamma: f64,
         rng: &mut R,
     ) -> Result<f64, StepError>;
+    /// The bound leaf's values by [`PlanEnv::key`], or `None` where it takes the optimistic
+    /// leaf: an environment without a tabular model, or returns without a distance bound.
+    ///
+    /// # Errors
+    ///
+    /// The model's error.
+    fn distance_bounds(&self, gamma: f64) -> Result<Option<Vec<f32>>, SolveError>;
 }
 
 impl PlanEnv for GridWorld {
@@ -54,8 +63,9 @@ impl PlanEnv for GridWorld {
         _rng: &mut R,
     ) -> Result<f64, StepError> {
         Ok(match leaf {
-            // No return exceeds the goal once plus the best non-goal reward forever.
-            Leaf::Optimistic => {
+            // No return exceeds the goal once plus the best non-goal reward forever (also the
+            // bound leaf's value where returns have no distance bound).
+            Leaf::Optimistic | Leaf::Bound => {
                 let r = self.layout().rewards;
                 let best = r.step.max(r.hazard).max(r.cliff).max(0.0);
                 r.goal.max(0.0)
@@ -67,6 +77,14 @@ impl PlanEnv for GridWorld {
             }
             _ => 0.0,
         })
+    }
+    fn distance_bounds(&self, gamma: f64) -> Result<Option<Vec<f32>>, SolveError> {
+        let mut bounds = vec![0.0; self.num_states()];
+        match goal_distance_bounds(self, gamma, &mut bounds) {
+            Ok(_) => Ok(Some(bounds)),
+            Err(SolveError::Unbounded(_)) => Ok(None),
+            Err(e) => Err(e),
+        }
     }
 }
 
@@ -149,12 +167,18 @@ impl PlanEnv for Acrobot {
             _ => Ok(0.0),
         }
     }
+    fn distance_bounds(&self, _gamma: f64) -> Result<Option<Vec<f32>>, SolveError> {
+        Ok(None)
+    }
 }
 
-/// The plan's leaf evaluator over a [`PlanEnv`].
-struct HostLeaf(Leaf);
+/// The plan's leaf evaluator over a [`PlanEnv`], with the bound leaf's table if it has one.
+struct HostLeaf<'b> {
+    leaf: Leaf,
+    bounds: Option<&'b [f32]>,
+}
 
-impl<E: PlanEnv> Evaluator<E> for HostLeaf {
+impl<E: PlanEnv> Evaluator<E> for HostLeaf<'_> {
     fn evaluate<R: rand_core::RngCore + ?Sized>(
         &self,
         env: &E,
@@ -163,9 +187,14 @@ impl<E: PlanEnv> Evaluator<E> for HostLeaf {
         gamma: f32,
         rng: &mut R,
     ) -> Result<f32, tinyrl::env::StepError> {
-        match self.0 {
-            Leaf::Rollout => RandomRollout.evaluate(env, state, remaining, gamma, rng),
-            leaf => Ok(env.leaf_value(leaf, state, remaining, f64::from(gamma), rng)? as f32),
+        match (self.leaf, self.bounds) {
+            (Leaf::Rollout, _) => RandomRollout.evaluate(env, state, remaining, gamma, rng),
+            (Leaf::Bound, Some(values)) => StateValues {
+                values,
+                key: HostKey(env),
+            }
+            .evaluate(env, state, remaining, gamma, rng),
+            (leaf, _) => Ok(env.leaf_value(leaf, state, remaining, f64::from(gamma), rng)? as f32),
         }
     }
 }
@@ -263,8 +292,15 @@ fn with_tree<'e, E: PlanEnv, T>(
         &dyn Fn(&mut HostTree<'_, 'e, E>, &mut Xoshiro256PlusPlus) -> anyhow::Result<SearchResult>,
     ) -> anyhow::Result<T>,
 ) -> anyhow::Result<T> {
+    let bounds = match plan.leaf {
+        Leaf::Bound => env.distance_bounds(plan.gamma)?,
+        _ => None,
+    };
     let mcts = Mcts::new(env, plan.settings())?
-        .with_evaluator(HostLeaf(plan.leaf))
+        .with_evaluator(HostLeaf {
+            leaf: plan.leaf,
+            bounds: bounds.as_deref(),
+        })
         .with_model(HostModel {
             env,
             on: plan.model,
