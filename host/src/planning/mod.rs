@@ -61,8 +61,8 @@ pub(crate) enum Leaf {
     Pump,
     /// An upper bound on the return (optimism drives the search to unexplored states).
     Optimistic,
-    /// Grids only: an upper bound on the return that grows as the fewest steps to a terminal
-    /// state shrink ([`tinyrl::model::goal_distance_bounds`]).
+    /// Grids only: an upper bound on the return that is higher the fewer steps a terminal
+    /// state is away (tinyrl::model::goal_distance_bounds).
     Bound,
     /// Zero.
     Zero,
