@@ -61,6 +61,9 @@ pub(crate) enum Leaf {
     Pump,
     /// An upper bound on the return (optimism drives the search to unexplored states).
     Optimistic,
+    /// Grids only: an upper bound on the return that is higher the fewer steps a terminal
+    /// state is away (tinyrl::model::goal_distance_bounds).
+    Bound,
     /// Zero.
     Zero,
 }
@@ -243,7 +246,7 @@ impl SearchArgs {
         if self.preset == Preset::Best {
             if grid {
                 plan.backup = BackupArg::Bellman;
-                plan.leaf = Leaf::Optimistic;
+                plan.leaf = Leaf::Bound;
                 plan.transpositions = true;
                 plan.model = true;
                 plan.c = 1.0;
@@ -267,8 +270,11 @@ impl SearchArgs {
         plan.model = self.model.unwrap_or(plan.model);
         if matches!(plan.leaf, Leaf::Energy | Leaf::Pump) && grid {
             crate::args::usage!(
-                "--leaf energy and pump are for acrobot only: use rollout, optimistic or zero"
+                "--leaf energy and pump are for acrobot only: use rollout, optimistic, bound or zero"
             )
+        }
+        if plan.leaf == Leaf::Bound && !grid {
+            crate::args::usage!("--leaf bound is for the grid worlds only")
         }
         if !grid && plan.transpositions {
             crate::args::usage!("--transpositions is for the grid worlds only")
