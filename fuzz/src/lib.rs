@@ -310,9 +310,35 @@ fn drive_episode<E: Fuzzable>(env: &E, u: &mut Unstructured) -> Result<()> {
 pub fn fuzz_search(data: &[u8]) {
     let u = &mut Unstructured::new(data);
     let _ = u.choose(&EnvId::ALL).and_then(|id| match id.grid() {
-        Some(grid) => drive_search(grid, u),
+        Some(grid) => {
+            check_bounds(grid, u)?;
+            drive_search(grid, u)
+        }
         None => drive_search(&Acrobot::default(), u),
     });
+}
+
+/// The best preset's leaf table, `goal_distance_bounds`, at a fuzzed γ into a slice of fuzzed
+/// length: refused exactly when the length is not the number of states or γ is outside
+/// (0, 1] (the bundled grids pay no positive reward for a step that goes on, so γ = 1 is
+/// bounded), and otherwise no value is NaN.
+fn check_bounds(grid: &GridWorld, u: &mut Unstructured) -> Result<()> {
+    use tinyrl::model::{TabularModel, goal_distance_bounds};
+    let gamma = edgy_parameter(u, 1.0)?;
+    let mut out = [0.0f32; 64];
+    let len = u.int_in_range(0..=out.len())?;
+    let valid = len == grid.num_states() && gamma > 0.0 && gamma <= 1.0;
+    let result = goal_distance_bounds(grid, gamma, &mut out[..len]);
+    assert_eq!(
+        result.is_ok(),
+        valid,
+        "gamma {gamma}, {len} entries: {result:?}"
+    );
+    assert!(
+        out[..len].iter().all(|v| !v.is_nan()),
+        "NaN bound at gamma {gamma}"
+    );
+    Ok(())
 }
 
 /// A hyperparameter: usually a sensible value, sometimes an edge or any bit pattern.
