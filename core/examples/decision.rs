@@ -1,7 +1,7 @@
 //! One MCTS decision, repeated: a fixed workload for a profiler, e.g.
 //! `valgrind --tool=callgrind target/release/examples/decision study 20`.
 //! Workloads: `study` (687-Gridworld, budget 10 000, depth 200), `best` (Bellman backups over
-//! the model, one node per state, distance-aware optimistic leaves) and `acrobot` (budget 500, depth 100),
+//! the model, one node per state, optimistic leaves) and `acrobot` (budget 500, depth 100),
 //! the same decisions `cargo bench --bench mcts` times.
 
 #[path = "../benches/decisions/mod.rs"]

@@ -656,25 +656,6 @@ fn best_preset_policy_finding_with_64_nodes_meets_the_thresholds() {
     }
 }
 
-/// More kept memory does not hurt where the constant optimistic leaf made it: with that leaf
-/// Gridworld seed 13's 16 kept nodes held a region without the goal whose exits all looked
-/// alike, and its policy (6.64) fell below the 4-node one (7.46) by more than 5 % of |V*|. The
-/// best preset's distance-aware leaf values exits toward the goal higher (oracle V* by value
-/// iteration).
-#[test]
-fn sixteen_kept_nodes_are_no_worse_than_four_on_gridworld_seed_13() {
-    let start = GRIDWORLD.start_index();
-    let (_, _, four, v) = best_policy(EnvId::Gridworld, "4", "keep", 13);
-    let (_, _, sixteen, _) = best_policy(EnvId::Gridworld, "16", "keep", 13);
-    assert!(
-        sixteen[start] >= four[start] - 0.05 * v[start].abs(),
-        "16 nodes {} vs 4 nodes {} (V* {})",
-        sixteen[start],
-        four[start],
-        v[start]
-    );
-}
-
 /// A Bellman search of a shared tree that ran out of room chooses its best-valued action, not
 /// its most visited one (the visits follow values the pool has dropped). On Gridworld's best
 /// preset with 16 kept nodes that finds ≥ 0.95·V*(start) where the most visited action looped

@@ -5,9 +5,9 @@
 
 use tinyrl::env::{Acrobot, Cell, Environment, GRIDWORLD};
 use tinyrl::mcts::{
-    Backup, Entry, Mcts, Node, SearchResult, Settings, StateValues, Transpositions, Tree,
+    Backup, Entry, Heuristic, Mcts, Node, SearchResult, Settings, Transpositions, Tree,
 };
-use tinyrl::model::{TabularModel, goal_distance_bounds};
+use tinyrl::model::TabularModel;
 
 /// One decision's workload.
 #[derive(Clone, Copy, Debug)]
@@ -15,7 +15,7 @@ pub enum Workload {
     /// The study's 687-Gridworld search: budget 10 000, depth 200, c = 2, γ = 0.99.
     Study,
     /// The best preset on the gridworld: Bellman backups over the model, one node per state,
-    /// distance-aware optimistic leaves (`goal_distance_bounds`), c = 1.
+    /// optimistic leaves, c = 1.
     Best,
     /// The study's Acrobot search: budget 500, depth 100, random rollouts, γ = 1.
     Acrobot,
@@ -72,15 +72,9 @@ pub fn with_decider<T>(
                 backup: Backup::Bellman,
                 ..study
             };
-            let mut bounds = vec![0.0; GRIDWORLD.num_states()];
-            goal_distance_bounds(&GRIDWORLD, best.gamma, &mut bounds).unwrap();
-            let leaf = StateValues {
-                values: &bounds,
-                key: &GRIDWORLD,
-            };
             let mcts = Mcts::new(&GRIDWORLD, best)
                 .unwrap()
-                .with_evaluator(leaf)
+                .with_evaluator(Heuristic(|_: &Cell| 10.0))
                 .with_model(GRIDWORLD);
             let key = |s: &Cell| GRIDWORLD.index_of(*s);
             let mut table = vec![Entry::VACANT; GRIDWORLD.num_states()];

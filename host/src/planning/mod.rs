@@ -246,7 +246,7 @@ impl SearchArgs {
         if self.preset == Preset::Best {
             if grid {
                 plan.backup = BackupArg::Bellman;
-                plan.leaf = Leaf::Bound;
+                plan.leaf = Leaf::Optimistic;
                 plan.transpositions = true;
                 plan.model = true;
                 plan.c = 1.0;
