@@ -632,26 +632,19 @@ fn the_state_scale_is_a_default_and_an_option() {
         ("cat-monsters-cs687", None, None),
         ("gridworld", Some("2/2.5"), Some((2, 2.5))),
     ] {
-        let mut args = one_short_run("reinforce", env);
-        if let Some(scale) = flag {
-            args.extend(["--state-scale", scale]);
-        }
-        let (code, text, err) = tinyrl(&args);
-        assert_eq!(code, 0, "{args:?}: {err}");
-        assert_eq!(
-            text.contains("per state from episode"),
-            expected.is_some(),
-            "{args:?}: {text}"
+        let settings = settings_of_short_run(
+            ("reinforce", env),
+            flag.map(|f| ("--state-scale", f)),
+            ("per state from episode", expected.is_some()),
         );
-        args.push("--json");
-        let scale = &json(&args)["settings"]["state_scale"];
+        let scale = &settings["state_scale"];
         let found = (!scale.is_null()).then(|| {
             (
                 scale["from"].as_u64().unwrap(),
                 scale["clip"].as_f64().unwrap(),
             )
         });
-        assert_eq!(found, expected, "{args:?}");
+        assert_eq!(found, expected, "{env} {flag:?}");
     }
     // From episode 0 the per-state scale changes a 5-episode run; from episode 5 it does not.
     let runs = |scale: &str| {
@@ -673,27 +666,35 @@ fn the_actor_weight_is_a_default_and_an_option() {
         ("gridworld", None, None),
         ("gridworld", Some("even"), Some("even")),
     ] {
-        let mut args = one_short_run("actor-critic", env);
-        if let Some(weight) = flag {
-            args.extend(["--actor-weight", weight]);
-        }
-        let (code, text, err) = tinyrl(&args);
-        assert_eq!(code, 0, "{args:?}: {err}");
-        assert_eq!(
-            text.contains("actor steps weighted evenly"),
-            expected.is_some(),
-            "{args:?}: {text}"
+        let settings = settings_of_short_run(
+            ("actor-critic", env),
+            flag.map(|f| ("--actor-weight", f)),
+            ("actor steps weighted evenly", expected.is_some()),
         );
-        args.push("--json");
-        let report = json(&args);
         assert_eq!(
-            report["settings"]
-                .get("actor_weight")
-                .and_then(Value::as_str),
+            settings.get("actor_weight").and_then(Value::as_str),
             expected,
-            "{args:?}"
+            "{env} {flag:?}"
         );
     }
+}
+
+/// The JSON `settings` of `one_short_run(algo, env)` with `option` (a flag and its value) if
+/// given, after checking that its text report mentions `phrase` exactly when `shown`.
+fn settings_of_short_run(
+    (algo, env): (&str, &str),
+    option: Option<(&str, &str)>,
+    (phrase, shown): (&str, bool),
+) -> Value {
+    let mut args = one_short_run(algo, env);
+    if let Some((flag, value)) = option {
+        args.extend([flag, value]);
+    }
+    let (code, text, err) = tinyrl(&args);
+    assert_eq!(code, 0, "{args:?}: {err}");
+    assert_eq!(text.contains(phrase), shown, "{args:?}: {text}");
+    args.push("--json");
+    json(&args)["settings"].clone()
 }
 
 /// The arguments of one 5-episode training run, for checks of settings rather than results.
