@@ -191,19 +191,33 @@ fn check<M: TabularModel + ?Sized>(
     tolerance: Tolerance,
     values: &[f64],
 ) -> Result<(), SolveError> {
-    if !(gamma > 0.0 && gamma <= 1.0) {
-        return Err(SolveError::Gamma(gamma));
-    }
+    check_gamma(gamma)?;
     if !(tolerance.tol > 0.0 && tolerance.tol.is_finite()) {
         return Err(SolveError::Tolerance(tolerance.tol));
     }
-    if values.len() != model.num_states() {
-        return Err(SolveError::Length {
-            expected: model.num_states(),
-            actual: values.len(),
-        });
+    per_state(model, values.len()).map(|_| ())
+}
+
+/// γ must be in (0, 1].
+fn check_gamma(gamma: f64) -> Result<(), SolveError> {
+    if gamma > 0.0 && gamma <= 1.0 {
+        Ok(())
+    } else {
+        Err(SolveError::Gamma(gamma))
     }
-    Ok(())
+}
+
+/// The model's number of states, if a slice of `len` entries has one per state.
+fn per_state<M: TabularModel + ?Sized>(model: &M, len: usize) -> Result<usize, SolveError> {
+    let n = model.num_states();
+    if len == n {
+        Ok(n)
+    } else {
+        Err(SolveError::Length {
+            expected: n,
+            actual: len,
+        })
+    }
 }
 
 /// Q(s, a) = Σ p · (r + γ·V(s′)), with V(s′) taken as 0 after a terminal transition.
@@ -396,13 +410,7 @@ pub fn reaches_terminal<M: TabularModel + ?Sized, P: TabularPolicy + ?Sized>(
     policy: &P,
     reach: &mut [bool],
 ) -> Result<usize, SolveError> {
-    let n = model.num_states();
-    if reach.len() != n {
-        return Err(SolveError::Length {
-            expected: n,
-            actual: reach.len(),
-        });
-    }
+    let n = per_state(model, reach.len())?;
     for (s, r) in reach.iter_mut().enumerate() {
         *r = model.is_terminal_index(s);
     }
@@ -480,16 +488,8 @@ pub fn goal_distance_bounds<M: TabularModel + ?Sized>(
     gamma: f64,
     out: &mut [f32],
 ) -> Result<usize, SolveError> {
-    let n = model.num_states();
-    if out.len() != n {
-        return Err(SolveError::Length {
-            expected: n,
-            actual: out.len(),
-        });
-    }
-    if !(gamma > 0.0 && gamma <= 1.0) {
-        return Err(SolveError::Gamma(gamma));
-    }
+    let n = per_state(model, out.len())?;
+    check_gamma(gamma)?;
     // A step ends the episode if it says so or enters a terminal state (worth 0 either way).
     let ends = |t: &Transition| t.terminal || model.is_terminal_index(t.next);
     let (mut b, mut g) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
