@@ -236,18 +236,23 @@ impl<E: PlanEnv> OutcomeModel<E::State> for HostModel<'_, E> {
     }
 }
 
-/// Storage for one search: the node pool and the transposition table.
+/// Storage for the searches of one worker (one state's policy search, or an episode's
+/// decisions): the node pool, the transposition table and the bound leaf's values, computed
+/// once for all of them.
 pub(crate) struct Workspace<S> {
     pool: Vec<Node<S>>,
     table: Vec<Entry>,
+    bounds: Option<Vec<f32>>,
 }
 
 impl<S: Copy + PartialEq> Workspace<S> {
-    /// A pool of `plan.pool` nodes and the table its transpositions need.
+    /// A pool of `plan.pool` nodes, the table its transpositions need and, for the bound
+    /// leaf, its values.
     ///
     /// # Errors
     ///
-    /// A usage error naming `--pool` when the machine cannot give the pool's memory.
+    /// A usage error naming `--pool` when the machine cannot give the pool's memory; the
+    /// model's error from the bounds.
     pub(crate) fn new<E: PlanEnv<State = S>>(
         env: &E,
         plan: &Plan,
@@ -265,6 +270,10 @@ impl<S: Copy + PartialEq> Workspace<S> {
         Ok(Self {
             pool,
             table: vec![Entry::VACANT; if plan.transpositions { env.keys() } else { 0 }],
+            bounds: match plan.leaf {
+                Leaf::Bound => env.distance_bounds(plan.gamma)?,
+                _ => None,
+            },
         })
     }
 }
@@ -292,14 +301,10 @@ fn with_tree<'e, E: PlanEnv, T>(
         &dyn Fn(&mut HostTree<'_, 'e, E>, &mut Xoshiro256PlusPlus) -> anyhow::Result<SearchResult>,
     ) -> anyhow::Result<T>,
 ) -> anyhow::Result<T> {
-    let bounds = match plan.leaf {
-        Leaf::Bound => env.distance_bounds(plan.gamma)?,
-        _ => None,
-    };
     let mcts = Mcts::new(env, plan.settings())?
         .with_evaluator(HostLeaf {
             leaf: plan.leaf,
-            bounds: bounds.as_deref(),
+            bounds: work.bounds.as_deref(),
         })
         .with_model(HostModel {
             env,
