@@ -28,6 +28,14 @@
 //! independent of it; |δ/σ_s| is clipped, since a state's σ_s can be small when a rare δ
 //! comes.
 //!
+//! An episode cut by the time limit is a sign that the policy no longer finds the goal. On
+//! Cat vs Monsters a run can learn, while its first episodes meet the monsters often, to turn
+//! away from the corridor beside a monster that is the only way to the food; its episodes
+//! then grow towards the limit, and as the actor's steps are weighted by γ^t, the cells
+//! reached only late in such an episode hardly learn any more, so the wrong preference stays.
+//! With [`ReinforceConfig::restore_entropy`] the episode after a cut one uses the undecayed
+//! entropy bonus β, which keeps the policy trying moves while it fails to finish.
+//!
 //! On truncation the return is completed
 //! with γ^{T−t}·v(S_T) (the clock ran out; the state still has a future); on termination it
 //! is not. A buffer of `N` steps that fills up cuts the episode there, treated as a
@@ -36,7 +44,7 @@
 use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::Features;
 use crate::policy::{
-    EpisodeStats, HALVE_EVERY_250, LearnError, Learner, LearnerConfig, Linear, LinearValue,
+    EpisodeStats, HALVE_EVERY_250, LearnError, Learner, LearnerConfig, Linear, LinearValue, Rates,
     Schedule, SoftmaxPolicy, finite_scale, linear_pair, policy_loss, saturate,
 };
 use rand_core::RngCore;
@@ -52,6 +60,10 @@ pub struct ReinforceConfig {
     /// Late per-state scale of δ (module docs); `None` keeps the one running σ throughout.
     /// Only with a normalise rate above 0.
     pub state_scale: Option<StateScale>,
+    /// Whether an episode that follows one cut short (by the time limit or a full buffer)
+    /// uses the undecayed β, `common.entropy`, instead of the entropy schedule's (module
+    /// docs). Episodes that follow one that ended train as without it.
+    pub restore_entropy: bool,
 }
 
 /// REINFORCE's per-state scale of δ: from episode `from` on, the policy step divides δ by the
@@ -110,6 +122,20 @@ impl ReinforceConfig {
     /// 800; per state from 1500 133, 1, 1 and 51, 0, 0 (from 1000: 157, 1, 2; from 1250: 160,
     /// 1, 2; from 2000: 153, 1, 2); on 23000–23079, looked at once, 39 and 25 of 400 below,
     /// the same one run trapped (by episode 1500, so either way).
+    ///
+    /// On Cat vs Monsters the episode after one cut by the time limit also trains with the
+    /// undecayed β ([`ReinforceConfig::restore_entropy`]). A run trapped for good (greedy start
+    /// value −0.667; base 8022 run 2, 26315 run 1) had turned away from the monster at (1,2)
+    /// and (1,3) by episode 500–1000, as the early random walk meets it often; its episodes
+    /// then grew to the 1000-step limit (mean length 925 by episode 2000), and (1,3), reached
+    /// only late in them, where γ^t is tiny, kept preferring left although right was its best
+    /// move under the run's own policy. Runs below 0.95·V*, runs ≤ 0 and base seeds with a
+    /// median below 0.95·V* of 4800 (base seeds 100–499, 7000–7079, 8000–8079, 26000–26399,
+    /// 5 runs each): 338, 2, 4 without and 344, 0, 6 with it; with β 0.5 (more traps), runs
+    /// ≤ 0 of 300 (100–159) 5 without, 1 with; on 24000–24079, looked at once, 24 and 25 of
+    /// 400 below, none ≤ 0 either way. A floor of 0.05 under γ^t instead freed every
+    /// run by episode 1500 but raised the runs below 0.95·V* from 184 to 213 of 2800.
+    ///
     /// On Cliff Walking the
     /// baseline learns twice as fast as on the gridworld (α_w 0.1): with 0.05 a run's greedy
     /// policy was left looping somewhere in 8 of 1000 runs (base seeds 0–9, 100–139, 200–239,
@@ -164,6 +190,7 @@ impl ReinforceConfig {
                 EnvId::CatMonsters => Some(CAT_STATE_SCALE),
                 _ => None,
             },
+            restore_entropy: matches!(id, EnvId::CatMonsters),
         }
     }
 
@@ -206,6 +233,7 @@ struct Stored<S> {
 ///     common: LearnerConfig::plain(0.95, 0.1, 0.1),
 ///     normalise: 0.0,
 ///     state_scale: None,
+///     restore_entropy: false,
 /// };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = Reinforce::<_, _, 1000>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
@@ -222,6 +250,8 @@ pub struct Reinforce<'w, S, F, const N: usize> {
     value: LinearValue<&'w mut [f32]>,
     buffer: heapless::Vec<Stored<S>, N>,
     episodes: u32,
+    /// Whether the last episode was cut short (for [`ReinforceConfig::restore_entropy`]).
+    cut: bool,
     scale: DeltaScale,
 }
 
@@ -253,6 +283,7 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
             value,
             buffer: heapless::Vec::new(),
             episodes: 0,
+            cut: false,
             scale: DeltaScale {
                 square: 0.0,
                 states: [0.0; STATE_SCALE_STATES],
@@ -263,6 +294,17 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
     /// Episodes trained so far (the schedule's clock).
     pub fn episodes(&self) -> u32 {
         self.episodes
+    }
+
+    /// The step sizes and β of the next episode: the schedules', with the undecayed β after
+    /// an episode cut short if [`ReinforceConfig::restore_entropy`] is set.
+    fn rates(&self) -> Rates {
+        let common = &self.config.common;
+        let mut rates = common.rates(self.episodes);
+        if self.config.restore_entropy && self.cut {
+            rates.entropy = saturate(common.entropy);
+        }
+        rates
     }
 }
 
@@ -337,8 +379,8 @@ where
         env: &E,
         rng: &mut R,
     ) -> Result<EpisodeStats, StepError> {
+        let rates = self.rates();
         let c = &self.config;
-        let rates = c.common.rates(self.episodes);
         let (gamma, rate) = (rates.gamma, c.normalise as f32);
         // Some(clip) once the per-state scale is on.
         let state_clip = c
@@ -412,6 +454,7 @@ where
             stats.policy_loss /= f64::from(stats.length);
         }
         self.episodes = self.episodes.saturating_add(1);
+        self.cut = stats.truncated;
         Ok(stats)
     }
 }
@@ -427,6 +470,7 @@ mod tests {
             common: LearnerConfig::plain(0.9, 0.1, 0.1),
             normalise: 0.0,
             state_scale: None,
+            restore_entropy: false,
         }
     }
 
@@ -469,6 +513,28 @@ mod tests {
         let err =
             Reinforce::<_, _, 5>::new(wide, OneHot::new(&CLIFF_WALKING), 4, &mut theta, &mut w);
         assert!(matches!(err, Err(LearnError::StateScaleFeatures(38))));
+    }
+
+    /// β of the next episode, by hand: 1 halved every 250 episodes is 1·0.5^⌊600/250⌋ = 0.25 in
+    /// episode 600, and back to 1 after a cut episode only with `restore_entropy`.
+    #[test]
+    fn a_cut_episode_restores_the_undecayed_entropy() {
+        let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
+        let mut restoring = config();
+        restoring.common.entropy = 1.0;
+        restoring.common.entropy_schedule = HALVE_EVERY_250;
+        restoring.restore_entropy = true;
+        let mut learner =
+            Reinforce::<_, _, 5>::new(restoring, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)
+                .unwrap();
+        learner.episodes = 600;
+        assert_eq!(learner.rates().entropy, 0.25);
+        learner.cut = true;
+        assert_eq!(learner.rates().entropy, 1.0);
+        learner.config.restore_entropy = false;
+        assert_eq!(learner.rates().entropy, 0.25);
+        // The step sizes keep their own schedule.
+        assert_eq!(learner.rates().alpha_policy, 0.1);
     }
 
     /// The per-state scale by hand, at rate 0.5 with clip 2.5: σ² and σ_0² both start at the

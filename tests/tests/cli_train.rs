@@ -565,6 +565,30 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
             ],
             "'on' is not a state scale",
         ),
+        (
+            &[
+                "train",
+                "--algo",
+                "actor-critic",
+                "--env",
+                "cat-monsters",
+                "--restore-entropy",
+                "on",
+            ],
+            "--restore-entropy is not allowed with --algo actor-critic",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "cat-monsters",
+                "--restore-entropy",
+                "yes",
+            ],
+            "'yes' is not a switch",
+        ),
         (&["train", "--algo", "sarsa", "--env", "gridworld"], "sarsa"),
         (&["train", "--algo", "reinforce", "--env", "pong"], "pong"),
     ] {
@@ -615,7 +639,8 @@ fn help_documents_the_defaults_of_every_environment() {
     assert!(
         words.contains(
             "REINFORCE scales δ per state late in training (--state-scale) for cat-monsters \
-             reinforce (1500/3)."
+             reinforce (1500/3), and trains the episode after one cut by the time limit with \
+             the undecayed β (--restore-entropy) for cat-monsters reinforce."
         ),
         "{words}"
     );
@@ -654,6 +679,49 @@ fn the_state_scale_is_a_default_and_an_option() {
     };
     assert_eq!(runs("5/3"), runs("off"));
     assert_ne!(runs("0/0.5"), runs("off"));
+}
+
+/// REINFORCE on Cat vs Monsters restores the undecayed β after a cut episode by default,
+/// nowhere else; `--restore-entropy` turns it on or off, and the JSON and the text record it.
+/// Over 20 episodes with β halved after each, it changes Cliff Walking's run (whose first
+/// episodes run into the time limit) and not the gridworld's (whose episodes all end).
+#[test]
+fn the_entropy_restore_is_a_default_and_an_option() {
+    for (env, flag, expected) in [
+        ("cat-monsters", None, true),
+        ("cat-monsters", Some("off"), false),
+        ("cat-monsters-cs687", None, false),
+        ("gridworld", Some("on"), true),
+    ] {
+        let settings = settings_of_short_run(
+            ("reinforce", env),
+            flag.map(|f| ("--restore-entropy", f)),
+            ("undecayed β after an episode cut short", expected),
+        );
+        let found = settings.get("restore_entropy").and_then(Value::as_bool);
+        assert_eq!(found, expected.then_some(true), "{env} {flag:?}");
+    }
+    let runs = |env, restore| {
+        json(&[
+            "train",
+            "--algo",
+            "reinforce",
+            "--env",
+            env,
+            "--episodes",
+            "20",
+            "--runs",
+            "1",
+            "--entropy-decay",
+            "0.5/1",
+            "--restore-entropy",
+            restore,
+            "--json",
+        ])["runs"]
+            .clone()
+    };
+    assert_ne!(runs("cliff-walking", "on"), runs("cliff-walking", "off"));
+    assert_eq!(runs("gridworld", "on"), runs("gridworld", "off"));
 }
 
 /// Cliff Walking's defaults weight the actor's steps evenly, the others by γ^t; `--actor-weight`

@@ -20,7 +20,7 @@ use tinyrl::actor_critic::{
 };
 use tinyrl::env::{Environment, Step, StepError};
 use tinyrl::features::{Active, Features};
-use tinyrl::policy::{ActorWeight, EpisodeStats, Learner, LearnerConfig, Linear};
+use tinyrl::policy::{ActorWeight, EpisodeStats, Learner, LearnerConfig, Linear, Schedule};
 use tinyrl::reinforce::{Reinforce, ReinforceConfig};
 
 const S0: u8 = 0;
@@ -156,6 +156,7 @@ fn reinforce<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> Reinforce<'w, u8, Ch
         common: COMMON,
         normalise: 0.0,
         state_scale: None,
+        restore_entropy: false,
     };
     Reinforce::new(config, ChainFeatures, 2, theta, w).unwrap()
 }
@@ -195,6 +196,44 @@ fn reinforce_bootstraps_on_truncation() {
     let stats = episode(&mut learner, 1);
     assert_eq!((stats.length, stats.truncated), (1, true));
     assert_weights("REINFORCE, truncated", &learner, FIRST_STEP);
+}
+
+/// With `restore_entropy` the episode after a cut one trains with the undecayed β: three
+/// episodes cut after one step, with β 1 halved after every episode, train exactly as with a
+/// constant β 1 (the policy is no longer uniform from the second episode, so β matters:
+/// halving it without the restore trains differently); episodes that end train as without it.
+#[test]
+fn reinforce_restores_the_entropy_after_a_cut_episode() {
+    let halving = Schedule::StepDecay {
+        factor: 0.5,
+        every: 1,
+    };
+    let train = |restore_entropy, entropy_schedule, limit| {
+        let (mut theta, mut w) = ([0.0f32; 8], W0);
+        let config = ReinforceConfig {
+            common: LearnerConfig {
+                entropy: 1.0,
+                entropy_schedule,
+                ..COMMON
+            },
+            normalise: 0.0,
+            state_scale: None,
+            restore_entropy,
+        };
+        let mut learner =
+            Reinforce::<_, _, 8>::new(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();
+        for _ in 0..3 {
+            assert_eq!(episode(&mut learner, limit).truncated, limit == 1);
+        }
+        drop(learner);
+        (theta, w)
+    };
+    assert_eq!(train(true, halving, 1), train(false, Schedule::Constant, 1));
+    assert_ne!(
+        train(false, halving, 1),
+        train(false, Schedule::Constant, 1)
+    );
+    assert_eq!(train(true, halving, 10), train(false, halving, 10));
 }
 
 fn actor_critic<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> ActorCritic<'w, ChainFeatures> {
@@ -315,6 +354,7 @@ fn even_actor_weight_steps_late_states_in_full() {
         common: even,
         normalise: 0.0,
         state_scale: None,
+        restore_entropy: false,
     };
     let mut learner =
         Reinforce::<_, _, 8>::new(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();

@@ -113,6 +113,11 @@ pub(crate) struct Args {
     /// features [default: below].
     #[arg(long, value_name = "FROM/CLIP|off", value_parser = parse_state_scale)]
     pub(crate) state_scale: Option<MaybeStateScale>,
+    /// REINFORCE only: after an episode cut short by the time limit, train the next one with
+    /// the undecayed β (--entropy), so a policy that has stopped finding the goal keeps
+    /// exploring; off keeps the entropy schedule's β throughout [default: below].
+    #[arg(long, value_name = "on|off", value_parser = parse_on_off)]
+    pub(crate) restore_entropy: Option<bool>,
     /// Step decay: both step sizes times FACTOR in (0, 1] after every EVERY episodes, e.g.
     /// 0.5/500; 1/1 keeps them constant [default: below].
     #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
@@ -191,6 +196,15 @@ pub(crate) fn parse_state_scale(text: &str) -> Result<Option<StateScale>, String
     Ok(Some(StateScale { from, clip }))
 }
 
+/// `on` or `off` as a switch.
+pub(crate) fn parse_on_off(text: &str) -> Result<bool, String> {
+    match text {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        _ => Err(format!("'{text}' is not a switch: give on or off")),
+    }
+}
+
 /// `discounted` or `even` as an [`ActorWeight`].
 pub(crate) fn parse_actor_weight(text: &str) -> Result<ActorWeight, String> {
     [ActorWeight::Discounted, ActorWeight::Even]
@@ -234,6 +248,7 @@ pub(crate) fn defaults_help() -> String {
     let mut even = Vec::new();
     let mut decaying = Vec::new();
     let mut per_state = Vec::new();
+    let mut restoring = Vec::new();
     for env in EnvId::ALL {
         for algo in Algo::ALL {
             let s = Settings::defaults(env, algo);
@@ -266,6 +281,9 @@ pub(crate) fn defaults_help() -> String {
             if let Some(StateScale { from, clip }) = s.state_scale {
                 per_state.push(format!("{} {} ({from}/{clip})", env.name(), algo.name()));
             }
+            if s.restore_entropy == Some(true) {
+                restoring.push(format!("{} {}", env.name(), algo.name()));
+            }
         }
     }
     let tiles = TileShape::ACROBOT;
@@ -275,7 +293,8 @@ pub(crate) fn defaults_help() -> String {
          halves β every 250 episodes (--entropy-decay). The actor's step at step t of an \
          episode is weighted by γ^t (--actor-weight discounted), but evenly (--actor-weight \
          even) for {}. REINFORCE scales δ per state late in training (--state-scale) for \
-         {}. Acrobot is \
+         {}, and trains the episode after one cut by the time limit with the undecayed β \
+         (--restore-entropy) for {}. Acrobot is \
          tile-coded with {} tilings × {} tiles per dimension hashed into {} entries (angles \
          over [-pi, pi], wrapping; velocities over \
          ±{}pi and ±{}pi, faster ones in the end tiles; `--velocity-span 4,9` tiles the clip ranges) \
@@ -286,6 +305,7 @@ pub(crate) fn defaults_help() -> String {
         decaying.join(", "),
         even.join(", "),
         per_state.join(", "),
+        restoring.join(", "),
         tiles.tilings,
         tiles.tiles,
         tiles.table_size,

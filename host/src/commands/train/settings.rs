@@ -29,6 +29,9 @@ pub(crate) struct Settings {
     pub(crate) normalise: Option<f64>,
     /// REINFORCE's late per-state scale of δ; `None` for the other algorithms.
     pub(crate) state_scale: Option<StateScale>,
+    /// Whether REINFORCE restores the undecayed β after a cut episode; `Some` exactly for
+    /// [`Algo::Reinforce`].
+    pub(crate) restore_entropy: Option<bool>,
     /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
     pub(crate) tiles: Option<TileCoder>,
     /// Acrobot: evaluation episodes of each policy.
@@ -65,6 +68,7 @@ impl Settings {
         let reinforce = (algo == Algo::Reinforce).then(|| ReinforceConfig::for_env(env));
         let normalise = reinforce.map(|c| c.normalise);
         let state_scale = reinforce.and_then(|c| c.state_scale);
+        let restore_entropy = reinforce.map(|c| c.restore_entropy);
         let (common, lambda) = match algo {
             Algo::Reinforce => (ReinforceConfig::for_env(env).common, None),
             Algo::ActorCritic => (ActorCriticConfig::for_env(env).common, None),
@@ -90,6 +94,7 @@ impl Settings {
             lambda,
             normalise,
             state_scale,
+            restore_entropy,
             tiles,
             eval: 100,
         }
@@ -117,6 +122,12 @@ impl Settings {
         if args.state_scale.is_some() && args.algo != Algo::Reinforce {
             return Err(UsageError(format!(
                 "--state-scale is not allowed with --algo {}: only reinforce scales δ",
+                args.algo.name()
+            )));
+        }
+        if args.restore_entropy.is_some() && args.algo != Algo::Reinforce {
+            return Err(UsageError(format!(
+                "--restore-entropy is not allowed with --algo {}: only reinforce restores β",
                 args.algo.name()
             )));
         }
@@ -149,6 +160,7 @@ impl Settings {
         s.lambda = args.lambda.or(s.lambda);
         s.normalise = args.normalise.or(s.normalise);
         s.state_scale = args.state_scale.unwrap_or(s.state_scale);
+        s.restore_entropy = args.restore_entropy.or(s.restore_entropy);
         if let Some(coder) = s.tiles {
             let default = coder.shape();
             let shape = TileShape {
@@ -191,6 +203,12 @@ impl Settings {
                 self.algo.name()
             )));
         }
+        if self.restore_entropy.is_some() != (self.algo == Algo::Reinforce) {
+            return Err(UsageError(format!(
+                "--restore-entropy is set for {}: it must be given exactly for reinforce",
+                self.algo.name()
+            )));
+        }
         // The core checks this when the learner is built; here it is a usage error.
         let features = match (AnyEnv::of(self.env), self.tiles) {
             (AnyEnv::Grid(world), _) => OneHot::new(world).num_features(),
@@ -229,6 +247,7 @@ impl Settings {
                 common,
                 normalise: self.normalise.unwrap_or(0.0),
                 state_scale: self.state_scale,
+                restore_entropy: self.restore_entropy.unwrap_or(false),
             }),
             Algo::ActorCritic => Config::ActorCritic(ActorCriticConfig { common }),
             Algo::ActorCriticLambda => {
@@ -267,6 +286,9 @@ impl Settings {
             if let Some(StateScale { from, clip }) = self.state_scale {
                 let _ = write!(text, ", per state from episode {from} (clip {clip})");
             }
+        }
+        if self.restore_entropy == Some(true) {
+            text.push_str(", undecayed β after an episode cut short");
         }
         if self.common.actor_weight == ActorWeight::Even {
             text.push_str(", actor steps weighted evenly");
@@ -310,6 +332,7 @@ impl Settings {
             state_scale: self
                 .state_scale
                 .map(|StateScale { from, clip }| StateScaleRecord { from, clip }),
+            restore_entropy: self.restore_entropy == Some(true),
             actor_weight: (c.actor_weight != ActorWeight::Discounted)
                 .then(|| actor_weight_name(c.actor_weight)),
             decay: decay(c.schedule),
@@ -355,6 +378,10 @@ pub(crate) struct SettingsRecord {
     /// REINFORCE's per-state scale of δ; absent when it has none.
     #[serde(skip_serializing_if = "Option::is_none")]
     state_scale: Option<StateScaleRecord>,
+    /// `true` when REINFORCE restores the undecayed β after a cut episode; absent when it
+    /// does not.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    restore_entropy: bool,
     /// `"even"` when the actor's steps are weighted evenly; absent for γ^t, the textbook
     /// form.
     #[serde(skip_serializing_if = "Option::is_none")]
