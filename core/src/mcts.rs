@@ -4,7 +4,8 @@
 //! function, `Mcts::iterate`:
 //!
 //! 1. **Selection** from the root by UCT, `Q/n + c·sqrt(ln N / n)`, trying every action once
-//!    (lowest index first) before any is chosen by score;
+//!    (lowest index first) before any is chosen by score. Each node keeps the action UCT
+//!    selects there, computed by the backup that last changed it: the descent only reads it;
 //! 2. **Expansion** of one node per iteration;
 //! 3. **Simulation**: a uniformly random rollout to a terminal state or until the iteration's
 //!    depth from the root reaches the limit, discounted by γ;
@@ -103,6 +104,9 @@ const MAX_NODES: usize = NONE as usize;
 const TERMINAL: u8 = 1;
 /// Node flag: the slot is on the free list.
 const FREE: u8 = 2;
+/// Node flags, bits 2–3: the action UCT selects at the node as its edges stand (see
+/// `Tree::choices`).
+const CHOICE_SHIFT: u8 = 2;
 
 /// Why a search refused to run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -294,6 +298,12 @@ fn running_mean(visits: &mut u32, mean: &mut f32, x: f32) {
     *mean += (x - *mean) / *visits as f32;
 }
 
+/// The first action never tried among `edges`.
+#[inline]
+fn untried(edges: &[Edge]) -> Option<usize> {
+    edges.iter().position(|e| e.visits == 0)
+}
+
 /// One node of the search tree: a state, its actions' [`Edge`]s, the links that place it in
 /// the tree, and its own statistics. Build pools with [`Node::vacant`]; the search owns the
 /// contents.
@@ -414,6 +424,16 @@ impl<S: Copy> Node<S> {
         running_mean(&mut self.visits, &mut self.value, g);
     }
 
+    /// The action UCT selects here, as last stored by [`Node::set_choice`].
+    fn choice(&self) -> usize {
+        usize::from(self.flags >> CHOICE_SHIFT) % MAX_ACTIONS
+    }
+
+    /// Stores `action` (below [`MAX_ACTIONS`]) as the action UCT selects here.
+    fn set_choice(&mut self, action: usize) {
+        self.flags = self.flags & (TERMINAL | FREE) | (action as u8) << CHOICE_SHIFT;
+    }
+
     /// The first stored outcome over all actions, in action order.
     fn first_child(&self) -> u32 {
         self.edges
@@ -510,6 +530,12 @@ pub struct Tree<'p, S, K = NoKey> {
     bounds: (f32, f32),
     limited: bool,
     recycled: u32,
+    /// The `c` (its bits) and the number of actions of the UCT choices every node stores
+    /// ([`Node::choice`]), or `None` when they are not kept up to date. A search without
+    /// normalisation computes a node's choice in the backup that changes its edges, off the
+    /// descent's chain of dependent steps, where each hop waited for a `logf`, four divisions
+    /// and four square roots.
+    choices: Option<(u32, usize)>,
     shared: Option<Transpositions<'p, K>>,
 }
 
@@ -528,6 +554,7 @@ impl<S: fmt::Debug, K> fmt::Debug for Tree<'_, S, K> {
             .field("bounds", &self.bounds)
             .field("limited", &self.limited)
             .field("recycled", &self.recycled)
+            .field("choices", &self.choices)
             .field("shared", &self.shared)
             .finish()
     }
@@ -592,6 +619,7 @@ impl<'p, S: Copy + PartialEq, K: Key<S>> Tree<'p, S, K> {
             bounds: (f32::INFINITY, f32::NEG_INFINITY),
             limited: false,
             recycled: 0,
+            choices: None,
             shared,
         };
         tree.reset(root);
@@ -1438,6 +1466,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             return Err(MctsError::TerminalRoot);
         }
         tree.limited = false;
+        self.keep_choices(tree);
         // One path buffer for the whole search: every entry is written before it is read.
         let mut path = [Hop {
             node: NONE,
@@ -1493,51 +1522,92 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         }
     }
 
+    /// Makes every node's stored UCT choice this search's (if it does not normalise; else
+    /// marks them stale): a tree searched before with another `c` has its choices computed
+    /// again, once.
+    fn keep_choices<K>(&self, tree: &mut Tree<'_, E::State, K>) {
+        let n = self.env.num_actions().min(MAX_ACTIONS);
+        let key = (!self.settings.normalize).then_some((self.c.to_bits(), n));
+        if key.is_some() && tree.choices != key {
+            for node in tree.pool[..tree.high as usize].iter_mut() {
+                if node.flags & FREE == 0 {
+                    node.set_choice(self.uct_choice(node, n));
+                }
+            }
+        }
+        tree.choices = key;
+    }
+
     /// The action to try at node `index`: an untried one first (UCT), else the best score.
     fn select<K>(&self, tree: &mut Tree<'_, E::State, K>, index: u32) -> usize {
         let n = self.env.num_actions().min(MAX_ACTIONS);
         let node = &tree.pool[index as usize];
-        let edges = &node.edges[..n];
         let mut prior = [0.0f64; MAX_ACTIONS];
         let puct = self.prior.prior(&node.state, &mut prior[..n]);
-        if let (false, Some(a)) = (puct, edges.iter().position(|e| e.visits == 0)) {
-            return a;
-        }
         let normalize = self.settings.normalize;
+        if !puct {
+            if !normalize {
+                return node.choice();
+            }
+            if let Some(a) = untried(&node.edges[..n]) {
+                return a;
+            }
+        }
         let mut bounds = tree.bounds;
         if normalize {
-            for e in edges.iter().filter(|e| e.visits > 0) {
+            for e in node.edges[..n].iter().filter(|e| e.visits > 0) {
                 bounds = (bounds.0.min(e.value), bounds.1.max(e.value));
             }
             tree.bounds = bounds;
         }
-        let (low, high) = bounds;
-        let scale = |q: f32| {
-            if !normalize {
-                q
-            } else if high > low {
-                (q - low) / (high - low)
-            } else {
-                0.5
-            }
+        let prior = puct.then_some(&prior);
+        self.best_score(
+            &tree.pool[index as usize],
+            n,
+            prior,
+            normalize.then_some(bounds),
+        )
+    }
+
+    /// The action UCT selects at `node` (`n` actions) without normalisation: an untried one
+    /// first, else the best score.
+    #[inline(always)]
+    fn uct_choice(&self, node: &Node<E::State>, n: usize) -> usize {
+        untried(&node.edges[..n]).unwrap_or_else(|| self.best_score(node, n, None, None))
+    }
+
+    /// The action of the best score at `node` (`n` actions; ties: the lowest index): UCT's,
+    /// or PUCT's with `prior`, on values rescaled to the `bounds` when normalising.
+    #[inline(always)]
+    fn best_score(
+        &self,
+        node: &Node<E::State>,
+        n: usize,
+        prior: Option<&[f64; MAX_ACTIONS]>,
+        bounds: Option<(f32, f32)>,
+    ) -> usize {
+        let edges = &node.edges[..n];
+        let scale = |q: f32| match bounds {
+            None => q,
+            Some((low, high)) if high > low => (q - low) / (high - low),
+            Some(_) => 0.5,
         };
         // The saturating sum, without a saturation per edge.
         let total: u64 = edges.iter().map(|e| u64::from(e.visits)).sum();
         let total = total.clamp(1, u64::from(u32::MAX)) as u32 as f32;
         // Once per node, not per action.
-        let (log_total, sqrt_total) = if puct {
+        let (log_total, sqrt_total) = if prior.is_some() {
             (0.0, libm::sqrtf(total))
         } else {
             (libm::logf(total), 0.0)
         };
         let (mut best, mut best_score) = (0, f32::NEG_INFINITY);
-        for (a, (e, &p)) in edges.iter().zip(&prior).enumerate() {
+        for (a, e) in edges.iter().enumerate() {
             let visits = e.visits as f32;
             let q = scale(if e.visits > 0 { e.value } else { node.value });
-            let bonus = if puct {
-                self.c * p as f32 * sqrt_total / (1.0 + visits)
-            } else {
-                self.c * libm::sqrtf(log_total / visits)
+            let bonus = match prior {
+                Some(p) => self.c * p[a] as f32 * sqrt_total / (1.0 + visits),
+                None => self.c * libm::sqrtf(log_total / visits),
             };
             if q + bonus > best_score {
                 (best, best_score) = (a, q + bonus);
@@ -1632,6 +1702,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     ) {
         let bellman = self.settings.backup == Backup::Bellman;
         let shared = tree.shared.is_some();
+        let n = self.env.num_actions().min(MAX_ACTIONS);
+        let choices = tree.choices.is_some();
         // The reward of the step into a node is that of the hop before it (none for the root).
         let update = |node: &mut Node<E::State>, g: f32, entered: Option<&Hop>| {
             node.add_return(g);
@@ -1643,6 +1715,10 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             update(&mut tree.pool[end as usize], g, path.last());
             if bellman {
                 g = self.node_value(tree, end);
+                if choices {
+                    let node = &mut tree.pool[end as usize];
+                    node.set_choice(self.uct_choice(node, n));
+                }
             }
         }
         let mut hops = path.iter().rev().peekable();
@@ -1653,6 +1729,10 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             update(node, g, hops.peek().copied());
             if bellman {
                 g = self.node_value(tree, hop.node);
+            }
+            if choices {
+                let node = &mut tree.pool[hop.node as usize];
+                node.set_choice(self.uct_choice(node, n));
             }
         }
     }
@@ -1837,6 +1917,95 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 c = child.next;
             }
             *sums = Some((total, weight));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::GRIDWORLD;
+
+    /// Every node's stored choice is the one UCT computes from its edges, when the tree says
+    /// its choices are kept for `mcts`.
+    fn check_choices<E: Environment, K, V, P, M>(
+        mcts: &Mcts<'_, E, V, P, M>,
+        tree: &Tree<'_, E::State, K>,
+    ) where
+        V: Evaluator<E>,
+        P: Prior<E::State>,
+        M: OutcomeModel<E::State>,
+    {
+        let n = mcts.env.num_actions();
+        assert_eq!(tree.choices, Some((mcts.c.to_bits(), n)));
+        let live = tree.pool[..tree.high as usize]
+            .iter()
+            .filter(|node| node.flags & FREE == 0);
+        for node in live {
+            assert_eq!(node.choice(), mcts.uct_choice(node, n));
+        }
+    }
+
+    #[test]
+    fn stored_choices_follow_each_search_that_continues_a_tree() {
+        let settings = Settings {
+            budget: 400,
+            ..Settings::default()
+        };
+        let plain = Mcts::new(&GRIDWORLD, settings).unwrap();
+        let low_c = Mcts::new(&GRIDWORLD, Settings { c: 0.5, ..settings }).unwrap();
+        let normalized = Mcts::new(
+            &GRIDWORLD,
+            Settings {
+                normalize: true,
+                ..settings
+            },
+        )
+        .unwrap();
+        let mut pool = [Node::vacant(Cell::new(0, 0)); 300];
+        let mut tree = Tree::new(&mut pool, GRIDWORLD.start_cell()).unwrap();
+        let rng = &mut crate::rng::seeded(4);
+        plain.search(&mut tree, rng).unwrap();
+        check_choices(&plain, &tree);
+        low_c.search(&mut tree, rng).unwrap();
+        check_choices(&low_c, &tree);
+        normalized.search(&mut tree, rng).unwrap();
+        assert_eq!(tree.choices, None, "a normalising search keeps no choices");
+        let action = plain.search(&mut tree, rng).unwrap().action;
+        check_choices(&plain, &tree);
+        let next = GRIDWORLD
+            .step(&GRIDWORLD.start_cell(), action, rng)
+            .unwrap()
+            .state;
+        tree.advance(action, &next);
+        low_c.search(&mut tree, rng).unwrap();
+        check_choices(&low_c, &tree);
+    }
+
+    #[test]
+    fn stored_choices_follow_bellman_backups_of_full_shared_pools() {
+        for when_full in [WhenFull::Keep, WhenFull::Recycle] {
+            let settings = Settings {
+                budget: 600,
+                c: 1.0,
+                backup: Backup::Bellman,
+                when_full,
+                ..Settings::default()
+            };
+            let mcts = Mcts::new(&GRIDWORLD, settings)
+                .unwrap()
+                .with_model(&GRIDWORLD);
+            let mut table = [Entry::VACANT; 23];
+            let mut pool = [Node::vacant(Cell::new(0, 0)); 8];
+            let shared = Some(Transpositions {
+                table: &mut table,
+                key: &GRIDWORLD,
+            });
+            let mut tree =
+                Tree::with_transpositions(&mut pool, shared, GRIDWORLD.start_cell()).unwrap();
+            let result = mcts.search(&mut tree, &mut crate::rng::seeded(9)).unwrap();
+            assert!(result.pool_limited);
+            check_choices(&mcts, &tree);
         }
     }
 }
