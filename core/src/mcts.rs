@@ -1531,7 +1531,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         if key.is_some() && tree.choices != key {
             for node in tree.pool[..tree.high as usize].iter_mut() {
                 if node.flags & FREE == 0 {
-                    node.set_choice(self.uct_choice(node, n));
+                    node.set_choice(self.uct_choice(node));
                 }
             }
         }
@@ -1569,10 +1569,13 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         )
     }
 
-    /// The action UCT selects at `node` (`n` actions) without normalisation: an untried one
-    /// first, else the best score.
-    #[inline(always)]
-    fn uct_choice(&self, node: &Node<E::State>, n: usize) -> usize {
+    /// The action UCT selects at `node` without normalisation: an untried one first, else the
+    /// best score. One copy for its three callers: inlined into each, it
+    /// cost 3 KB of a micro:bit's flash.
+    #[inline(never)]
+    fn uct_choice(&self, node: &Node<E::State>) -> usize {
+        // The environment's count, which is a constant once inlined (a grid's 4).
+        let n = self.env.num_actions().min(MAX_ACTIONS);
         untried(&node.edges[..n]).unwrap_or_else(|| self.best_score(node, n, None, None))
     }
 
@@ -1702,7 +1705,6 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     ) {
         let bellman = self.settings.backup == Backup::Bellman;
         let shared = tree.shared.is_some();
-        let n = self.env.num_actions().min(MAX_ACTIONS);
         let choices = tree.choices.is_some();
         // The reward of the step into a node is that of the hop before it (none for the root).
         let update = |node: &mut Node<E::State>, g: f32, entered: Option<&Hop>| {
@@ -1717,7 +1719,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 g = self.node_value(tree, end);
                 if choices {
                     let node = &mut tree.pool[end as usize];
-                    node.set_choice(self.uct_choice(node, n));
+                    node.set_choice(self.uct_choice(node));
                 }
             }
         }
@@ -1732,7 +1734,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             }
             if choices {
                 let node = &mut tree.pool[hop.node as usize];
-                node.set_choice(self.uct_choice(node, n));
+                node.set_choice(self.uct_choice(node));
             }
         }
     }
@@ -1942,7 +1944,7 @@ mod tests {
             .iter()
             .filter(|node| node.flags & FREE == 0);
         for node in live {
-            assert_eq!(node.choice(), mcts.uct_choice(node, n));
+            assert_eq!(node.choice(), mcts.uct_choice(node));
         }
     }
 
