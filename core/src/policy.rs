@@ -61,6 +61,8 @@ pub enum LearnError {
     /// REINFORCE's per-state scale supports at most
     /// [`STATE_SCALE_STATES`](crate::reinforce::STATE_SCALE_STATES) features.
     StateScaleFeatures(usize),
+    /// The factor of REINFORCE's late sharpening must be at least 1 and finite as an `f32`.
+    SharpenFactor(f64),
     /// The number of actions must be 1 to [`MAX_ACTIONS`].
     Actions(usize),
     /// A weight slice does not fit the features and actions.
@@ -112,6 +114,11 @@ impl fmt::Display for LearnError {
                 f,
                 "a per-state scale over {n} features is not allowed: at most {}",
                 crate::reinforce::STATE_SCALE_STATES
+            ),
+            Self::SharpenFactor(x) => write!(
+                f,
+                "sharpen factor {} is not allowed: it must be at least 1 and finite as an f32",
+                crate::Shown(x)
             ),
             Self::Actions(n) => write!(
                 f,

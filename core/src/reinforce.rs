@@ -28,6 +28,11 @@
 //! independent of it; |δ/σ_s| is clipped, since a state's σ_s can be small when a rare δ
 //! comes.
 //!
+//! A [`Sharpen`] multiplies θ by a factor before every episode from a given one on: an
+//! inverse temperature that grows late in training, folded into θ, so that the softmax policy
+//! that trains comes close to the greedy one that is judged (reasons at
+//! [`ReinforceConfig::for_env`]).
+//!
 //! On truncation the return is completed
 //! with γ^{T−t}·v(S_T) (the clock ran out; the state still has a future); on termination it
 //! is not. A buffer of `N` steps that fills up cuts the episode there, treated as a
@@ -52,7 +57,29 @@ pub struct ReinforceConfig {
     /// Late per-state scale of δ (module docs); `None` keeps the one running σ throughout.
     /// Only with a normalise rate above 0.
     pub state_scale: Option<StateScale>,
+    /// Late sharpening of the policy (module docs); `None` leaves θ to the updates alone.
+    pub sharpen: Option<Sharpen>,
 }
+
+/// REINFORCE's late sharpening: before every episode from `from` (counted from 0) on, θ ←
+/// `factor`·θ. The greedy actions stay the same; the softmax policy's preferences grow by
+/// `factor` an episode, as if its inverse temperature did, so training sees more of what the
+/// greedy policy does. The growth compounds: `factor`^(episodes − `from`) by the end.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sharpen {
+    /// The first episode (from 0) that starts by sharpening θ.
+    pub from: u32,
+    /// What θ is multiplied by before each of those episodes: at least 1 and finite as an
+    /// `f32`.
+    pub factor: f64,
+}
+
+/// Acrobot: θ × 1.004 before every episode from 800 on, × 2.2 by episode 1000
+/// ([`ReinforceConfig::for_env`]).
+const ACROBOT_SHARPEN: Sharpen = Sharpen {
+    from: 800,
+    factor: 1.004,
+};
 
 /// REINFORCE's per-state scale of δ: from episode `from` on, the policy step divides δ by the
 /// state's own running RMS σ_s, taken before the current δ (module docs), and clips the
@@ -89,7 +116,7 @@ impl ReinforceConfig {
     /// | cliff-walking | 0.2 | 0.1 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant | even |
     /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1, per state from episode 1500 | constant | × γ^t |
     /// | cat-monsters-cs687 | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant | × γ^t |
-    /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03 | constant | × γ^t |
+    /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03, θ sharpened from episode 800 | constant | × γ^t |
     ///
     /// Normalising δ takes the reward scale out of α_θ, so Cliff Walking and Cat vs Monsters
     /// share one α_θ.
@@ -140,7 +167,17 @@ impl ReinforceConfig {
     /// every state, so the greedy one pushes that way forever (−500) while the stochastic
     /// one escapes, and training barely sees it. A sharper policy
     /// (α_θ 0.07) halved them on base seeds 100–159 but not on 14000–14039, and from 0.07 a
-    /// run can lock into −500 early, stochastic and greedy alike.
+    /// run can lock into −500 early, stochastic and greedy alike. So the policy sharpens only
+    /// late ([`Sharpen`]): from episode 800, θ × 1.004 before every episode (× 2.2 by episode
+    /// 1000). The greedy actions are kept, but the trained policy comes close to the judged
+    /// one, so a torque it would push forever costs the sampled episodes too and is trained
+    /// away. Runs below −120, tuned on base seeds 100–199 (500 runs, with the product taken
+    /// after the episode's rollout): 7 without it; 3 with × 1.001 from 400, 2 with × 1.002
+    /// from 600, 0 with × 1.004 from 800, 2 with × 1.008 from 900; a late α_θ × 2 gave 5 and a
+    /// negative entropy bonus (−0.1 from 600) 23 with −500 lock-ins. As implemented: 4 of
+    /// 1000 on 100–299 (15 without), 1 of 500 on 14000–14099 (10 without), the median greedy
+    /// return −91.46 and −91.49 (−91.28 and −91.40 without); on 27000–27099, looked at once,
+    /// 2 of 500 (9 without), median −91.47 (−91.53). Fewer, not none: the trap is rarer.
     ///
     /// [`TileCoder::acrobot`]: crate::features::TileCoder::acrobot
     pub const fn for_env(id: EnvId) -> Self {
@@ -164,6 +201,10 @@ impl ReinforceConfig {
                 EnvId::CatMonsters => Some(CAT_STATE_SCALE),
                 _ => None,
             },
+            sharpen: match id {
+                EnvId::Acrobot => Some(ACROBOT_SHARPEN),
+                _ => None,
+            },
         }
     }
 
@@ -181,6 +222,11 @@ impl ReinforceConfig {
             && !(scale.clip > 0.0 && crate::fits_f32(scale.clip))
         {
             return Err(LearnError::StateScaleClip(scale.clip));
+        }
+        if let Some(sharpen) = self.sharpen
+            && !(sharpen.factor >= 1.0 && crate::fits_f32(sharpen.factor))
+        {
+            return Err(LearnError::SharpenFactor(sharpen.factor));
         }
         Ok(())
     }
@@ -206,6 +252,7 @@ struct Stored<S> {
 ///     common: LearnerConfig::plain(0.95, 0.1, 0.1),
 ///     normalise: 0.0,
 ///     state_scale: None,
+///     sharpen: None,
 /// };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = Reinforce::<_, _, 1000>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
@@ -345,6 +392,15 @@ where
             .state_scale
             .map(|s| (self.episodes >= s.from).then_some(s.clip as f32));
         let mut stats = EpisodeStats::default();
+        if let Some(sharpen) = c.sharpen
+            && self.episodes >= sharpen.from
+        {
+            let factor = sharpen.factor as f32;
+            for t in self.policy.weights_mut() {
+                // Saturating like every other update (NaN stays NaN).
+                *t = (*t * factor).clamp(-f32::MAX, f32::MAX);
+            }
+        }
 
         // 1. Roll out one episode into the buffer.
         self.buffer.clear();
@@ -427,6 +483,7 @@ mod tests {
             common: LearnerConfig::plain(0.9, 0.1, 0.1),
             normalise: 0.0,
             state_scale: None,
+            sharpen: None,
         }
     }
 
@@ -469,6 +526,38 @@ mod tests {
         let err =
             Reinforce::<_, _, 5>::new(wide, OneHot::new(&CLIFF_WALKING), 4, &mut theta, &mut w);
         assert!(matches!(err, Err(LearnError::StateScaleFeatures(38))));
+        for factor in [0.5, f64::NAN, f64::INFINITY, 1e39] {
+            let mut bad = config();
+            bad.sharpen = Some(Sharpen { from: 0, factor });
+            assert!(matches!(bad.check(), Err(LearnError::SharpenFactor(_))));
+        }
+    }
+
+    /// With no steps (α 0), θ changes only by the sharpening: untouched in episode 0, ×2 before
+    /// episode 1 and again before episode 2, saturating at ±`f32::MAX`.
+    #[test]
+    fn sharpening_multiplies_theta_before_each_episode_from_its_first() {
+        let mut c = config();
+        (c.common.alpha_policy, c.common.alpha_value) = (0.0, 0.0);
+        c.sharpen = Some(Sharpen {
+            from: 1,
+            factor: 2.0,
+        });
+        let mut theta = [0.0f32; 4 * 23];
+        theta[..3].copy_from_slice(&[0.5, -0.25, f32::MAX]);
+        let mut w = [0.0f32; 23];
+        let mut learner =
+            Reinforce::<_, _, 5>::new(c, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w).unwrap();
+        let mut rng = crate::rng::seeded(1);
+        let mut first = || {
+            learner.train_episode(&GRIDWORLD, &mut rng).unwrap();
+            let policy = learner.policy();
+            let t = policy.weights();
+            [t[0], t[1], t[2], t[3]]
+        };
+        assert_eq!(first(), [0.5, -0.25, f32::MAX, 0.0]);
+        assert_eq!(first(), [1.0, -0.5, f32::MAX, 0.0]);
+        assert_eq!(first(), [2.0, -1.0, f32::MAX, 0.0]);
     }
 
     /// The per-state scale by hand, at rate 0.5 with clip 2.5: σ² and σ_0² both start at the

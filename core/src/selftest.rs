@@ -898,6 +898,7 @@ const GRID_REINFORCE: ReinforceConfig = ReinforceConfig {
     },
     normalise: 0.0,
     state_scale: None,
+    sharpen: None,
 };
 
 /// REINFORCE's episode buffer: 128 steps of 16 bytes on the stack (longer episodes are cut).

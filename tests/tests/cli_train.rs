@@ -565,6 +565,42 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
             ],
             "'on' is not a state scale",
         ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "acrobot",
+                "--sharpen",
+                "800/0.5",
+            ],
+            "--sharpen: sharpen factor 0.5",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "actor-critic",
+                "--env",
+                "acrobot",
+                "--sharpen",
+                "800/1.004",
+            ],
+            "--sharpen",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "acrobot",
+                "--sharpen",
+                "1.004",
+            ],
+            "'1.004' is not a sharpening",
+        ),
         (&["train", "--algo", "sarsa", "--env", "gridworld"], "sarsa"),
         (&["train", "--algo", "reinforce", "--env", "pong"], "pong"),
     ] {
@@ -615,10 +651,45 @@ fn help_documents_the_defaults_of_every_environment() {
     assert!(
         words.contains(
             "REINFORCE scales δ per state late in training (--state-scale) for cat-monsters \
-             reinforce (1500/3)."
+             reinforce (1500/3), and sharpens its policy late in training (--sharpen) for \
+             acrobot reinforce (800/1.004)."
         ),
         "{words}"
     );
+}
+
+/// REINFORCE on Acrobot sharpens θ from episode 800 by default, nowhere else; `--sharpen` sets
+/// or turns it off, the JSON and the text record it, and a sharpening that starts after the
+/// last episode trains as none does.
+#[test]
+fn the_sharpening_is_a_default_and_an_option() {
+    for (env, flag, expected) in [
+        ("acrobot", None, Some((800, 1.004))),
+        ("acrobot", Some("off"), None),
+        ("gridworld", None, None),
+        ("gridworld", Some("2/1.5"), Some((2, 1.5))),
+    ] {
+        let settings = settings_of_short_run(
+            ("reinforce", env),
+            flag.map(|f| ("--sharpen", f)),
+            ("before every episode from", expected.is_some()),
+        );
+        let sharpen = &settings["sharpen"];
+        let found = (!sharpen.is_null()).then(|| {
+            (
+                sharpen["from"].as_u64().unwrap(),
+                sharpen["factor"].as_f64().unwrap(),
+            )
+        });
+        assert_eq!(found, expected, "{env} {flag:?}");
+    }
+    let runs = |sharpen: &str| {
+        let mut args = one_short_run("reinforce", "gridworld");
+        args.extend(["--sharpen", sharpen, "--json"]);
+        json(&args)["runs"].clone()
+    };
+    assert_eq!(runs("5/2"), runs("off"));
+    assert_ne!(runs("1/2"), runs("off"));
 }
 
 /// REINFORCE on Cat vs Monsters scales δ per state from episode 1500 by default, nowhere else;

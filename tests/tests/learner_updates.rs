@@ -156,6 +156,7 @@ fn reinforce<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> Reinforce<'w, u8, Ch
         common: COMMON,
         normalise: 0.0,
         state_scale: None,
+        sharpen: None,
     };
     Reinforce::new(config, ChainFeatures, 2, theta, w).unwrap()
 }
@@ -315,6 +316,7 @@ fn even_actor_weight_steps_late_states_in_full() {
         common: even,
         normalise: 0.0,
         state_scale: None,
+        sharpen: None,
     };
     let mut learner =
         Reinforce::<_, _, 8>::new(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();

@@ -27,7 +27,7 @@ use std::path::PathBuf;
 use tinyrl::env::EnvId;
 use tinyrl::features::{NARROW_VELOCITY_SPAN, TileShape};
 use tinyrl::policy::{ActorWeight, Schedule};
-use tinyrl::reinforce::StateScale;
+use tinyrl::reinforce::{Sharpen, StateScale};
 
 /// REINFORCE's episode buffer: the longest time limit of the bundled environments (grids
 /// 1000, Acrobot 500), so only an unusual environment fills it (reported as overflow).
@@ -113,6 +113,11 @@ pub(crate) struct Args {
     /// features [default: below].
     #[arg(long, value_name = "FROM/CLIP|off", value_parser = parse_state_scale)]
     pub(crate) state_scale: Option<MaybeStateScale>,
+    /// REINFORCE only: before every episode from FROM (counted from 0) on, multiply the
+    /// policy's weights θ by FACTOR ≥ 1, so the softmax policy sharpens toward the greedy one
+    /// (the greedy actions stay the same); off leaves θ to the updates [default: below].
+    #[arg(long, value_name = "FROM/FACTOR|off", value_parser = parse_sharpen)]
+    pub(crate) sharpen: Option<MaybeSharpen>,
     /// Step decay: both step sizes times FACTOR in (0, 1] after every EVERY episodes, e.g.
     /// 0.5/500; 1/1 keeps them constant [default: below].
     #[arg(long, value_name = "FACTOR/EVERY", value_parser = parse_decay)]
@@ -191,6 +196,26 @@ pub(crate) fn parse_state_scale(text: &str) -> Result<Option<StateScale>, String
     Ok(Some(StateScale { from, clip }))
 }
 
+/// A late sharpening or none (`off`); an alias for the reason [`MaybeStateScale`] is one.
+pub(crate) type MaybeSharpen = Option<Sharpen>;
+
+/// `FROM/FACTOR` as a late sharpening, or `off` for none; the factor is checked by the core.
+pub(crate) fn parse_sharpen(text: &str) -> Result<Option<Sharpen>, String> {
+    if text == "off" {
+        return Ok(None);
+    }
+    let parsed = text
+        .split_once('/')
+        .and_then(|(f, x)| Some((f.trim().parse().ok()?, x.trim().parse().ok()?)));
+    let Some((from, factor)) = parsed else {
+        return Err(format!(
+            "'{text}' is not a sharpening: give FROM/FACTOR with FROM a whole number of \
+             episodes and FACTOR >= 1, e.g. 800/1.004, or off"
+        ));
+    };
+    Ok(Some(Sharpen { from, factor }))
+}
+
 /// `discounted` or `even` as an [`ActorWeight`].
 pub(crate) fn parse_actor_weight(text: &str) -> Result<ActorWeight, String> {
     [ActorWeight::Discounted, ActorWeight::Even]
@@ -234,6 +259,7 @@ pub(crate) fn defaults_help() -> String {
     let mut even = Vec::new();
     let mut decaying = Vec::new();
     let mut per_state = Vec::new();
+    let mut sharpening = Vec::new();
     for env in EnvId::ALL {
         for algo in Algo::ALL {
             let s = Settings::defaults(env, algo);
@@ -266,6 +292,9 @@ pub(crate) fn defaults_help() -> String {
             if let Some(StateScale { from, clip }) = s.state_scale {
                 per_state.push(format!("{} {} ({from}/{clip})", env.name(), algo.name()));
             }
+            if let Some(Sharpen { from, factor }) = s.sharpen {
+                sharpening.push(format!("{} {} ({from}/{factor})", env.name(), algo.name()));
+            }
         }
     }
     let tiles = TileShape::ACROBOT;
@@ -275,7 +304,7 @@ pub(crate) fn defaults_help() -> String {
          halves β every 250 episodes (--entropy-decay). The actor's step at step t of an \
          episode is weighted by γ^t (--actor-weight discounted), but evenly (--actor-weight \
          even) for {}. REINFORCE scales δ per state late in training (--state-scale) for \
-         {}. Acrobot is \
+         {}, and sharpens its policy late in training (--sharpen) for {}. Acrobot is \
          tile-coded with {} tilings × {} tiles per dimension hashed into {} entries (angles \
          over [-pi, pi], wrapping; velocities over \
          ±{}pi and ±{}pi, faster ones in the end tiles; `--velocity-span 4,9` tiles the clip ranges) \
@@ -286,6 +315,7 @@ pub(crate) fn defaults_help() -> String {
         decaying.join(", "),
         even.join(", "),
         per_state.join(", "),
+        sharpening.join(", "),
         tiles.tilings,
         tiles.tiles,
         tiles.table_size,

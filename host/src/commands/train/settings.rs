@@ -11,7 +11,7 @@ use tinyrl::actor_critic::{ActorCriticConfig, ActorCriticLambdaConfig};
 use tinyrl::env::EnvId;
 use tinyrl::features::{Features, OneHot, TileCoder, TileError, TileShape};
 use tinyrl::policy::{ActorWeight, LearnError, LearnerConfig, Schedule};
-use tinyrl::reinforce::{ReinforceConfig, STATE_SCALE_STATES, StateScale};
+use tinyrl::reinforce::{ReinforceConfig, STATE_SCALE_STATES, Sharpen, StateScale};
 
 /// Everything one run depends on. [`Settings::defaults`] gives the tuned defaults of the core
 /// (`*Config::for_env`); change fields, then [`Settings::check`].
@@ -29,6 +29,8 @@ pub(crate) struct Settings {
     pub(crate) normalise: Option<f64>,
     /// REINFORCE's late per-state scale of δ; `None` for the other algorithms.
     pub(crate) state_scale: Option<StateScale>,
+    /// REINFORCE's late sharpening of θ; `None` for the other algorithms.
+    pub(crate) sharpen: Option<Sharpen>,
     /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
     pub(crate) tiles: Option<TileCoder>,
     /// Acrobot: evaluation episodes of each policy.
@@ -65,6 +67,7 @@ impl Settings {
         let reinforce = (algo == Algo::Reinforce).then(|| ReinforceConfig::for_env(env));
         let normalise = reinforce.map(|c| c.normalise);
         let state_scale = reinforce.and_then(|c| c.state_scale);
+        let sharpen = reinforce.and_then(|c| c.sharpen);
         let (common, lambda) = match algo {
             Algo::Reinforce => (ReinforceConfig::for_env(env).common, None),
             Algo::ActorCritic => (ActorCriticConfig::for_env(env).common, None),
@@ -90,6 +93,7 @@ impl Settings {
             lambda,
             normalise,
             state_scale,
+            sharpen,
             tiles,
             eval: 100,
         }
@@ -117,6 +121,12 @@ impl Settings {
         if args.state_scale.is_some() && args.algo != Algo::Reinforce {
             return Err(UsageError(format!(
                 "--state-scale is not allowed with --algo {}: only reinforce scales δ",
+                args.algo.name()
+            )));
+        }
+        if args.sharpen.is_some() && args.algo != Algo::Reinforce {
+            return Err(UsageError(format!(
+                "--sharpen is not allowed with --algo {}: only reinforce sharpens θ",
                 args.algo.name()
             )));
         }
@@ -149,6 +159,7 @@ impl Settings {
         s.lambda = args.lambda.or(s.lambda);
         s.normalise = args.normalise.or(s.normalise);
         s.state_scale = args.state_scale.unwrap_or(s.state_scale);
+        s.sharpen = args.sharpen.unwrap_or(s.sharpen);
         if let Some(coder) = s.tiles {
             let default = coder.shape();
             let shape = TileShape {
@@ -191,6 +202,12 @@ impl Settings {
                 self.algo.name()
             )));
         }
+        if self.sharpen.is_some() && self.algo != Algo::Reinforce {
+            return Err(UsageError(format!(
+                "--sharpen is set for {}: only reinforce sharpens θ",
+                self.algo.name()
+            )));
+        }
         // The core checks this when the learner is built; here it is a usage error.
         let features = match (AnyEnv::of(self.env), self.tiles) {
             (AnyEnv::Grid(world), _) => OneHot::new(world).num_features(),
@@ -229,6 +246,7 @@ impl Settings {
                 common,
                 normalise: self.normalise.unwrap_or(0.0),
                 state_scale: self.state_scale,
+                sharpen: self.sharpen,
             }),
             Algo::ActorCritic => Config::ActorCritic(ActorCriticConfig { common }),
             Algo::ActorCriticLambda => {
@@ -267,6 +285,9 @@ impl Settings {
             if let Some(StateScale { from, clip }) = self.state_scale {
                 let _ = write!(text, ", per state from episode {from} (clip {clip})");
             }
+        }
+        if let Some(Sharpen { from, factor }) = self.sharpen {
+            let _ = write!(text, ", θ × {factor} before every episode from {from}");
         }
         if self.common.actor_weight == ActorWeight::Even {
             text.push_str(", actor steps weighted evenly");
@@ -310,6 +331,9 @@ impl Settings {
             state_scale: self
                 .state_scale
                 .map(|StateScale { from, clip }| StateScaleRecord { from, clip }),
+            sharpen: self
+                .sharpen
+                .map(|Sharpen { from, factor }| SharpenRecord { from, factor }),
             actor_weight: (c.actor_weight != ActorWeight::Discounted)
                 .then(|| actor_weight_name(c.actor_weight)),
             decay: decay(c.schedule),
@@ -355,6 +379,9 @@ pub(crate) struct SettingsRecord {
     /// REINFORCE's per-state scale of δ; absent when it has none.
     #[serde(skip_serializing_if = "Option::is_none")]
     state_scale: Option<StateScaleRecord>,
+    /// REINFORCE's late sharpening of θ; absent when it has none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sharpen: Option<SharpenRecord>,
     /// `"even"` when the actor's steps are weighted evenly; absent for γ^t, the textbook
     /// form.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -371,6 +398,13 @@ pub(crate) struct SettingsRecord {
 struct StateScaleRecord {
     from: u32,
     clip: f64,
+}
+
+/// A late sharpening: θ × `factor` before every episode from `from`.
+#[derive(Debug, Serialize)]
+struct SharpenRecord {
+    from: u32,
+    factor: f64,
 }
 
 /// A step decay: × `factor` every `every` episodes.
@@ -419,6 +453,7 @@ fn learn_usage(e: LearnError) -> UsageError {
         LearnError::Entropy(_) => "--entropy: ",
         LearnError::NormaliseRate(_) => "--normalise: ",
         LearnError::StateScaleClip(_) | LearnError::StateScaleFeatures(_) => "--state-scale: ",
+        LearnError::SharpenFactor(_) => "--sharpen: ",
         _ => "",
     };
     UsageError(format!("{flag}{e}"))
