@@ -157,6 +157,7 @@ fn reinforce<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> Reinforce<'w, u8, Ch
         normalise: 0.0,
         state_scale: None,
         restore_entropy: false,
+        sharpen: None,
     };
     Reinforce::new(config, ChainFeatures, 2, theta, w).unwrap()
 }
@@ -219,6 +220,7 @@ fn reinforce_restores_the_entropy_after_a_cut_episode() {
             normalise: 0.0,
             state_scale: None,
             restore_entropy,
+            sharpen: None,
         };
         let mut learner =
             Reinforce::<_, _, 8>::new(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();
@@ -355,6 +357,7 @@ fn even_actor_weight_steps_late_states_in_full() {
         normalise: 0.0,
         state_scale: None,
         restore_entropy: false,
+        sharpen: None,
     };
     let mut learner =
         Reinforce::<_, _, 8>::new(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();

@@ -11,7 +11,7 @@ use tinyrl::actor_critic::{ActorCriticConfig, ActorCriticLambdaConfig};
 use tinyrl::env::EnvId;
 use tinyrl::features::{Features, OneHot, TileCoder, TileError, TileShape};
 use tinyrl::policy::{ActorWeight, LearnError, LearnerConfig, Schedule};
-use tinyrl::reinforce::{ReinforceConfig, STATE_SCALE_STATES, StateScale};
+use tinyrl::reinforce::{ReinforceConfig, STATE_SCALE_STATES, Sharpen, StateScale};
 
 /// Everything one run depends on. [`Settings::defaults`] gives the tuned defaults of the core
 /// (`*Config::for_env`); change fields, then [`Settings::check`].
@@ -32,6 +32,8 @@ pub(crate) struct Settings {
     /// Whether REINFORCE restores the undecayed β after a cut episode; `Some` exactly for
     /// [`Algo::Reinforce`].
     pub(crate) restore_entropy: Option<bool>,
+    /// REINFORCE's late sharpening of θ; `None` for the other algorithms.
+    pub(crate) sharpen: Option<Sharpen>,
     /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
     pub(crate) tiles: Option<TileCoder>,
     /// Acrobot: evaluation episodes of each policy.
@@ -69,6 +71,7 @@ impl Settings {
         let normalise = reinforce.map(|c| c.normalise);
         let state_scale = reinforce.and_then(|c| c.state_scale);
         let restore_entropy = reinforce.map(|c| c.restore_entropy);
+        let sharpen = reinforce.and_then(|c| c.sharpen);
         let (common, lambda) = match algo {
             Algo::Reinforce => (ReinforceConfig::for_env(env).common, None),
             Algo::ActorCritic => (ActorCriticConfig::for_env(env).common, None),
@@ -95,6 +98,7 @@ impl Settings {
             normalise,
             state_scale,
             restore_entropy,
+            sharpen,
             tiles,
             eval: 100,
         }
@@ -131,6 +135,12 @@ impl Settings {
                 args.algo.name()
             )));
         }
+        if args.sharpen.is_some() && args.algo != Algo::Reinforce {
+            return Err(UsageError(format!(
+                "--sharpen is not allowed with --algo {}: only reinforce sharpens θ",
+                args.algo.name()
+            )));
+        }
         if let AnyEnv::Grid(_) = AnyEnv::of(args.env) {
             let acrobot_only = [
                 ("--tilings", args.tilings.is_some()),
@@ -161,6 +171,7 @@ impl Settings {
         s.normalise = args.normalise.or(s.normalise);
         s.state_scale = args.state_scale.unwrap_or(s.state_scale);
         s.restore_entropy = args.restore_entropy.or(s.restore_entropy);
+        s.sharpen = args.sharpen.unwrap_or(s.sharpen);
         if let Some(coder) = s.tiles {
             let default = coder.shape();
             let shape = TileShape {
@@ -209,6 +220,12 @@ impl Settings {
                 self.algo.name()
             )));
         }
+        if self.sharpen.is_some() && self.algo != Algo::Reinforce {
+            return Err(UsageError(format!(
+                "--sharpen is set for {}: only reinforce sharpens θ",
+                self.algo.name()
+            )));
+        }
         // The core checks this when the learner is built; here it is a usage error.
         let features = match (AnyEnv::of(self.env), self.tiles) {
             (AnyEnv::Grid(world), _) => OneHot::new(world).num_features(),
@@ -248,6 +265,7 @@ impl Settings {
                 normalise: self.normalise.unwrap_or(0.0),
                 state_scale: self.state_scale,
                 restore_entropy: self.restore_entropy.unwrap_or(false),
+                sharpen: self.sharpen,
             }),
             Algo::ActorCritic => Config::ActorCritic(ActorCriticConfig { common }),
             Algo::ActorCriticLambda => {
@@ -289,6 +307,9 @@ impl Settings {
         }
         if self.restore_entropy == Some(true) {
             text.push_str(", undecayed β after an episode cut short");
+        }
+        if let Some(Sharpen { from, factor }) = self.sharpen {
+            let _ = write!(text, ", θ × {factor} before every episode from {from}");
         }
         if self.common.actor_weight == ActorWeight::Even {
             text.push_str(", actor steps weighted evenly");
@@ -333,6 +354,9 @@ impl Settings {
                 .state_scale
                 .map(|StateScale { from, clip }| StateScaleRecord { from, clip }),
             restore_entropy: self.restore_entropy == Some(true),
+            sharpen: self
+                .sharpen
+                .map(|Sharpen { from, factor }| SharpenRecord { from, factor }),
             actor_weight: (c.actor_weight != ActorWeight::Discounted)
                 .then(|| actor_weight_name(c.actor_weight)),
             decay: decay(c.schedule),
@@ -382,6 +406,9 @@ pub(crate) struct SettingsRecord {
     /// does not.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     restore_entropy: bool,
+    /// REINFORCE's late sharpening of θ; absent when it has none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sharpen: Option<SharpenRecord>,
     /// `"even"` when the actor's steps are weighted evenly; absent for γ^t, the textbook
     /// form.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -398,6 +425,13 @@ pub(crate) struct SettingsRecord {
 struct StateScaleRecord {
     from: u32,
     clip: f64,
+}
+
+/// A late sharpening: θ × `factor` before every episode from `from`.
+#[derive(Debug, Serialize)]
+struct SharpenRecord {
+    from: u32,
+    factor: f64,
 }
 
 /// A step decay: × `factor` every `every` episodes.
@@ -446,6 +480,7 @@ fn learn_usage(e: LearnError) -> UsageError {
         LearnError::Entropy(_) => "--entropy: ",
         LearnError::NormaliseRate(_) => "--normalise: ",
         LearnError::StateScaleClip(_) | LearnError::StateScaleFeatures(_) => "--state-scale: ",
+        LearnError::SharpenFactor(_) => "--sharpen: ",
         _ => "",
     };
     UsageError(format!("{flag}{e}"))
