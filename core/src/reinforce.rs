@@ -36,10 +36,10 @@
 //! With [`ReinforceConfig::restore_entropy`] the episode after a cut one uses the undecayed
 //! entropy bonus β, which keeps the policy trying moves while it fails to finish.
 //!
-//! A [`Sharpen`] multiplies θ by a factor before every episode from a given one on: an
-//! inverse temperature that grows late in training, folded into θ, so that the softmax policy
-//! that trains comes close to the greedy one that is judged (reasons at
-//! [`ReinforceConfig::for_env`]).
+//! A [`Sharpen`] multiplies θ by a factor before every episode of a window late in training:
+//! an inverse temperature that grows, folded into θ, so that the softmax policy that trains
+//! comes close to the greedy one that is judged (reasons at [`ReinforceConfig::for_env`]).
+//! The window bounds the growth, so a longer run does not freeze its policy.
 //!
 //! On truncation the return is completed
 //! with γ^{T−t}·v(S_T) (the clock ran out; the state still has a future); on termination it
@@ -73,23 +73,29 @@ pub struct ReinforceConfig {
     pub sharpen: Option<Sharpen>,
 }
 
-/// REINFORCE's late sharpening: before every episode from `from` (counted from 0) on, θ ←
-/// `factor`·θ. The greedy actions stay the same; the softmax policy's preferences grow by
-/// `factor` an episode, as if its inverse temperature did, so training sees more of what the
-/// greedy policy does. The growth compounds: `factor`^(episodes − `from`) by the end.
+/// REINFORCE's late sharpening: before every episode e with `from` ≤ e < `until` (counted
+/// from 0), θ ← `factor`·θ. The greedy actions stay the same; the softmax policy's
+/// preferences grow by `factor` an episode, as if its inverse temperature did, so training
+/// sees more of what the greedy policy does. The growth is `factor`^(`until` − `from`) at
+/// most: without a bound, a run of 3000 episodes would multiply θ by 1.004^2200 ≈ 6600 and
+/// leave a policy so sharp that its gradient, and so its learning, vanishes. A window with
+/// `until` ≤ `from` sharpens nothing.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sharpen {
     /// The first episode (from 0) that starts by sharpening θ.
     pub from: u32,
+    /// The first episode after the window, which trains unsharpened again.
+    pub until: u32,
     /// What θ is multiplied by before each of those episodes: at least 1 and finite as an
     /// `f32`.
     pub factor: f64,
 }
 
-/// Acrobot: θ × 1.004 before every episode from 800 on, × 2.2 by episode 1000
-/// ([`ReinforceConfig::for_env`]).
+/// Acrobot: θ × 1.004 before every episode from 800 to 999, × 2.2 by episode 1000, the
+/// defaults' last ([`ReinforceConfig::for_env`]).
 const ACROBOT_SHARPEN: Sharpen = Sharpen {
     from: 800,
+    until: 1000,
     factor: 1.004,
 };
 
@@ -194,8 +200,8 @@ impl ReinforceConfig {
     /// one escapes, and training barely sees it. A sharper policy
     /// (α_θ 0.07) halved them on base seeds 100–159 but not on 14000–14039, and from 0.07 a
     /// run can lock into −500 early, stochastic and greedy alike. So the policy sharpens only
-    /// late ([`Sharpen`]): from episode 800, θ × 1.004 before every episode (× 2.2 by episode
-    /// 1000). The greedy actions are kept, but the trained policy comes close to the judged
+    /// late ([`Sharpen`]): θ × 1.004 before every episode from 800 to 999 (× 2.2 by episode
+    /// 1000, where it stops). The greedy actions are kept, but the trained policy comes close to the judged
     /// one, so a torque it would push forever costs the sampled episodes too and is trained
     /// away. Runs below −120, tuned on base seeds 100–199 (500 runs, with the product taken
     /// after the episode's rollout): 7 without it; 3 with × 1.001 from 400, 2 with × 1.002
@@ -435,7 +441,7 @@ where
             .map(|s| (self.episodes >= s.from).then_some(s.clip as f32));
         let mut stats = EpisodeStats::default();
         if let Some(sharpen) = c.sharpen
-            && self.episodes >= sharpen.from
+            && (sharpen.from..sharpen.until).contains(&self.episodes)
         {
             let factor = sharpen.factor as f32;
             for t in self.policy.weights_mut() {
@@ -572,19 +578,25 @@ mod tests {
         assert!(matches!(err, Err(LearnError::StateScaleFeatures(38))));
         for factor in [0.5, f64::NAN, f64::INFINITY, 1e39] {
             let mut bad = config();
-            bad.sharpen = Some(Sharpen { from: 0, factor });
+            bad.sharpen = Some(Sharpen {
+                from: 0,
+                until: 9,
+                factor,
+            });
             assert!(matches!(bad.check(), Err(LearnError::SharpenFactor(_))));
         }
     }
 
-    /// With no steps (α 0), θ changes only by the sharpening: untouched in episode 0, ×2 before
-    /// episode 1 and again before episode 2, saturating at ±`f32::MAX`.
+    /// With no steps (α 0), θ changes only by the sharpening of episodes 1 and 2: untouched in
+    /// episode 0, ×2 before episode 1 and again before episode 2, saturating at ±`f32::MAX`,
+    /// and untouched again in episode 3, the first after the window.
     #[test]
     fn sharpening_multiplies_theta_before_each_episode_from_its_first() {
         let mut c = config();
         (c.common.alpha_policy, c.common.alpha_value) = (0.0, 0.0);
         c.sharpen = Some(Sharpen {
             from: 1,
+            until: 3,
             factor: 2.0,
         });
         let mut theta = [0.0f32; 4 * 23];
@@ -601,6 +613,7 @@ mod tests {
         };
         assert_eq!(first(), [0.5, -0.25, f32::MAX, 0.0]);
         assert_eq!(first(), [1.0, -0.5, f32::MAX, 0.0]);
+        assert_eq!(first(), [2.0, -1.0, f32::MAX, 0.0]);
         assert_eq!(first(), [2.0, -1.0, f32::MAX, 0.0]);
     }
 

@@ -585,7 +585,7 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
                 "--env",
                 "acrobot",
                 "--sharpen",
-                "800/0.5",
+                "800/1000/0.5",
             ],
             "--sharpen: sharpen factor 0.5",
         ),
@@ -597,7 +597,7 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
                 "--env",
                 "acrobot",
                 "--sharpen",
-                "800/1.004",
+                "800/1000/1.004",
             ],
             "--sharpen",
         ),
@@ -621,9 +621,21 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
                 "--env",
                 "acrobot",
                 "--sharpen",
-                "1.004",
+                "800/1.004",
             ],
-            "'1.004' is not a sharpening",
+            "'800/1.004' is not a sharpening",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "acrobot",
+                "--sharpen",
+                "1000/800/1.004",
+            ],
+            "'1000/800/1.004' is not a sharpening",
         ),
         (&["train", "--algo", "sarsa", "--env", "gridworld"], "sarsa"),
         (&["train", "--algo", "reinforce", "--env", "pong"], "pong"),
@@ -677,22 +689,22 @@ fn help_documents_the_defaults_of_every_environment() {
             "REINFORCE scales δ per state late in training (--state-scale) for cat-monsters \
              reinforce (1500/3), trains the episode after one cut by the time limit with the \
              undecayed β (--restore-entropy) for cat-monsters reinforce, and sharpens its \
-             policy late in training (--sharpen) for acrobot reinforce (800/1.004)."
+             policy late in training (--sharpen) for acrobot reinforce (800/1000/1.004)."
         ),
         "{words}"
     );
 }
 
-/// REINFORCE on Acrobot sharpens θ from episode 800 by default, nowhere else; `--sharpen` sets
-/// or turns it off, the JSON and the text record it, and a sharpening that starts after the
-/// last episode trains as none does.
+/// REINFORCE on Acrobot sharpens θ in episodes 800 to 999 by default, nowhere else;
+/// `--sharpen` sets or turns it off, the JSON and the text record it, and a sharpening that
+/// starts after the last episode trains as none does.
 #[test]
 fn the_sharpening_is_a_default_and_an_option() {
     for (env, flag, expected) in [
-        ("acrobot", None, Some((800, 1.004))),
+        ("acrobot", None, Some((800, 1000, 1.004))),
         ("acrobot", Some("off"), None),
         ("gridworld", None, None),
-        ("gridworld", Some("2/1.5"), Some((2, 1.5))),
+        ("gridworld", Some("2/4/1.5"), Some((2, 4, 1.5))),
     ] {
         let settings = settings_of_short_run(
             ("reinforce", env),
@@ -703,6 +715,7 @@ fn the_sharpening_is_a_default_and_an_option() {
         let found = (!sharpen.is_null()).then(|| {
             (
                 sharpen["from"].as_u64().unwrap(),
+                sharpen["until"].as_u64().unwrap(),
                 sharpen["factor"].as_f64().unwrap(),
             )
         });
@@ -713,8 +726,8 @@ fn the_sharpening_is_a_default_and_an_option() {
         args.extend(["--sharpen", sharpen, "--json"]);
         json(&args)["runs"].clone()
     };
-    assert_eq!(runs("5/2"), runs("off"));
-    assert_ne!(runs("1/2"), runs("off"));
+    assert_eq!(runs("5/9/2"), runs("off"));
+    assert_ne!(runs("1/9/2"), runs("off"));
 }
 
 /// REINFORCE on Cat vs Monsters scales δ per state from episode 1500 by default, nowhere else;

@@ -118,10 +118,11 @@ pub(crate) struct Args {
     /// exploring; off keeps the entropy schedule's β throughout [default: below].
     #[arg(long, value_name = "on|off", value_parser = parse_on_off)]
     pub(crate) restore_entropy: Option<bool>,
-    /// REINFORCE only: before every episode from FROM (counted from 0) on, multiply the
-    /// policy's weights θ by FACTOR ≥ 1, so the softmax policy sharpens toward the greedy one
-    /// (the greedy actions stay the same); off leaves θ to the updates [default: below].
-    #[arg(long, value_name = "FROM/FACTOR|off", value_parser = parse_sharpen)]
+    /// REINFORCE only: before every episode from FROM to UNTIL − 1 (counted from 0), multiply
+    /// the policy's weights θ by FACTOR ≥ 1, so the softmax policy sharpens toward the greedy
+    /// one (the greedy actions stay the same) by FACTOR^(UNTIL − FROM) at most; off leaves θ
+    /// to the updates [default: below].
+    #[arg(long, value_name = "FROM/UNTIL/FACTOR|off", value_parser = parse_sharpen)]
     pub(crate) sharpen: Option<MaybeSharpen>,
     /// Step decay: both step sizes times FACTOR in (0, 1] after every EVERY episodes, e.g.
     /// 0.5/500; 1/1 keeps them constant [default: below].
@@ -213,21 +214,29 @@ pub(crate) fn parse_on_off(text: &str) -> Result<bool, String> {
 /// A late sharpening or none (`off`); an alias for the reason [`MaybeStateScale`] is one.
 pub(crate) type MaybeSharpen = Option<Sharpen>;
 
-/// `FROM/FACTOR` as a late sharpening, or `off` for none; the factor is checked by the core.
+/// `FROM/UNTIL/FACTOR` as a late sharpening, or `off` for none; the factor is checked by the
+/// core.
 pub(crate) fn parse_sharpen(text: &str) -> Result<Option<Sharpen>, String> {
     if text == "off" {
         return Ok(None);
     }
-    let parsed = text
-        .split_once('/')
-        .and_then(|(f, x)| Some((f.trim().parse().ok()?, x.trim().parse().ok()?)));
-    let Some((from, factor)) = parsed else {
-        return Err(format!(
-            "'{text}' is not a sharpening: give FROM/FACTOR with FROM a whole number of \
-             episodes and FACTOR >= 1, e.g. 800/1.004, or off"
-        ));
-    };
-    Ok(Some(Sharpen { from, factor }))
+    let mut parts = text.split('/').map(str::trim);
+    let parsed = (|| {
+        let from = parts.next()?.parse().ok()?;
+        let until = parts.next()?.parse().ok()?;
+        let factor = parts.next()?.parse().ok()?;
+        (parts.next().is_none() && until > from).then_some(Sharpen {
+            from,
+            until,
+            factor,
+        })
+    })();
+    parsed.map(Some).ok_or_else(|| {
+        format!(
+            "'{text}' is not a sharpening: give FROM/UNTIL/FACTOR with whole numbers of \
+             episodes FROM < UNTIL and FACTOR >= 1, e.g. 800/1000/1.004, or off"
+        )
+    })
 }
 
 /// `discounted` or `even` as an [`ActorWeight`].
@@ -310,8 +319,14 @@ pub(crate) fn defaults_help() -> String {
             if s.restore_entropy == Some(true) {
                 restoring.push(format!("{} {}", env.name(), algo.name()));
             }
-            if let Some(Sharpen { from, factor }) = s.sharpen {
-                sharpening.push(format!("{} {} ({from}/{factor})", env.name(), algo.name()));
+            if let Some(Sharpen {
+                from,
+                until,
+                factor,
+            }) = s.sharpen
+            {
+                let (env, algo) = (env.name(), algo.name());
+                sharpening.push(format!("{env} {algo} ({from}/{until}/{factor})"));
             }
         }
     }

@@ -308,8 +308,17 @@ impl Settings {
         if self.restore_entropy == Some(true) {
             text.push_str(", undecayed β after an episode cut short");
         }
-        if let Some(Sharpen { from, factor }) = self.sharpen {
-            let _ = write!(text, ", θ × {factor} before every episode from {from}");
+        if let Some(Sharpen {
+            from,
+            until,
+            factor,
+        }) = self.sharpen
+        {
+            let _ = write!(
+                text,
+                ", θ × {factor} before every episode from {from} to {}",
+                until.saturating_sub(1)
+            );
         }
         if self.common.actor_weight == ActorWeight::Even {
             text.push_str(", actor steps weighted evenly");
@@ -354,9 +363,17 @@ impl Settings {
                 .state_scale
                 .map(|StateScale { from, clip }| StateScaleRecord { from, clip }),
             restore_entropy: self.restore_entropy == Some(true),
-            sharpen: self
-                .sharpen
-                .map(|Sharpen { from, factor }| SharpenRecord { from, factor }),
+            sharpen: self.sharpen.map(
+                |Sharpen {
+                     from,
+                     until,
+                     factor,
+                 }| SharpenRecord {
+                    from,
+                    until,
+                    factor,
+                },
+            ),
             actor_weight: (c.actor_weight != ActorWeight::Discounted)
                 .then(|| actor_weight_name(c.actor_weight)),
             decay: decay(c.schedule),
@@ -427,10 +444,11 @@ struct StateScaleRecord {
     clip: f64,
 }
 
-/// A late sharpening: θ × `factor` before every episode from `from`.
+/// A late sharpening: θ × `factor` before every episode from `from` to `until` − 1.
 #[derive(Debug, Serialize)]
 struct SharpenRecord {
     from: u32,
+    until: u32,
     factor: f64,
 }
 
