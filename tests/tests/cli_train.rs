@@ -701,31 +701,20 @@ fn help_documents_the_defaults_of_every_environment() {
 #[test]
 fn the_sharpening_is_a_default_and_an_option() {
     for (env, flag, expected) in [
-        ("acrobot", None, Some((800, 1000, 1.004))),
+        ("acrobot", None, Some(vec![800.0, 1000.0, 1.004])),
         ("acrobot", Some("off"), None),
         ("gridworld", None, None),
-        ("gridworld", Some("2/4/1.5"), Some((2, 4, 1.5))),
+        ("gridworld", Some("2/4/1.5"), Some(vec![2.0, 4.0, 1.5])),
     ] {
         let settings = settings_of_short_run(
             ("reinforce", env),
             flag.map(|f| ("--sharpen", f)),
             ("before every episode from", expected.is_some()),
         );
-        let sharpen = &settings["sharpen"];
-        let found = (!sharpen.is_null()).then(|| {
-            (
-                sharpen["from"].as_u64().unwrap(),
-                sharpen["until"].as_u64().unwrap(),
-                sharpen["factor"].as_f64().unwrap(),
-            )
-        });
+        let found = numbers_of(&settings, "sharpen", &["from", "until", "factor"]);
         assert_eq!(found, expected, "{env} {flag:?}");
     }
-    let runs = |sharpen: &str| {
-        let mut args = one_short_run("reinforce", "gridworld");
-        args.extend(["--sharpen", sharpen, "--json"]);
-        json(&args)["runs"].clone()
-    };
+    let runs = |value| short_reinforce_runs("gridworld", "--sharpen", value);
     assert_eq!(runs("5/9/2"), runs("off"));
     assert_ne!(runs("1/9/2"), runs("off"));
 }
@@ -736,31 +725,21 @@ fn the_sharpening_is_a_default_and_an_option() {
 #[test]
 fn the_state_scale_is_a_default_and_an_option() {
     for (env, flag, expected) in [
-        ("cat-monsters", None, Some((1500, 3.0))),
+        ("cat-monsters", None, Some(vec![1500.0, 3.0])),
         ("cat-monsters", Some("off"), None),
         ("cat-monsters-cs687", None, None),
-        ("gridworld", Some("2/2.5"), Some((2, 2.5))),
+        ("gridworld", Some("2/2.5"), Some(vec![2.0, 2.5])),
     ] {
         let settings = settings_of_short_run(
             ("reinforce", env),
             flag.map(|f| ("--state-scale", f)),
             ("per state from episode", expected.is_some()),
         );
-        let scale = &settings["state_scale"];
-        let found = (!scale.is_null()).then(|| {
-            (
-                scale["from"].as_u64().unwrap(),
-                scale["clip"].as_f64().unwrap(),
-            )
-        });
+        let found = numbers_of(&settings, "state_scale", &["from", "clip"]);
         assert_eq!(found, expected, "{env} {flag:?}");
     }
     // From episode 0 the per-state scale changes a 5-episode run; from episode 5 it does not.
-    let runs = |scale: &str| {
-        let mut args = one_short_run("reinforce", "cat-monsters");
-        args.extend(["--state-scale", scale, "--json"]);
-        json(&args)["runs"].clone()
-    };
+    let runs = |value| short_reinforce_runs("cat-monsters", "--state-scale", value);
     assert_eq!(runs("5/3"), runs("off"));
     assert_ne!(runs("0/0.5"), runs("off"));
 }
@@ -829,6 +808,19 @@ fn the_actor_weight_is_a_default_and_an_option() {
             "{env} {flag:?}"
         );
     }
+}
+
+/// The numbers `fields` of the JSON setting `key`, or `None` when the setting is absent.
+fn numbers_of(settings: &Value, key: &str, fields: &[&str]) -> Option<Vec<f64>> {
+    let record = &settings[key];
+    (!record.is_null()).then(|| fields.iter().map(|f| record[f].as_f64().unwrap()).collect())
+}
+
+/// The runs of `one_short_run("reinforce", env)` with `flag` set to `value`.
+fn short_reinforce_runs(env: &str, flag: &str, value: &str) -> Value {
+    let mut args = one_short_run("reinforce", env);
+    args.extend([flag, value, "--json"]);
+    json(&args)["runs"].clone()
 }
 
 /// The JSON `settings` of `one_short_run(algo, env)` with `option` (a flag and its value) if
