@@ -700,20 +700,15 @@ fn help_documents_the_defaults_of_every_environment() {
 /// starts after the last episode trains as none does.
 #[test]
 fn the_sharpening_is_a_default_and_an_option() {
-    for (env, flag, expected) in [
+    let cases = [
         ("acrobot", None, Some(vec![800.0, 1000.0, 1.004])),
         ("acrobot", Some("off"), None),
         ("gridworld", None, None),
         ("gridworld", Some("2/4/1.5"), Some(vec![2.0, 4.0, 1.5])),
-    ] {
-        let settings = settings_of_short_run(
-            ("reinforce", env),
-            flag.map(|f| ("--sharpen", f)),
-            ("before every episode from", expected.is_some()),
-        );
-        let found = numbers_of(&settings, "sharpen", &["from", "until", "factor"]);
-        assert_eq!(found, expected, "{env} {flag:?}");
-    }
+    ];
+    assert_reinforce_setting(("--sharpen", "before every episode from"), cases, |s| {
+        numbers_of(s, "sharpen", &["from", "until", "factor"])
+    });
     let runs = |value| short_reinforce_runs("gridworld", "--sharpen", value);
     assert_eq!(runs("5/9/2"), runs("off"));
     assert_ne!(runs("1/9/2"), runs("off"));
@@ -724,20 +719,15 @@ fn the_sharpening_is_a_default_and_an_option() {
 /// the one running scale does.
 #[test]
 fn the_state_scale_is_a_default_and_an_option() {
-    for (env, flag, expected) in [
+    let cases = [
         ("cat-monsters", None, Some(vec![1500.0, 3.0])),
         ("cat-monsters", Some("off"), None),
         ("cat-monsters-cs687", None, None),
         ("gridworld", Some("2/2.5"), Some(vec![2.0, 2.5])),
-    ] {
-        let settings = settings_of_short_run(
-            ("reinforce", env),
-            flag.map(|f| ("--state-scale", f)),
-            ("per state from episode", expected.is_some()),
-        );
-        let found = numbers_of(&settings, "state_scale", &["from", "clip"]);
-        assert_eq!(found, expected, "{env} {flag:?}");
-    }
+    ];
+    assert_reinforce_setting(("--state-scale", "per state from episode"), cases, |s| {
+        numbers_of(s, "state_scale", &["from", "clip"])
+    });
     // From episode 0 the per-state scale changes a 5-episode run; from episode 5 it does not.
     let runs = |value| short_reinforce_runs("cat-monsters", "--state-scale", value);
     assert_eq!(runs("5/3"), runs("off"));
@@ -750,20 +740,16 @@ fn the_state_scale_is_a_default_and_an_option() {
 /// episodes run into the time limit) and not the gridworld's (whose episodes all end).
 #[test]
 fn the_entropy_restore_is_a_default_and_an_option() {
-    for (env, flag, expected) in [
-        ("cat-monsters", None, true),
-        ("cat-monsters", Some("off"), false),
-        ("cat-monsters-cs687", None, false),
-        ("gridworld", Some("on"), true),
-    ] {
-        let settings = settings_of_short_run(
-            ("reinforce", env),
-            flag.map(|f| ("--restore-entropy", f)),
-            ("undecayed β after an episode cut short", expected),
-        );
-        let found = settings.get("restore_entropy").and_then(Value::as_bool);
-        assert_eq!(found, expected.then_some(true), "{env} {flag:?}");
-    }
+    let cases = [
+        ("cat-monsters", None, Some(true)),
+        ("cat-monsters", Some("off"), None),
+        ("cat-monsters-cs687", None, None),
+        ("gridworld", Some("on"), Some(true)),
+    ];
+    let text = "undecayed β after an episode cut short";
+    assert_reinforce_setting(("--restore-entropy", text), cases, |s| {
+        s.get("restore_entropy").and_then(Value::as_bool)
+    });
     let runs = |env, restore| {
         json(&[
             "train",
@@ -807,6 +793,24 @@ fn the_actor_weight_is_a_default_and_an_option() {
             expected,
             "{env} {flag:?}"
         );
+    }
+}
+
+/// For each case (environment, the value of `flag` if given, the setting expected or `None`
+/// for absent): `read` finds the expected setting in the JSON of a short REINFORCE run, and
+/// its text line shows `text` exactly when the setting is there.
+fn assert_reinforce_setting<T: PartialEq + std::fmt::Debug>(
+    (flag, text): (&str, &str),
+    cases: [(&str, Option<&str>, Option<T>); 4],
+    read: impl Fn(&Value) -> Option<T>,
+) {
+    for (env, value, expected) in cases {
+        let settings = settings_of_short_run(
+            ("reinforce", env),
+            value.map(|v| (flag, v)),
+            (text, expected.is_some()),
+        );
+        assert_eq!(read(&settings), expected, "{env} {flag} {value:?}");
     }
 }
 

@@ -316,7 +316,7 @@ pub(crate) fn defaults_help() -> String {
             if let Some(StateScale { from, clip }) = s.state_scale {
                 per_state.push(format!("{} {} ({from}/{clip})", env.name(), algo.name()));
             }
-            if s.restore_entropy == Some(true) {
+            if s.restore_entropy {
                 restoring.push(format!("{} {}", env.name(), algo.name()));
             }
             if let Some(Sharpen {

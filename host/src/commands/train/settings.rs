@@ -29,9 +29,9 @@ pub(crate) struct Settings {
     pub(crate) normalise: Option<f64>,
     /// REINFORCE's late per-state scale of δ; `None` for the other algorithms.
     pub(crate) state_scale: Option<StateScale>,
-    /// Whether REINFORCE restores the undecayed β after a cut episode; `Some` exactly for
-    /// [`Algo::Reinforce`].
-    pub(crate) restore_entropy: Option<bool>,
+    /// Whether REINFORCE restores the undecayed β after a cut episode; `false` for the other
+    /// algorithms.
+    pub(crate) restore_entropy: bool,
     /// REINFORCE's late sharpening of θ; `None` for the other algorithms.
     pub(crate) sharpen: Option<Sharpen>,
     /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
@@ -70,7 +70,7 @@ impl Settings {
         let reinforce = (algo == Algo::Reinforce).then(|| ReinforceConfig::for_env(env));
         let normalise = reinforce.map(|c| c.normalise);
         let state_scale = reinforce.and_then(|c| c.state_scale);
-        let restore_entropy = reinforce.map(|c| c.restore_entropy);
+        let restore_entropy = reinforce.is_some_and(|c| c.restore_entropy);
         let sharpen = reinforce.and_then(|c| c.sharpen);
         let (common, lambda) = match algo {
             Algo::Reinforce => (ReinforceConfig::for_env(env).common, None),
@@ -117,27 +117,17 @@ impl Settings {
                 args.algo.name()
             )));
         }
-        if args.normalise.is_some() && args.algo != Algo::Reinforce {
+        let reinforce_only = [
+            ("--normalise", args.normalise.is_some()),
+            ("--state-scale", args.state_scale.is_some()),
+            ("--restore-entropy", args.restore_entropy.is_some()),
+            ("--sharpen", args.sharpen.is_some()),
+        ];
+        if let Some((flag, _)) = reinforce_only.iter().find(|(_, given)| *given)
+            && args.algo != Algo::Reinforce
+        {
             return Err(UsageError(format!(
-                "--normalise is not allowed with --algo {}: only reinforce normalises δ",
-                args.algo.name()
-            )));
-        }
-        if args.state_scale.is_some() && args.algo != Algo::Reinforce {
-            return Err(UsageError(format!(
-                "--state-scale is not allowed with --algo {}: only reinforce scales δ",
-                args.algo.name()
-            )));
-        }
-        if args.restore_entropy.is_some() && args.algo != Algo::Reinforce {
-            return Err(UsageError(format!(
-                "--restore-entropy is not allowed with --algo {}: only reinforce restores β",
-                args.algo.name()
-            )));
-        }
-        if args.sharpen.is_some() && args.algo != Algo::Reinforce {
-            return Err(UsageError(format!(
-                "--sharpen is not allowed with --algo {}: only reinforce sharpens θ",
+                "{flag} is not allowed with --algo {}: it applies to reinforce only",
                 args.algo.name()
             )));
         }
@@ -170,7 +160,7 @@ impl Settings {
         s.lambda = args.lambda.or(s.lambda);
         s.normalise = args.normalise.or(s.normalise);
         s.state_scale = args.state_scale.unwrap_or(s.state_scale);
-        s.restore_entropy = args.restore_entropy.or(s.restore_entropy);
+        s.restore_entropy = args.restore_entropy.unwrap_or(s.restore_entropy);
         s.sharpen = args.sharpen.unwrap_or(s.sharpen);
         if let Some(coder) = s.tiles {
             let default = coder.shape();
@@ -208,21 +198,16 @@ impl Settings {
                 self.algo.name()
             )));
         }
-        if self.state_scale.is_some() && self.algo != Algo::Reinforce {
+        let reinforce_only = [
+            ("--state-scale", self.state_scale.is_some()),
+            ("--restore-entropy", self.restore_entropy),
+            ("--sharpen", self.sharpen.is_some()),
+        ];
+        if let Some((flag, _)) = reinforce_only.iter().find(|(_, set)| *set)
+            && self.algo != Algo::Reinforce
+        {
             return Err(UsageError(format!(
-                "--state-scale is set for {}: only reinforce scales δ",
-                self.algo.name()
-            )));
-        }
-        if self.restore_entropy.is_some() != (self.algo == Algo::Reinforce) {
-            return Err(UsageError(format!(
-                "--restore-entropy is set for {}: it must be given exactly for reinforce",
-                self.algo.name()
-            )));
-        }
-        if self.sharpen.is_some() && self.algo != Algo::Reinforce {
-            return Err(UsageError(format!(
-                "--sharpen is set for {}: only reinforce sharpens θ",
+                "{flag} is set for {}: it applies to reinforce only",
                 self.algo.name()
             )));
         }
@@ -264,7 +249,7 @@ impl Settings {
                 common,
                 normalise: self.normalise.unwrap_or(0.0),
                 state_scale: self.state_scale,
-                restore_entropy: self.restore_entropy.unwrap_or(false),
+                restore_entropy: self.restore_entropy,
                 sharpen: self.sharpen,
             }),
             Algo::ActorCritic => Config::ActorCritic(ActorCriticConfig { common }),
@@ -305,7 +290,7 @@ impl Settings {
                 let _ = write!(text, ", per state from episode {from} (clip {clip})");
             }
         }
-        if self.restore_entropy == Some(true) {
+        if self.restore_entropy {
             text.push_str(", undecayed β after an episode cut short");
         }
         if let Some(Sharpen {
@@ -362,18 +347,12 @@ impl Settings {
             state_scale: self
                 .state_scale
                 .map(|StateScale { from, clip }| StateScaleRecord { from, clip }),
-            restore_entropy: self.restore_entropy == Some(true),
-            sharpen: self.sharpen.map(
-                |Sharpen {
-                     from,
-                     until,
-                     factor,
-                 }| SharpenRecord {
-                    from,
-                    until,
-                    factor,
-                },
-            ),
+            restore_entropy: self.restore_entropy,
+            sharpen: self.sharpen.map(|s| SharpenRecord {
+                from: s.from,
+                until: s.until,
+                factor: s.factor,
+            }),
             actor_weight: (c.actor_weight != ActorWeight::Discounted)
                 .then(|| actor_weight_name(c.actor_weight)),
             decay: decay(c.schedule),
