@@ -9,7 +9,7 @@
 //!
 //! Both back up one number per iteration, the state's evaluation, so a state carries the
 //! discounted return collected since the root; a leaf adds the discounted return of a random
-//! rollout (tinyrl's [`Environment::random_return`], the same walk tinyrl's search takes) and
+//! rollout (tinyrl's [`TwoStepRollouts`], the same walk tinyrl's study search takes) and
 //! reports it in millionths as the `i64` the crates sum. Their UCT is
 //! `Q + C·2·sqrt(ln(N + 1) / n)`, so `C = c·10⁶ / 2` is tinyrl's `c` in those units. Each
 //! decision builds its search anew, as tinyrl's does, from a generator seeded by the decision's
@@ -22,7 +22,8 @@ use decisions::{Workload, with_decider};
 use rand_core::SeedableRng;
 use std::cell::RefCell;
 use std::hint::black_box;
-use tinyrl::env::{Cell, Environment, GRIDWORLD, Step};
+use tinyrl::env::{Cell, GRIDWORLD, Step, TwoStepRollouts};
+use tinyrl::mcts::Evaluator;
 use tinyrl::model::TabularModel;
 use tinyrl::rng::Xoshiro256PlusPlus;
 
@@ -38,6 +39,8 @@ thread_local! {
     /// The generator of the slips (open loop) and the rollouts: the crates' evaluators and
     /// states take none.
     static RNG: RefCell<Xoshiro256PlusPlus> = RefCell::new(Xoshiro256PlusPlus::seed_from_u64(0));
+    /// The rollout's tables, built once.
+    static ROLLOUTS: TwoStepRollouts = TwoStepRollouts::new(&GRIDWORLD);
 }
 
 /// A gridworld state as the crates see it: the cell, the action waiting for its slip (closed
@@ -122,10 +125,14 @@ impl Walk {
         let rest = if self.terminated || self.pending.is_some() {
             0.0
         } else {
-            RNG.with_borrow_mut(|rng| {
-                GRIDWORLD.random_return(&self.cell, DEPTH - self.depth, GAMMA as f32, rng)
-            })
-            .unwrap()
+            ROLLOUTS
+                .with(|rollouts| {
+                    RNG.with_borrow_mut(|rng| {
+                        let steps = DEPTH - self.depth;
+                        rollouts.evaluate(&GRIDWORLD, &self.cell, steps, GAMMA as f32, rng)
+                    })
+                })
+                .unwrap()
         };
         ((self.collected + self.discount * f64::from(rest)) * SCALE) as i64
     }

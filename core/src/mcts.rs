@@ -56,8 +56,10 @@
 //!   action value seen in the tree, so one `c` works whether returns span 1 or 100;
 //! - **tree reuse**: [`Tree::advance`] re-roots on the taken action and the observed next
 //!   state and frees everything else;
-//! - a pluggable leaf [`Evaluator`]: [`RandomRollout`] (the study) or any [`Heuristic`]
-//!   function of the state, such as Acrobot's energy, or a learned value function;
+//! - a pluggable leaf [`Evaluator`]: [`RandomRollout`] (the study; on a grid the host uses
+//!   [`crate::env::TwoStepRollouts`], the same walk drawn two steps at a time) or any
+//!   [`Heuristic`] function of the state, such as Acrobot's energy, or a learned value
+//!   function;
 //! - a pluggable [`Prior`]: with one, selection is PUCT, `Q + c·P(a)·sqrt(N)/(1 + n)`;
 //! - [`Backup::Bellman`]: MaxUCT / DP-UCT (Keller and Helmert, 2013): a node's value is the
 //!   best action's value, an action's value the expectation over its outcomes — weighted by
@@ -1051,6 +1053,21 @@ impl<E: Environment + ?Sized> Evaluator<E> for RandomRollout {
         rng: &mut R,
     ) -> Result<f32, StepError> {
         env.random_return(state, remaining, gamma, rng)
+    }
+}
+
+/// An evaluator by reference: a caller's evaluator that owns large tables (for example a
+/// grid's [`crate::env::TwoStepRollouts`]) is lent to the search, not moved into it.
+impl<E: Environment + ?Sized, V: Evaluator<E> + ?Sized> Evaluator<E> for &V {
+    fn evaluate<R: RngCore + ?Sized>(
+        &self,
+        env: &E,
+        state: &E::State,
+        remaining: u32,
+        gamma: f32,
+        rng: &mut R,
+    ) -> Result<f32, StepError> {
+        (**self).evaluate(env, state, remaining, gamma, rng)
     }
 }
 

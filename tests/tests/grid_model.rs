@@ -3,7 +3,10 @@
 
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
-use tinyrl::env::{Cell, CellKind, CliffRule, EnvId, Environment, GridWorld, Step, StepError};
+use tinyrl::env::{
+    Cell, CellKind, CliffRule, EnvId, Environment, GridWorld, Step, StepError, TwoStepRollouts,
+    TwoSteps,
+};
 use tinyrl::model::{TabularModel, Transition};
 use tinyrl::rng;
 use tinyrl_tests::HalfDraws;
@@ -262,17 +265,30 @@ fn find_outcome(world: &GridWorld, outcomes: &[Transition], step: Step<Cell>) ->
         .unwrap_or_else(|| panic!("sampled {step:?} is not in the model {outcomes:?}"))
 }
 
-/// P(χ²_k ≥ x), the chi-square survival function for k = 1, 2 or 3 degrees of freedom, in
-/// closed form: Q₁(x) = erfc(√(x/2)), Q₂(x) = e^(−x/2), Q₃(x) = Q₁(x) + √(2x/π)·e^(−x/2)
-/// (Abramowitz & Stegun 26.4.4–26.4.5). A grid move has at most four outcomes, so at most
-/// 3 degrees of freedom.
+/// P(χ²_k ≥ x), the chi-square survival function for k ≥ 1 degrees of freedom, in closed
+/// form (Abramowitz & Stegun 26.4.4–26.4.5): for even k, e^(−x/2)·Σ_{i<k/2} (x/2)^i/i!; for odd
+/// k, erfc(√(x/2)) + √(2x/π)·e^(−x/2)·Σ_{i<(k−1)/2} x^i/(1·3·…·(2i+1)). A grid move has at most
+/// four outcomes (3 degrees of freedom), two steps at most 25 (24).
 fn chi_square_survival(x: f64, dof: usize) -> f64 {
-    let q1 = libm::erfc((x / 2.0).sqrt());
-    match dof {
-        1 => q1,
-        2 => (-x / 2.0).exp(),
-        3 => q1 + (2.0 * x / std::f64::consts::PI).sqrt() * (-x / 2.0).exp(),
-        _ => panic!("{dof} degrees of freedom"),
+    assert!(dof >= 1, "{dof} degrees of freedom");
+    let (mut sum, mut term) = (0.0, 1.0);
+    if dof.is_multiple_of(2) {
+        for i in 0..dof / 2 {
+            if i > 0 {
+                term *= x / 2.0 / i as f64;
+            }
+            sum += term;
+        }
+        (-x / 2.0).exp() * sum
+    } else {
+        for i in 0..(dof - 1) / 2 {
+            if i > 0 {
+                term *= x / (2 * i + 1) as f64;
+            }
+            sum += term;
+        }
+        libm::erfc((x / 2.0).sqrt())
+            + (2.0 * x / std::f64::consts::PI).sqrt() * (-x / 2.0).exp() * sum
     }
 }
 
@@ -310,6 +326,11 @@ fn chi_square_survival_matches_tables() {
         (16.266, 3, 0.001),
         (3.841, 1, 0.05),
         (7.815, 3, 0.05),
+        (20.515, 5, 0.001),
+        (29.588, 10, 0.001),
+        (51.179, 24, 0.001),
+        (11.070, 5, 0.05),
+        (36.415, 24, 0.05),
     ] {
         let q = chi_square_survival(x, dof);
         assert!((q - p).abs() < 1e-3 * p, "Q{dof}({x}) = {q}, table {p}");
@@ -381,13 +402,19 @@ fn sampled_steps_follow_the_model_chi_square() {
         }
     }
     assert!(pairs.len() > 200, "only {} stochastic pairs", pairs.len());
-    let p_values: Vec<f64> = pairs.iter().map(|p| p.2).collect();
+    assert_holm_accepts("(state, action) pairs", DRAWS, &pairs);
+}
+
+/// Holm's correction at [`FAMILY_ALPHA`] over `tests` (what each is, its χ² statistic, its
+/// p-value), each of `draws` draws: fails naming every test it rejects.
+fn assert_holm_accepts(what: &str, draws: u32, tests: &[(String, f64, f64)]) {
+    let p_values: Vec<f64> = tests.iter().map(|p| p.2).collect();
     let smallest = p_values.iter().copied().fold(1.0, f64::min);
     println!(
-        "chi-square: {} (state, action) pairs x {DRAWS} draws; smallest p-value {smallest:.3e} \
+        "chi-square: {} {what} x {draws} draws; smallest p-value {smallest:.3e} \
          (Holm's first threshold {:.3e})",
-        pairs.len(),
-        FAMILY_ALPHA / pairs.len() as f64
+        tests.len(),
+        FAMILY_ALPHA / tests.len() as f64
     );
     let rejected = holm_rejections(&p_values, FAMILY_ALPHA);
     let report: Vec<String> = rejected
@@ -395,17 +422,102 @@ fn sampled_steps_follow_the_model_chi_square() {
         .map(|&k| {
             format!(
                 "{} (χ² {:.2}, p {:.2e})",
-                pairs[k].0, pairs[k].1, pairs[k].2
+                tests[k].0, tests[k].1, tests[k].2
             )
         })
         .collect();
     assert!(
         rejected.is_empty(),
-        "{} of {} pairs rejected at family-wise {FAMILY_ALPHA} (Holm):\n{}",
+        "{} of {} {what} rejected at family-wise {FAMILY_ALPHA} (Holm):\n{}",
         rejected.len(),
-        pairs.len(),
+        tests.len(),
         report.join("\n")
     );
+}
+
+/// Two-step draws per state. The smallest two-step probability on the shipped grids is
+/// (0.05/4)² ≈ 1.6·10⁻⁴ (two slips on the 687-Gridworld), about 31 expected draws.
+const TWO_STEP_DRAWS: u32 = 200_000;
+
+/// The two-step distribution from `state` by the model: each action with probability 1/4,
+/// the outcomes by [`TabularModel::transitions`], rewards rounded to `f32` as
+/// [`TwoSteps`] holds them.
+fn model_two_steps(world: &GridWorld, state: usize) -> Vec<(TwoSteps, f64)> {
+    let mut outcomes: Vec<(TwoSteps, f64)> = Vec::new();
+    let mut add = |steps: TwoSteps, p: f64| match outcomes.iter_mut().find(|o| o.0 == steps) {
+        Some(o) => o.1 += p,
+        None => outcomes.push((steps, p)),
+    };
+    for a in 0..4 {
+        for t in world.transitions(state, a).unwrap().iter() {
+            let first = Some(t.reward as f32);
+            let p = t.probability / 4.0;
+            if t.terminal {
+                let state = world.cell_of(t.next).unwrap();
+                add(
+                    TwoSteps {
+                        state,
+                        rewards: [first, None],
+                    },
+                    p,
+                );
+                continue;
+            }
+            for b in 0..4 {
+                for u in world.transitions(t.next, b).unwrap().iter() {
+                    let state = world.cell_of(u.next).unwrap();
+                    let rewards = [first, Some(u.reward as f32)];
+                    add(TwoSteps { state, rewards }, p * u.probability / 4.0);
+                }
+            }
+        }
+    }
+    outcomes
+}
+
+/// The rollout's two-step tables ([`TwoStepRollouts`]), sampled [`TWO_STEP_DRAWS`] times per
+/// non-terminal state of every grid on its own stream, against the model's two-step
+/// distribution by Pearson's chi-square test, with Holm's correction over all states at
+/// [`FAMILY_ALPHA`], as the single steps above.
+#[test]
+fn sampled_two_steps_follow_the_model_chi_square() {
+    use rand_core::RngCore;
+    let mut states: Vec<(String, f64, f64)> = Vec::new();
+    for (id, world) in grids() {
+        let tables = TwoStepRollouts::new(world);
+        for s in (0..world.num_states()).filter(|&s| !world.is_terminal_index(s)) {
+            let cell = world.cell_of(s).unwrap();
+            let model = model_two_steps(world, s);
+            let mut counts = vec![0u32; model.len()];
+            let mut rng = rng::stream(0x2_57E9, states.len() as u64);
+            for _ in 0..TWO_STEP_DRAWS {
+                let steps = tables.two_steps(&cell, rng.next_u32()).unwrap();
+                let k = model.iter().position(|o| o.0 == steps);
+                let k = k.unwrap_or_else(|| panic!("{id} {cell}: {steps:?} is not in the model"));
+                counts[k] += 1;
+            }
+            if model.len() < 2 {
+                continue;
+            }
+            let statistic: f64 = model
+                .iter()
+                .zip(&counts)
+                .map(|((_, p), &observed)| {
+                    let expected = p * f64::from(TWO_STEP_DRAWS);
+                    assert!(expected >= 5.0, "{id}: too few expected draws");
+                    (f64::from(observed) - expected).powi(2) / expected
+                })
+                .sum();
+            let dof = model.len() - 1;
+            states.push((
+                format!("{id} state {s} {cell}: counts {counts:?}, model {model:?}"),
+                statistic,
+                chi_square_survival(statistic, dof),
+            ));
+        }
+    }
+    assert!(states.len() > 100, "only {} states", states.len());
+    assert_holm_accepts("states", TWO_STEP_DRAWS, &states);
 }
 
 fn grid_strategy() -> impl Strategy<Value = &'static GridWorld> {

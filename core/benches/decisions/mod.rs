@@ -3,7 +3,7 @@
 //! part of it (the bench the labels, the example the names), hence `dead_code`.
 #![allow(dead_code)]
 
-use tinyrl::env::{Acrobot, Cell, Environment, GRIDWORLD};
+use tinyrl::env::{Acrobot, Cell, Environment, GRIDWORLD, TwoStepRollouts};
 use tinyrl::mcts::{
     Backup, Entry, Heuristic, Mcts, Node, SearchResult, Settings, Transpositions, Tree,
 };
@@ -58,7 +58,10 @@ pub fn with_decider<T>(
     let study = Settings::default();
     match workload {
         Workload::Study => {
-            let mcts = Mcts::new(&GRIDWORLD, study).unwrap();
+            let rollouts = TwoStepRollouts::new(&GRIDWORLD);
+            let mcts = Mcts::new(&GRIDWORLD, study)
+                .unwrap()
+                .with_evaluator(&rollouts);
             let mut pool = vec![Node::vacant(Cell::new(0, 0)); 10_001];
             run(&mut |seed| {
                 let mut tree = Tree::new(&mut pool, GRIDWORLD.start_cell()).unwrap();

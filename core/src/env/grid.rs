@@ -7,6 +7,9 @@ use crate::{fits_f32, rng};
 use core::fmt;
 use rand_core::RngCore;
 
+mod two_step;
+pub use two_step::{TwoStepRollouts, TwoSteps};
+
 /// The largest number of cells a layout may have (rows × columns).
 pub const MAX_CELLS: usize = 64;
 

@@ -19,7 +19,7 @@ pub use cat_monsters::{CAT_MONSTERS, CAT_MONSTERS_CS687};
 pub use cliff_walking::{CLIFF_WALKING, CLIFF_WALKING_TERMINAL};
 pub use grid::{
     Action, Cell, CellKind, CliffRule, GridWorld, Layout, LayoutError, MAX_CELLS, Rewards, Slip,
-    StartRule,
+    StartRule, TwoStepRollouts, TwoSteps,
 };
 pub use gridworld::GRIDWORLD;
 

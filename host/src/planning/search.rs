@@ -3,7 +3,9 @@
 
 use anyhow::Context;
 use serde::Serialize;
-use tinyrl::env::{Acrobot, AcrobotState, Cell, Environment, Episode, GridWorld, StepError};
+use tinyrl::env::{
+    Acrobot, AcrobotState, Cell, Environment, Episode, GridWorld, StepError, TwoStepRollouts,
+};
 use tinyrl::mcts::{
     Entry, Evaluator, Key, Mcts, Node, OutcomeFn, OutcomeModel, RandomRollout, SearchResult,
     StateValues, Transpositions, Tree,
@@ -45,6 +47,28 @@ pub(crate) trait PlanEnv:
     ///
     /// The model's error.
     fn distance_bounds(&self, gamma: f64) -> Result<Option<Vec<f32>>, SolveError>;
+    /// The rollout leaf's tables, built once per [`Workspace`]: a grid's
+    /// [`TwoStepRollouts`], or `None` where the rollout walks the environment step by step.
+    fn rollout_tables(&self) -> Option<Box<TwoStepRollouts>> {
+        None
+    }
+    /// The rollout leaf's value: the random rollout, on `tables` (this environment's
+    /// [`PlanEnv::rollout_tables`]) if there are any.
+    ///
+    /// # Errors
+    ///
+    /// Any [`StepError`] of the rollout.
+    fn rollout<R: rand_core::RngCore + ?Sized>(
+        &self,
+        tables: Option<&TwoStepRollouts>,
+        state: &Self::State,
+        remaining: u32,
+        gamma: f32,
+        rng: &mut R,
+    ) -> Result<f32, StepError> {
+        let _ = tables;
+        RandomRollout.evaluate(self, state, remaining, gamma, rng)
+    }
 }
 
 impl PlanEnv for GridWorld {
@@ -84,6 +108,22 @@ impl PlanEnv for GridWorld {
             Ok(_) => Ok(Some(bounds)),
             Err(SolveError::Unbounded(_)) => Ok(None),
             Err(e) => Err(e),
+        }
+    }
+    fn rollout_tables(&self) -> Option<Box<TwoStepRollouts>> {
+        Some(Box::new(TwoStepRollouts::new(self)))
+    }
+    fn rollout<R: rand_core::RngCore + ?Sized>(
+        &self,
+        tables: Option<&TwoStepRollouts>,
+        state: &Cell,
+        remaining: u32,
+        gamma: f32,
+        rng: &mut R,
+    ) -> Result<f32, StepError> {
+        match tables {
+            Some(tables) => tables.evaluate(self, state, remaining, gamma, rng),
+            None => RandomRollout.evaluate(self, state, remaining, gamma, rng),
         }
     }
 }
@@ -172,10 +212,12 @@ impl PlanEnv for Acrobot {
     }
 }
 
-/// The plan's leaf evaluator over a [`PlanEnv`], with the bound leaf's table if it has one.
+/// The plan's leaf evaluator over a [`PlanEnv`], with the bound leaf's table or the rollout
+/// leaf's tables if it has them.
 struct HostLeaf<'b> {
     leaf: Leaf,
     bounds: Option<&'b [f32]>,
+    rollouts: Option<&'b TwoStepRollouts>,
 }
 
 impl<E: PlanEnv> Evaluator<E> for HostLeaf<'_> {
@@ -188,7 +230,7 @@ impl<E: PlanEnv> Evaluator<E> for HostLeaf<'_> {
         rng: &mut R,
     ) -> Result<f32, tinyrl::env::StepError> {
         match (self.leaf, self.bounds) {
-            (Leaf::Rollout, _) => RandomRollout.evaluate(env, state, remaining, gamma, rng),
+            (Leaf::Rollout, _) => env.rollout(self.rollouts, state, remaining, gamma, rng),
             (Leaf::Bound, Some(values)) => StateValues {
                 values,
                 key: HostKey(env),
@@ -237,17 +279,18 @@ impl<E: PlanEnv> OutcomeModel<E::State> for HostModel<'_, E> {
 }
 
 /// Storage for the searches of one worker (one state's policy search, or an episode's
-/// decisions): the node pool, the transposition table and the bound leaf's values, computed
-/// once for all of them.
+/// decisions): the node pool, the transposition table and the bound leaf's values or the
+/// rollout leaf's tables, computed once for all of them.
 pub(crate) struct Workspace<S> {
     pool: Vec<Node<S>>,
     table: Vec<Entry>,
     bounds: Option<Vec<f32>>,
+    rollouts: Option<Box<TwoStepRollouts>>,
 }
 
 impl<S: Copy + PartialEq> Workspace<S> {
     /// A pool of `plan.pool` nodes, the table its transpositions need and, for the bound
-    /// leaf, its values.
+    /// leaf, its values; for the rollout leaf, its tables.
     ///
     /// # Errors
     ///
@@ -272,6 +315,10 @@ impl<S: Copy + PartialEq> Workspace<S> {
             table: vec![Entry::VACANT; if plan.transpositions { env.keys() } else { 0 }],
             bounds: match plan.leaf {
                 Leaf::Bound => env.distance_bounds(plan.gamma)?,
+                _ => None,
+            },
+            rollouts: match plan.leaf {
+                Leaf::Rollout => env.rollout_tables(),
                 _ => None,
             },
         })
@@ -305,6 +352,7 @@ fn with_tree<'e, E: PlanEnv, T>(
         .with_evaluator(HostLeaf {
             leaf: plan.leaf,
             bounds: work.bounds.as_deref(),
+            rollouts: work.rollouts.as_deref(),
         })
         .with_model(HostModel {
             env,
