@@ -312,6 +312,7 @@ pub fn fuzz_search(data: &[u8]) {
     let _ = u.choose(&EnvId::ALL).and_then(|id| match id.grid() {
         Some(grid) => {
             check_bounds(grid, u)?;
+            check_two_step_rollouts(grid, u)?;
             drive_search(grid, u)
         }
         None => drive_search(&Acrobot::default(), u),
@@ -337,6 +338,43 @@ fn check_bounds(grid: &GridWorld, u: &mut Unstructured) -> Result<()> {
     assert!(
         out[..len].iter().all(|v| !v.is_nan()),
         "NaN bound at gamma {gamma}"
+    );
+    Ok(())
+}
+
+/// The host's two-step rollouts from an arbitrary cell: a pair of steps is drawn exactly when
+/// the world could step from the cell (valid, not terminal) and lands on a valid cell, and a
+/// rollout is refused exactly when the world's own one-step rollout refuses it.
+fn check_two_step_rollouts(grid: &GridWorld, u: &mut Unstructured) -> Result<()> {
+    use tinyrl::env::TwoStepRollouts;
+    use tinyrl::mcts::Evaluator;
+    let rollouts = TwoStepRollouts::new(grid);
+    let cell = grid.arbitrary_state(u)?;
+    let steppable = grid.is_valid_state(&cell) && !grid.is_terminal(&cell);
+    match rollouts.two_steps(&cell, u.arbitrary()?) {
+        Ok(steps) => {
+            assert!(
+                steppable,
+                "{cell:?}: two steps from a cell the world cannot step from"
+            );
+            assert!(
+                grid.is_valid_state(&steps.state),
+                "{cell:?}: landed on {steps:?}"
+            );
+        }
+        Err(e) => assert!(!steppable, "{cell:?} refused: {e}"),
+    }
+    let (steps, gamma, seed) = (
+        u.int_in_range(0..=60)?,
+        edgy_parameter(u, 1.0)? as f32,
+        u.arbitrary()?,
+    );
+    let table = rollouts.evaluate(grid, &cell, steps, gamma, &mut rng::seeded(seed));
+    let walk = grid.random_return(&cell, steps, gamma, &mut rng::seeded(seed));
+    assert_eq!(
+        table.is_ok(),
+        walk.is_ok(),
+        "{cell:?}, {steps} steps: {table:?} vs {walk:?}"
     );
     Ok(())
 }

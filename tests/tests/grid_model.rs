@@ -475,6 +475,68 @@ fn model_two_steps(world: &GridWorld, state: usize) -> Vec<(TwoSteps, f64)> {
     outcomes
 }
 
+/// Each outcome's exact share of the 2³² draws of [`TwoStepRollouts::two_steps`] from `cell`,
+/// and the number of column pieces it was added from. As documented, a draw's highest 5 bits
+/// pick one of 32 columns and its other 27 fall below the column's threshold (one outcome)
+/// or at or above it (the other), so each column's threshold is found by bisection.
+fn drawn_two_steps(tables: &TwoStepRollouts, cell: Cell) -> Vec<(TwoSteps, u64, u32)> {
+    const COLUMN: u32 = 1 << 27;
+    let mut drawn: Vec<(TwoSteps, u64, u32)> = Vec::new();
+    let mut add = |steps: TwoSteps, share: u64| match drawn.iter_mut().find(|d| d.0 == steps) {
+        Some(d) => *d = (steps, d.1 + share, d.2 + 1),
+        None => drawn.push((steps, share, 1)),
+    };
+    for column in 0..32u32 {
+        let draw = |low: u32| tables.two_steps(&cell, column << 27 | low).unwrap();
+        let (below, above) = (draw(0), draw(COLUMN - 1));
+        // The first low bits that draw `above`: (lo, hi] holds it.
+        let (mut lo, mut hi) = (0, COLUMN - 1);
+        if below == above {
+            add(below, u64::from(COLUMN));
+            continue;
+        }
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if draw(mid) == above {
+                hi = mid
+            } else {
+                lo = mid
+            }
+        }
+        add(below, u64::from(hi));
+        add(above, u64::from(COLUMN - hi));
+    }
+    drawn
+}
+
+/// Every state's tables draw each two-step outcome with the model's probability within 2⁻³²
+/// per column piece it is drawn from: the shares are read off the public draw exactly.
+#[test]
+fn two_step_tables_draw_the_model_within_2_to_the_minus_32() {
+    for (id, world) in grids() {
+        let tables = TwoStepRollouts::new(world);
+        for s in (0..world.num_states()).filter(|&s| !world.is_terminal_index(s)) {
+            let cell = world.cell_of(s).unwrap();
+            let drawn = drawn_two_steps(&tables, cell);
+            let model = model_two_steps(world, s);
+            assert_eq!(
+                drawn.len(),
+                model.len(),
+                "{id} {cell}: {drawn:?} vs {model:?}"
+            );
+            for (steps, p) in &model {
+                let (_, share, pieces) = drawn.iter().find(|d| d.0 == *steps).unwrap();
+                let q = *share as f64 / 2f64.powi(32);
+                let bound = f64::from(*pieces) * 2f64.powi(-32) + 1e-15;
+                assert!(
+                    (p - q).abs() <= bound,
+                    "{id} {cell} {steps:?}: model {p}, drawn {q}"
+                );
+            }
+        }
+    }
+}
+
 /// The rollout's two-step tables ([`TwoStepRollouts`]), sampled [`TWO_STEP_DRAWS`] times per
 /// non-terminal state of every grid on its own stream, against the model's two-step
 /// distribution by Pearson's chi-square test, with Holm's correction over all states at
