@@ -156,7 +156,7 @@ impl ActorCriticLambdaConfig {
     /// |---|---|---|---|---|---|---|---|
     /// | gridworld | 0.3 | 0.2 | 0.5 | 0.3 | × 0.5 every 250 episodes | constant | × γ^t |
     /// | cat-monsters | 0.1 | 0.1 | 0.2 | 1.5 | × 0.5 every 250 episodes | × 0.5 every 500 episodes | × γ^t |
-    /// | cliff-walking | 0.05 | 0.3 | 0.3 | 2 | × 0.5 every 250 episodes | constant | even |
+    /// | cliff-walking | 0.05 | 0.3 | 0.3 | 3 | × 0.5 every 250 episodes | constant | even |
     /// | acrobot | 0.1 | 0.4 | 0.8 | 0 | – | constant | × γ^t |
     ///
     /// The grid settings were tuned on base seeds 100–139, which the tests do not use; β
@@ -175,6 +175,18 @@ impl ActorCriticLambdaConfig {
     /// 8000–8079, 100–139) were 15 with β halved every 500 episodes, 5 every 400, 1 every 300,
     /// 1 every 250 and 2 every 200 (those left at (1,3) bumping the furniture, V 1.881); on
     /// 16000–16079, looked at once, 2 of 80 base seeds had such a run with 400, 1 with 250.
+    ///
+    /// On Cliff Walking β starts at 3 (2 before). The runs whose greedy policy still looped
+    /// had not settled the start: their softmax policy was still soft there (start value
+    /// −8.7 to −8.9) and only slowly leaving the −10 plateau of the early episodes, where
+    /// every cell is worth about as much as bumping forever, so up and a bump at the start
+    /// differ by little and the greedy choice flipped to the bump late (base 24034's run 1
+    /// between episodes 1000 and 1500). A larger β early keeps the policy trying moves until
+    /// it has found the path, and the path it then finds is more often the one beside the
+    /// cliff (V* −7.458). Runs whose greedy policy loops and mean greedy start value (5 runs
+    /// a base): base seeds 100–499 4 and −7.917 with β 2, 1 and −7.594 with β 3;
+    /// 7000–8079 2 and −7.912, 1 and −7.599; 16000–16079 1 and −7.922, 0 and −7.599 (α_θ 0.1
+    /// instead: 0, 0, 0 loops, but means −7.923, −7.918, −7.917).
     ///
     /// On Cat vs Monsters both step sizes halve every 500 episodes. The runs that still ended
     /// below 0.95·V* had learned the way and then lost a close pair late, by noise: at (1,3),
@@ -209,7 +221,7 @@ impl ActorCriticLambdaConfig {
                 (0.1, 0.1, 0.2, 1.5, HALVE_EVERY_250, HALVE_EVERY_500)
             }
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => {
-                (0.05, 0.3, 0.3, 2.0, HALVE_EVERY_250, CONSTANT)
+                (0.05, 0.3, 0.3, 3.0, HALVE_EVERY_250, CONSTANT)
             }
             EnvId::Acrobot => (0.1, 0.4, 0.8, 0.0, CONSTANT, CONSTANT),
         };
