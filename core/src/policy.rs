@@ -61,6 +61,9 @@ pub enum LearnError {
     /// REINFORCE's per-state scale supports at most
     /// [`STATE_SCALE_STATES`](crate::reinforce::STATE_SCALE_STATES) features.
     StateScaleFeatures(usize),
+    /// REINFORCE's first-visit policy steps support at most
+    /// [`FIRST_VISIT_PAIRS`](crate::reinforce::FIRST_VISIT_PAIRS) state-actions.
+    FirstVisitPairs(usize),
     /// The factor of REINFORCE's late sharpening must be at least 1 and finite as an `f32`.
     SharpenFactor(f64),
     /// The number of actions must be 1 to [`MAX_ACTIONS`].
@@ -114,6 +117,11 @@ impl fmt::Display for LearnError {
                 f,
                 "a per-state scale over {n} features is not allowed: at most {}",
                 crate::reinforce::STATE_SCALE_STATES
+            ),
+            Self::FirstVisitPairs(n) => write!(
+                f,
+                "first-visit policy steps over {n} state-actions are not allowed: at most {}",
+                crate::reinforce::FIRST_VISIT_PAIRS
             ),
             Self::SharpenFactor(x) => write!(
                 f,

@@ -36,6 +36,14 @@
 //! With [`ReinforceConfig::restore_entropy`] the episode after a cut one uses the undecayed
 //! entropy bonus β, which keeps the policy trying moves while it fails to finish.
 //!
+//! With [`ReinforceConfig::first_visit`] the policy steps (δ's, β's, and the running σ they
+//! fold into) come only from the first visit of each state-action in an episode, the state
+//! named by its first active feature; the baseline still learns from every step. Without it,
+//! an episode that loops at one cell pushes that cell's preferences once per visit: on Cliff
+//! Walking early falls leave v(start) far below the −10 a wall bump is worth, so a run of
+//! bumps gives hundreds of positive δ at the start, each near the normalised maximum
+//! α_θ/√r (σ has shrunk over the loop's δ ≈ 0), and locks the start into bumping for good.
+//!
 //! A [`Sharpen`] multiplies θ by a factor before every episode of a window late in training:
 //! an inverse temperature that grows, folded into θ, so that the softmax policy that trains
 //! comes close to the greedy one that is judged (reasons at [`ReinforceConfig::for_env`]).
@@ -71,7 +79,14 @@ pub struct ReinforceConfig {
     pub restore_entropy: bool,
     /// Late sharpening of the policy (module docs); `None` leaves θ to the updates alone.
     pub sharpen: Option<Sharpen>,
+    /// Whether the policy steps (δ's and β's) come only from each state-action's first visit
+    /// in an episode, the state named by its first active feature (module docs); the
+    /// baseline still learns from every step. At most [`FIRST_VISIT_PAIRS`] state-actions.
+    pub first_visit: bool,
 }
+
+/// The most state-actions (features × actions) that [`ReinforceConfig::first_visit`] tracks.
+pub const FIRST_VISIT_PAIRS: usize = 256;
 
 /// REINFORCE's late sharpening: before every episode e with `from` ≤ e < `until` (counted
 /// from 0), θ ← `factor`·θ. The greedy actions stay the same; the softmax policy's
@@ -131,7 +146,7 @@ impl ReinforceConfig {
     /// | environment | α_θ | α_w | β (entropy) | β decay | normalise rate | schedule | actor steps |
     /// |---|---|---|---|---|---|---|---|
     /// | gridworld | 0.03 | 0.05 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant | × γ^t |
-    /// | cliff-walking | 0.2 | 0.1 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant | even |
+    /// | cliff-walking | 0.2 | 0.1 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant | even, first visits only |
     /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1, per state from episode 1500 | constant | × γ^t |
     /// | cat-monsters-cs687 | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant | × γ^t |
     /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03, θ sharpened from episode 800 | constant | × γ^t |
@@ -180,7 +195,14 @@ impl ReinforceConfig {
     /// 19 with γ^t, 6 evenly (evenly with α_θ 0.1 or 0.3: 5 and 20 of runs 0–14; with β 0.5:
     /// 2 of 5400; on 17000–17079, looked at once, base seeds with a looping run 1 and 0 of
     /// 80). The one inspected of those left (base 311, run 2) locked the start into a
-    /// bump within 100 episodes, its stochastic policy too. On Cat vs Monsters weighting the
+    /// bump within 100 episodes, its stochastic policy too. Both Cliff Walkings step the policy
+    /// only at each state-action's first visit in an episode ([`ReinforceConfig::first_visit`]):
+    /// the runs still left looping had locked the start within about 100 episodes, by hundreds
+    /// of near-maximal steps at the start cell in a few looping episodes. Looping runs and mean
+    /// greedy start value (5 runs a base seed) on 100–499, 7000–8079 and 16000–16079: every
+    /// visit 5, 5, 0 of 2000, 5400, 400 (−7.961, −7.955, −7.960); first visits 0, 0, 0 (−7.843,
+    /// −7.850, −7.845).
+    /// On Cat vs Monsters weighting the
     /// steps evenly did not help: base seeds with a failing median or a trapped run, of 200
     /// (7000–7079, 8000–8079, 100–139), 4 with γ^t, 12 evenly.
     ///
@@ -238,6 +260,7 @@ impl ReinforceConfig {
                 EnvId::Acrobot => Some(ACROBOT_SHARPEN),
                 _ => None,
             },
+            first_visit: matches!(id, EnvId::CliffWalking | EnvId::CliffWalkingTerminal),
         }
     }
 
@@ -287,6 +310,7 @@ struct Stored<S> {
 ///     state_scale: None,
 ///     restore_entropy: false,
 ///     sharpen: None,
+///     first_visit: false,
 /// };
 /// let (mut theta, mut w) = ([0.0f32; 4 * 23], [0.0f32; 23]);
 /// let mut learner = Reinforce::<_, _, 1000>::new(config, OneHot::new(&GRIDWORLD), 4, &mut theta, &mut w)?;
@@ -327,6 +351,9 @@ impl<'w, S: Copy, F: Features<S>, const N: usize> Reinforce<'w, S, F, N> {
         let n = features.num_features();
         if config.state_scale.is_some() && n > STATE_SCALE_STATES {
             return Err(LearnError::StateScaleFeatures(n));
+        }
+        if config.first_visit && n.saturating_mul(actions) > FIRST_VISIT_PAIRS {
+            return Err(LearnError::FirstVisitPairs(n.saturating_mul(actions)));
         }
         let (policy, value) = linear_pair(n, actions, theta, w)?;
         Ok(Self {
@@ -489,6 +516,9 @@ where
         let (alpha_theta, alpha_w, entropy) =
             (rates.alpha_policy, rates.alpha_value, rates.entropy);
         let mut discount = 1.0f32;
+        // Bit `feature · actions + action` is set once that pair's policy step is taken.
+        let mut visited = [0u64; FIRST_VISIT_PAIRS / 64];
+        let actions = self.policy.num_actions();
         for stored in &self.buffer {
             let x = self.features.active(&stored.state);
             if !x.is_empty() {
@@ -496,8 +526,18 @@ where
                 // Finite even where f32 overflows, so no ∞·0 follows.
                 let delta = finite_scale(stored.reward - self.value.value(&x));
                 self.value.step(&x, alpha_w / n * delta);
-                let p = self.policy.probabilities(&x);
                 let action = usize::from(stored.action);
+                if c.first_visit {
+                    // `new` checked that every pair has a bit.
+                    let pair = x[0] as usize * actions + action;
+                    let (word, bit) = (pair / 64, 1u64 << (pair % 64));
+                    if visited[word] & bit != 0 {
+                        discount *= rates.actor_gamma;
+                        continue;
+                    }
+                    visited[word] |= bit;
+                }
+                let p = self.policy.probabilities(&x);
                 let state = state_clip.map(|clip| (x[0], clip));
                 let policy_delta = self.scale.apply(delta, rate, state);
                 self.policy
@@ -534,6 +574,7 @@ mod tests {
             state_scale: None,
             restore_entropy: false,
             sharpen: None,
+            first_visit: false,
         }
     }
 
@@ -576,6 +617,12 @@ mod tests {
         let err =
             Reinforce::<_, _, 5>::new(wide, OneHot::new(&CLIFF_WALKING), 4, &mut theta, &mut w);
         assert!(matches!(err, Err(LearnError::StateScaleFeatures(38))));
+        let mut first = config();
+        first.first_visit = true;
+        let (mut theta, mut w) = ([0.0f32; 7 * 38], [0.0f32; 38]);
+        let err =
+            Reinforce::<_, _, 5>::new(first, OneHot::new(&CLIFF_WALKING), 7, &mut theta, &mut w);
+        assert!(matches!(err, Err(LearnError::FirstVisitPairs(266))));
         for factor in [0.5, f64::NAN, f64::INFINITY, 1e39] {
             let mut bad = config();
             bad.sharpen = Some(Sharpen {

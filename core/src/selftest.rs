@@ -900,6 +900,7 @@ const GRID_REINFORCE: ReinforceConfig = ReinforceConfig {
     state_scale: None,
     restore_entropy: false,
     sharpen: None,
+    first_visit: false,
 };
 
 /// REINFORCE's episode buffer: 128 steps of 16 bytes on the stack (longer episodes are cut).

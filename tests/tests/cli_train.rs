@@ -637,6 +637,30 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
             ],
             "'1000/800/1.004' is not a sharpening",
         ),
+        (
+            &[
+                "train",
+                "--algo",
+                "actor-critic",
+                "--env",
+                "cliff-walking",
+                "--first-visit",
+                "on",
+            ],
+            "--first-visit is not allowed with --algo actor-critic",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "acrobot",
+                "--first-visit",
+                "on",
+            ],
+            "--first-visit: first-visit policy steps over 196608 state-actions",
+        ),
         (&["train", "--algo", "sarsa", "--env", "gridworld"], "sarsa"),
         (&["train", "--algo", "reinforce", "--env", "pong"], "pong"),
     ] {
@@ -688,8 +712,9 @@ fn help_documents_the_defaults_of_every_environment() {
         words.contains(
             "REINFORCE scales δ per state late in training (--state-scale) for cat-monsters \
              reinforce (1500/3), trains the episode after one cut by the time limit with the \
-             undecayed β (--restore-entropy) for cat-monsters reinforce, and sharpens its \
-             policy late in training (--sharpen) for acrobot reinforce (800/1000/1.004)."
+             undecayed β (--restore-entropy) for cat-monsters reinforce, steps its policy only \
+             at each state-action's first visit in an episode (--first-visit) for cliff-walking \
+             reinforce, cliff-walking-terminal reinforce, and sharpens its policy late in training (--sharpen) for acrobot reinforce (800/1000/1.004)."
         ),
         "{words}"
     );
@@ -771,6 +796,27 @@ fn the_entropy_restore_is_a_default_and_an_option() {
     };
     assert_ne!(runs("cliff-walking", "on"), runs("cliff-walking", "off"));
     assert_eq!(runs("gridworld", "on"), runs("gridworld", "off"));
+}
+
+/// REINFORCE on both Cliff Walkings steps its policy only at first visits by default (the
+/// help test checks cliff-walking-terminal's), nowhere else; `--first-visit` turns it on or off, and the JSON and the text record it. It changes
+/// Cliff Walking's short run (whose first episodes revisit cells) and, on, the gridworld's.
+#[test]
+fn first_visit_policy_steps_are_a_default_and_an_option() {
+    let cases = [
+        ("cliff-walking", None, Some(true)),
+        ("cliff-walking", Some("off"), None),
+        ("gridworld", None, None),
+        ("gridworld", Some("on"), Some(true)),
+    ];
+    let text = "policy steps at first visits only";
+    assert_reinforce_setting(("--first-visit", text), cases, |s| {
+        s.get("first_visit").and_then(Value::as_bool)
+    });
+    for env in ["cliff-walking", "gridworld"] {
+        let runs = |value| short_reinforce_runs(env, "--first-visit", value);
+        assert_ne!(runs("on"), runs("off"), "{env}");
+    }
 }
 
 /// Cliff Walking's defaults weight the actor's steps evenly, the others by γ^t; `--actor-weight`

@@ -158,6 +158,7 @@ fn reinforce<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> Reinforce<'w, u8, Ch
         state_scale: None,
         restore_entropy: false,
         sharpen: None,
+        first_visit: false,
     };
     Reinforce::new(config, ChainFeatures, 2, theta, w).unwrap()
 }
@@ -221,6 +222,7 @@ fn reinforce_restores_the_entropy_after_a_cut_episode() {
             state_scale: None,
             restore_entropy,
             sharpen: None,
+            first_visit: false,
         };
         let mut learner =
             Reinforce::<_, _, 8>::new(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();
@@ -236,6 +238,63 @@ fn reinforce_restores_the_entropy_after_a_cut_episode() {
         train(false, Schedule::Constant, 1)
     );
     assert_eq!(train(true, halving, 10), train(false, halving, 10));
+}
+
+/// x(s0) = x(s1) = {0}, x(T) = {3}: both steps of the chain are in one state, as the steps
+/// of an episode that loops are.
+#[derive(Clone, Copy)]
+struct OneState;
+
+impl Features<u8> for OneState {
+    fn num_features(&self) -> usize {
+        4
+    }
+
+    fn active(&self, state: &u8) -> Active {
+        let indices: &[u32] = if *state == T { &[3] } else { &[0] };
+        Active::from_slice(indices).unwrap()
+    }
+}
+
+/// With `first_visit` the second visit of a state-action in an episode takes no policy step,
+/// the baseline still learns from it, and another action in the same state still steps.
+///
+/// Chain under [`OneState`], v(s0) = v(s1) = w0 = 1; G1 = 2, G0 = 1 + γ·2 = 2.
+/// t = 0: δ = 2 − 1 = 1; w0 → 1 + 0.3·1 = 1.3; θ(·, f0) += 0.4 · 1 · (1[b = 0] − ½) = ±0.2.
+/// t = 1: δ = 2 − 1.3 = 0.7; w0 → 1.3 + 0.3·0.7 = 1.51; π(0 | f0) = 1/(1 + e^−0.4) = 0.598688.
+///        A1 = 0 (seen at t = 0): with first visits no step, θ stays ±0.2; without,
+///        θ(0, f0) += 0.4 · γ · 0.7 · (1 − 0.598688) = 0.0561837 → ±0.2561837.
+///        A1 = 1 (first seen): θ(1, f0) += 0.14 · (1 − 0.401312) → −0.1161837, θ(0, f0) → 0.1161837
+///        either way.
+#[test]
+fn first_visit_reinforce_steps_the_policy_once_per_state_action() {
+    let train = |first_visit, second_action| {
+        let (mut theta, mut w) = ([0.0f32; 8], W0);
+        let config = ReinforceConfig {
+            common: COMMON,
+            normalise: 0.0,
+            state_scale: None,
+            restore_entropy: false,
+            sharpen: None,
+            first_visit,
+        };
+        let mut learner =
+            Reinforce::<_, _, 8>::new(config, OneState, 2, &mut theta, &mut w).unwrap();
+        learner
+            .train_episode(&Chain { limit: 10 }, &mut Scripted(vec![0, second_action]))
+            .unwrap();
+        let policy = learner.policy();
+        let (t0, t1) = (policy.weights()[0], policy.weights()[4]);
+        let w0 = learner.value().weights()[0];
+        assert!((w0 - 1.51).abs() < 1e-6, "w0 {w0}");
+        assert_eq!(t0, -t1);
+        t0
+    };
+    let close = |got: f32, want: f32| (got - want).abs() < 1e-6;
+    assert!(close(train(true, 0), 0.2));
+    assert!(close(train(false, 0), 0.2561837));
+    assert!(close(train(true, u64::MAX), 0.1161837));
+    assert!(close(train(false, u64::MAX), 0.1161837));
 }
 
 fn actor_critic<'w>(theta: &'w mut [f32], w: &'w mut [f32]) -> ActorCritic<'w, ChainFeatures> {
@@ -358,6 +417,7 @@ fn even_actor_weight_steps_late_states_in_full() {
         state_scale: None,
         restore_entropy: false,
         sharpen: None,
+        first_visit: false,
     };
     let mut learner =
         Reinforce::<_, _, 8>::new(config, ChainFeatures, 2, &mut theta, &mut w).unwrap();

@@ -118,6 +118,12 @@ pub(crate) struct Args {
     /// exploring; off keeps the entropy schedule's β throughout [default: below].
     #[arg(long, value_name = "on|off", value_parser = parse_on_off)]
     pub(crate) restore_entropy: Option<bool>,
+    /// REINFORCE only: take the policy steps only at each state-action's first visit in an
+    /// episode (the baseline still learns from every step), so one looping episode cannot push
+    /// one state's preferences many times; off steps at every visit. At most 256
+    /// state-actions [default: below].
+    #[arg(long, value_name = "on|off", value_parser = parse_on_off)]
+    pub(crate) first_visit: Option<bool>,
     /// REINFORCE only: before every episode from FROM to UNTIL − 1 (counted from 0), multiply
     /// the policy's weights θ by FACTOR ≥ 1, so the softmax policy sharpens toward the greedy
     /// one (the greedy actions stay the same) by FACTOR^(UNTIL − FROM) at most; off leaves θ
@@ -283,6 +289,7 @@ pub(crate) fn defaults_help() -> String {
     let mut decaying = Vec::new();
     let mut per_state = Vec::new();
     let mut restoring = Vec::new();
+    let mut first_visit = Vec::new();
     let mut sharpening = Vec::new();
     for env in EnvId::ALL {
         for algo in Algo::ALL {
@@ -319,6 +326,9 @@ pub(crate) fn defaults_help() -> String {
             if s.restore_entropy {
                 restoring.push(format!("{} {}", env.name(), algo.name()));
             }
+            if s.first_visit {
+                first_visit.push(format!("{} {}", env.name(), algo.name()));
+            }
             if let Some(Sharpen {
                 from,
                 until,
@@ -338,7 +348,8 @@ pub(crate) fn defaults_help() -> String {
          episode is weighted by γ^t (--actor-weight discounted), but evenly (--actor-weight \
          even) for {}. REINFORCE scales δ per state late in training (--state-scale) for \
          {}, trains the episode after one cut by the time limit with the undecayed β \
-         (--restore-entropy) for {}, and sharpens its policy late in training (--sharpen) \
+         (--restore-entropy) for {}, steps its policy only at each state-action's first visit \
+         in an episode (--first-visit) for {}, and sharpens its policy late in training (--sharpen) \
          for {}. Acrobot is \
          tile-coded with {} tilings × {} tiles per dimension hashed into {} entries (angles \
          over [-pi, pi], wrapping; velocities over \
@@ -351,6 +362,7 @@ pub(crate) fn defaults_help() -> String {
         even.join(", "),
         per_state.join(", "),
         restoring.join(", "),
+        first_visit.join(", "),
         sharpening.join(", "),
         tiles.tilings,
         tiles.tiles,

@@ -3,15 +3,17 @@
 
 use super::{Algo, Args, MAX_TABLE, actor_weight_name};
 use crate::args::UsageError;
-use crate::dispatch::AnyEnv;
+use crate::dispatch::{AnyEnv, with_env};
 use serde::Serialize;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use tinyrl::actor_critic::{ActorCriticConfig, ActorCriticLambdaConfig};
-use tinyrl::env::EnvId;
+use tinyrl::env::{EnvId, Environment};
 use tinyrl::features::{Features, OneHot, TileCoder, TileError, TileShape};
 use tinyrl::policy::{ActorWeight, LearnError, LearnerConfig, Schedule};
-use tinyrl::reinforce::{ReinforceConfig, STATE_SCALE_STATES, Sharpen, StateScale};
+use tinyrl::reinforce::{
+    FIRST_VISIT_PAIRS, ReinforceConfig, STATE_SCALE_STATES, Sharpen, StateScale,
+};
 
 /// Everything one run depends on. [`Settings::defaults`] gives the tuned defaults of the core
 /// (`*Config::for_env`); change fields, then [`Settings::check`].
@@ -32,6 +34,9 @@ pub(crate) struct Settings {
     /// Whether REINFORCE restores the undecayed β after a cut episode; `false` for the other
     /// algorithms.
     pub(crate) restore_entropy: bool,
+    /// Whether REINFORCE steps its policy only at first visits; `false` for the other
+    /// algorithms.
+    pub(crate) first_visit: bool,
     /// REINFORCE's late sharpening of θ; `None` for the other algorithms.
     pub(crate) sharpen: Option<Sharpen>,
     /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
@@ -71,6 +76,7 @@ impl Settings {
         let normalise = reinforce.map(|c| c.normalise);
         let state_scale = reinforce.and_then(|c| c.state_scale);
         let restore_entropy = reinforce.is_some_and(|c| c.restore_entropy);
+        let first_visit = reinforce.is_some_and(|c| c.first_visit);
         let sharpen = reinforce.and_then(|c| c.sharpen);
         let (common, lambda) = match algo {
             Algo::Reinforce => (ReinforceConfig::for_env(env).common, None),
@@ -98,6 +104,7 @@ impl Settings {
             normalise,
             state_scale,
             restore_entropy,
+            first_visit,
             sharpen,
             tiles,
             eval: 100,
@@ -121,6 +128,7 @@ impl Settings {
             ("--normalise", args.normalise.is_some()),
             ("--state-scale", args.state_scale.is_some()),
             ("--restore-entropy", args.restore_entropy.is_some()),
+            ("--first-visit", args.first_visit.is_some()),
             ("--sharpen", args.sharpen.is_some()),
         ];
         if let Some((flag, _)) = reinforce_only.iter().find(|(_, given)| *given)
@@ -161,6 +169,7 @@ impl Settings {
         s.normalise = args.normalise.or(s.normalise);
         s.state_scale = args.state_scale.unwrap_or(s.state_scale);
         s.restore_entropy = args.restore_entropy.unwrap_or(s.restore_entropy);
+        s.first_visit = args.first_visit.unwrap_or(s.first_visit);
         s.sharpen = args.sharpen.unwrap_or(s.sharpen);
         if let Some(coder) = s.tiles {
             let default = coder.shape();
@@ -201,6 +210,7 @@ impl Settings {
         let reinforce_only = [
             ("--state-scale", self.state_scale.is_some()),
             ("--restore-entropy", self.restore_entropy),
+            ("--first-visit", self.first_visit),
             ("--sharpen", self.sharpen.is_some()),
         ];
         if let Some((flag, _)) = reinforce_only.iter().find(|(_, set)| *set)
@@ -218,6 +228,10 @@ impl Settings {
         };
         if self.state_scale.is_some() && features > STATE_SCALE_STATES {
             return Err(learn_usage(LearnError::StateScaleFeatures(features)));
+        }
+        let pairs = features.saturating_mul(with_env!(self.env, |env| env.num_actions()));
+        if self.first_visit && pairs > FIRST_VISIT_PAIRS {
+            return Err(learn_usage(LearnError::FirstVisitPairs(pairs)));
         }
         if self.tiles.is_some() == matches!(AnyEnv::of(self.env), AnyEnv::Grid(_)) {
             return Err(UsageError(format!(
@@ -251,6 +265,7 @@ impl Settings {
                 state_scale: self.state_scale,
                 restore_entropy: self.restore_entropy,
                 sharpen: self.sharpen,
+                first_visit: self.first_visit,
             }),
             Algo::ActorCritic => Config::ActorCritic(ActorCriticConfig { common }),
             Algo::ActorCriticLambda => {
@@ -292,6 +307,9 @@ impl Settings {
         }
         if self.restore_entropy {
             text.push_str(", undecayed β after an episode cut short");
+        }
+        if self.first_visit {
+            text.push_str(", policy steps at first visits only");
         }
         if let Some(Sharpen {
             from,
@@ -348,6 +366,7 @@ impl Settings {
                 .state_scale
                 .map(|StateScale { from, clip }| StateScaleRecord { from, clip }),
             restore_entropy: self.restore_entropy,
+            first_visit: self.first_visit,
             sharpen: self.sharpen.map(|s| SharpenRecord {
                 from: s.from,
                 until: s.until,
@@ -402,6 +421,9 @@ pub(crate) struct SettingsRecord {
     /// does not.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     restore_entropy: bool,
+    /// `true` when REINFORCE steps its policy only at first visits; absent when it does not.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    first_visit: bool,
     /// REINFORCE's late sharpening of θ; absent when it has none.
     #[serde(skip_serializing_if = "Option::is_none")]
     sharpen: Option<SharpenRecord>,
@@ -478,6 +500,7 @@ fn learn_usage(e: LearnError) -> UsageError {
         LearnError::NormaliseRate(_) => "--normalise: ",
         LearnError::StateScaleClip(_) | LearnError::StateScaleFeatures(_) => "--state-scale: ",
         LearnError::SharpenFactor(_) => "--sharpen: ",
+        LearnError::FirstVisitPairs(_) => "--first-visit: ",
         _ => "",
     };
     UsageError(format!("{flag}{e}"))
