@@ -528,14 +528,17 @@ where
                 self.value.step(&x, alpha_w / n * delta);
                 let action = usize::from(stored.action);
                 if c.first_visit {
-                    // `new` checked that every pair has a bit.
+                    // `new` checked that every pair of the features' range has a bit; an
+                    // index out of that range, which the weights ignore too, has none.
                     let pair = x[0] as usize * actions + action;
-                    let (word, bit) = (pair / 64, 1u64 << (pair % 64));
-                    if visited[word] & bit != 0 {
+                    let bit = 1u64 << (pair % 64);
+                    let seen = visited
+                        .get_mut(pair / 64)
+                        .is_some_and(|word| core::mem::replace(word, *word | bit) & bit != 0);
+                    if seen {
                         discount *= rates.actor_gamma;
                         continue;
                     }
-                    visited[word] |= bit;
                 }
                 let p = self.policy.probabilities(&x);
                 let state = state_clip.map(|clip| (x[0], clip));
