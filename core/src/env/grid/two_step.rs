@@ -149,7 +149,7 @@ impl TwoStepRollouts {
 
     /// The random rollout's return from `state`, as [`Environment::random_return`] sums it:
     /// `STEPS` steps from each half of a 64-bit draw (the low half first), and the steps
-    /// left over one at a time from the halves of one more draw.
+    /// left over by the world's own walk.
     fn random_return<R: RngCore + ?Sized>(
         &self,
         state: &Cell,
@@ -192,21 +192,12 @@ impl TwoStepRollouts {
                 }
             }
         }
-        let left = steps as usize % STEPS;
-        let mut offset = ((outcome & ROW) >> COLUMN_BITS) as usize;
-        let x = if left > 0 { rng.next_u64() } else { 0 };
-        for (i, half) in [x as u32, (x >> 32) as u32]
-            .into_iter()
-            .take(left)
-            .enumerate()
-        {
-            let arrival = world.half_arrival(offset, half);
-            total += discount * rewards[usize::from(arrival >> 6)];
-            offset = usize::from(arrival) % MAX_CELLS;
-            if i + 1 == left || world.is_terminal_offset(offset) {
-                break;
-            }
-            discount *= gamma;
+        // The steps left over, by the world's own walk from where the pairs ended (for one
+        // step the same sum: `discount · (0 + 1·r)` is `discount · r`).
+        let left = steps % STEPS as u32;
+        if left > 0 {
+            let cell = world.cells[((outcome & ROW) >> COLUMN_BITS) as usize];
+            total += discount * world.random_return(&cell, left, gamma, rng)?;
         }
         Ok(total)
     }
