@@ -11,7 +11,7 @@
 
 use crate::dispatch::AnyEnv;
 use crate::planning::{
-    Plan, PoolUse, SearchArgs, Workspace, find_policy, play_episode, search_once,
+    LeafData, Plan, PoolUse, SearchArgs, Workspace, find_policy, play_episode, search_once,
 };
 use crate::plot::{Band, BandChart, write_band_chart};
 use crate::stats::spread;
@@ -108,7 +108,8 @@ pub(crate) fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<
     match AnyEnv::of(env) {
         AnyEnv::Grid(world) => {
             let start = world.start_cell();
-            let mut work = Workspace::new(world, plan, start)?;
+            let leaf = LeafData::new(world, plan)?;
+            let mut work = Workspace::new(world, plan, &leaf, start)?;
             let first = search_once(world, plan, &mut work, start, &mut rng)?;
             // Each run's policy finding gets its own base seed.
             let found = find_policy(world, plan, plan.seed ^ ((index + 1) << 32), false)?;

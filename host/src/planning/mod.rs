@@ -5,7 +5,8 @@
 mod search;
 
 pub(crate) use search::{
-    EpisodeOutcome, PUMP_STEPS, PlanEnv, PoolUse, Workspace, episode, play_episode, search_once,
+    EpisodeOutcome, LeafData, PUMP_STEPS, PlanEnv, PoolUse, Workspace, episode, play_episode,
+    search_once,
 };
 pub use search::{PolicyFinding, find_policy};
 

@@ -47,7 +47,7 @@ pub(crate) trait PlanEnv:
     ///
     /// The model's error.
     fn distance_bounds(&self, gamma: f64) -> Result<Option<Vec<f32>>, SolveError>;
-    /// The rollout leaf's tables, built once per [`Workspace`]: a grid's
+    /// The rollout leaf's tables, built once per [`LeafData`]: a grid's
     /// [`TwoStepRollouts`], or `None` where the rollout walks the environment step by step.
     fn rollout_tables(&self) -> Option<Box<TwoStepRollouts>> {
         None
@@ -278,27 +278,52 @@ impl<E: PlanEnv> OutcomeModel<E::State> for HostModel<'_, E> {
     }
 }
 
-/// Storage for the searches of one worker (one state's policy search, or an episode's
-/// decisions): the node pool, the transposition table and the bound leaf's values or the
-/// rollout leaf's tables, computed once for all of them.
-pub(crate) struct Workspace<S> {
-    pool: Vec<Node<S>>,
-    table: Vec<Entry>,
+/// What a plan's leaf reads that depends only on the environment: the bound leaf's values
+/// or the rollout leaf's tables, computed once and lent to every search of it (the states of
+/// a policy search share them).
+pub(crate) struct LeafData {
     bounds: Option<Vec<f32>>,
     rollouts: Option<Box<TwoStepRollouts>>,
 }
 
-impl<S: Copy + PartialEq> Workspace<S> {
-    /// A pool of `plan.pool` nodes, the table its transpositions need and, for the bound
-    /// leaf, its values; for the rollout leaf, its tables.
+impl LeafData {
+    /// The bound leaf's values, or the rollout leaf's tables, of `env` for `plan`.
     ///
     /// # Errors
     ///
-    /// A usage error naming `--pool` when the machine cannot give the pool's memory; the
-    /// model's error from the bounds.
+    /// The model's error from the bounds.
+    pub(crate) fn new<E: PlanEnv>(env: &E, plan: &Plan) -> anyhow::Result<Self> {
+        Ok(Self {
+            bounds: match plan.leaf {
+                Leaf::Bound => env.distance_bounds(plan.gamma)?,
+                _ => None,
+            },
+            rollouts: match plan.leaf {
+                Leaf::Rollout => env.rollout_tables(),
+                _ => None,
+            },
+        })
+    }
+}
+
+/// Storage for the searches of one worker (one state's policy search, or an episode's
+/// decisions): the node pool and the transposition table, and the leaf's data it borrows.
+pub(crate) struct Workspace<'l, S> {
+    pool: Vec<Node<S>>,
+    table: Vec<Entry>,
+    leaf: &'l LeafData,
+}
+
+impl<'l, S: Copy + PartialEq> Workspace<'l, S> {
+    /// A pool of `plan.pool` nodes and the table its transpositions need, over `leaf`.
+    ///
+    /// # Errors
+    ///
+    /// A usage error naming `--pool` when the machine cannot give the pool's memory.
     pub(crate) fn new<E: PlanEnv<State = S>>(
         env: &E,
         plan: &Plan,
+        leaf: &'l LeafData,
         placeholder: S,
     ) -> anyhow::Result<Self> {
         let nodes = plan.pool as usize;
@@ -313,14 +338,7 @@ impl<S: Copy + PartialEq> Workspace<S> {
         Ok(Self {
             pool,
             table: vec![Entry::VACANT; if plan.transpositions { env.keys() } else { 0 }],
-            bounds: match plan.leaf {
-                Leaf::Bound => env.distance_bounds(plan.gamma)?,
-                _ => None,
-            },
-            rollouts: match plan.leaf {
-                Leaf::Rollout => env.rollout_tables(),
-                _ => None,
-            },
+            leaf,
         })
     }
 }
@@ -341,7 +359,7 @@ type HostTree<'p, 'e, E> = Tree<'p, <E as Environment>::State, HostKey<'e, E>>;
 fn with_tree<'e, E: PlanEnv, T>(
     env: &'e E,
     plan: &Plan,
-    work: &mut Workspace<E::State>,
+    work: &mut Workspace<'_, E::State>,
     root: E::State,
     f: impl FnOnce(
         &mut HostTree<'_, 'e, E>,
@@ -351,8 +369,8 @@ fn with_tree<'e, E: PlanEnv, T>(
     let mcts = Mcts::new(env, plan.settings())?
         .with_evaluator(HostLeaf {
             leaf: plan.leaf,
-            bounds: work.bounds.as_deref(),
-            rollouts: work.rollouts.as_deref(),
+            bounds: work.leaf.bounds.as_deref(),
+            rollouts: work.leaf.rollouts.as_deref(),
         })
         .with_model(HostModel {
             env,
@@ -372,7 +390,7 @@ fn with_tree<'e, E: PlanEnv, T>(
 pub(crate) fn search_once<E: PlanEnv>(
     env: &E,
     plan: &Plan,
-    work: &mut Workspace<E::State>,
+    work: &mut Workspace<'_, E::State>,
     state: E::State,
     rng: &mut Xoshiro256PlusPlus,
 ) -> anyhow::Result<SearchResult> {
@@ -448,7 +466,8 @@ pub(crate) fn play_episode<E: PlanEnv>(
     rng: &mut Xoshiro256PlusPlus,
 ) -> anyhow::Result<EpisodeOutcome> {
     let start = env.initial_state(rng);
-    let mut work = Workspace::new(env, plan, start)?;
+    let leaf = LeafData::new(env, plan)?;
+    let mut work = Workspace::new(env, plan, &leaf, start)?;
     with_tree(env, plan, &mut work, start, |tree, decide| {
         let mut episode = Episode::new(env, start, env.time_limit());
         let mut outcome = EpisodeOutcome {
@@ -511,12 +530,13 @@ pub fn find_policy(
     parallel: bool,
 ) -> anyhow::Result<PolicyFinding> {
     let n = world.num_states();
+    let leaf = LeafData::new(world, plan)?;
     let one = |s: usize| -> anyhow::Result<(u8, f64, PoolUse)> {
         if world.is_terminal_index(s) {
             return Ok((0, 0.0, PoolUse::default()));
         }
         let cell = world.cell_of(s).context("state index out of range")?;
-        let mut work = Workspace::new(world, plan, cell)?;
+        let mut work = Workspace::new(world, plan, &leaf, cell)?;
         let mut rng = tinyrl::rng::stream(seed, s as u64);
         let result = search_once(world, plan, &mut work, cell, &mut rng)?;
         Ok((result.action as u8, result.root_value, PoolUse::of(&result)))
