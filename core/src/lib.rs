@@ -36,8 +36,8 @@
 //!   const-generic arrays the caller provides, so firmware can put them in a `static` and a
 //!   host in a `Vec`. Running out of room is an ordinary outcome, not a panic.
 //! - **Deterministic everywhere.** All randomness comes from a generator the caller passes in,
-//!   and all transcendental math goes through [`libm`], so a seed gives the same bits on
-//!   x86-64 and on a Cortex-M0.
+//!   and all transcendental math goes through [`libm`] (or, for UCT's logarithm, plain `f32`
+//!   arithmetic), so a seed gives the same bits on x86-64 and on a Cortex-M0.
 //! - **No panics on caller input.** Invalid arguments are small `Copy` error types that
 //!   implement [`core::error::Error`].
 //!

@@ -300,6 +300,67 @@ fn running_mean(visits: &mut u32, mean: &mut f32, x: f32) {
     *mean += (x - *mean) / *visits as f32;
 }
 
+/// `ln n` for a visit count `n` ≥ 1 (0 reads as 1), in plain `f32` arithmetic with no
+/// division, within 1 ulp of the logarithm of `n as f32` (see the test), so that UCT's choice,
+/// whose every score waits on it, is ready sooner than through `libm::logf`. With
+/// `n = 2^k·m`, `m` in `[1, 2)`, and `c = 1 + j/32` the largest such step at or below `m`,
+/// `ln n = k·ln 2 + ln c + ln(1 + r)` with `r = (m − c)/c` in `[0, 1/32)`: `m − c` is exact,
+/// `1/c` and `ln c` come from a table, and `ln(1 + r)` is its Taylor series to `r⁵` (what is
+/// left out is below `r⁶/6`, 1.5·10⁻¹⁰).
+#[inline]
+fn ln_count(n: u32) -> f32 {
+    /// `(1/c, ln c)` for `c = 1 + j/32`, `j` = 0 to 31, each rounded to `f32`.
+    const STEPS: [(f32, f32); 32] = [
+        (1.0, 0.0),
+        (0.969_697, 0.030_771_658),
+        (0.941_176_5, 0.060_624_62),
+        (0.914_285_7, 0.089_612_156),
+        (0.888_888_9, 0.117_783_03),
+        (0.864_864_9, 0.145_182_01),
+        (0.842_105_27, 0.171_850_26),
+        (0.820_512_83, 0.197_825_74),
+        (0.8, 0.223_143_55),
+        (0.780_487_8, 0.247_836_16),
+        (0.761_904_8, 0.271_933_7),
+        (0.744_186_04, 0.295_464_22),
+        (0.727_272_75, 0.318_453_73),
+        (0.711_111_1, 0.340_926_6),
+        (0.695_652_2, 0.362_905_5),
+        (0.680_851_04, 0.384_411_7),
+        (0.666_666_7, 0.405_465_1),
+        (0.653_061_2, 0.426_084_4),
+        (0.64, 0.446_287_1),
+        (0.627_451, 0.466_089_73),
+        (0.615_384_64, 0.485_507_82),
+        (0.603_773_6, 0.504_556),
+        (0.592_592_6, 0.523_248_14),
+        (0.581_818_16, 0.541_597_3),
+        (0.571_428_6, 0.559_615_8),
+        (0.561_403_5, 0.577_315_4),
+        (0.551_724_14, 0.594_707_13),
+        (0.542_372_9, 0.611_801_56),
+        (0.533_333_36, 0.628_608_64),
+        (0.524_590_13, 0.645_137_97),
+        (0.516_129, 0.661_398_5),
+        (0.507_936_54, 0.677_398_8),
+    ];
+    /// `ln 2 = LN2_HI + LN2_LO`; `LN2_HI` has 19 significant bits, so `k·LN2_HI` is exact
+    /// for every exponent `k` of a `u32` (at most 31).
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    let bits = (n.max(1) as f32).to_bits();
+    let k = ((bits >> 23) - 127) as f32;
+    let j = (bits >> 18) & 31;
+    let m = f32::from_bits(bits & 0x007f_ffff | 0x3f80_0000);
+    let c = f32::from_bits(0x3f80_0000 | j << 18);
+    let (inv_c, ln_c) = STEPS[j as usize];
+    let r = (m - c) * inv_c;
+    let r2 = r * r;
+    // r − r²/2 + r³/3 − r⁴/4 + r⁵/5, grouped so that its products overlap.
+    let series = r + r2 * (r * (1.0 / 3.0) - 0.5) + r2 * r2 * (r * 0.2 - 0.25);
+    k * LN2_HI + (series + (ln_c + k * LN2_LO))
+}
+
 /// The first action never tried among `edges`.
 #[inline]
 fn untried(edges: &[Edge]) -> Option<usize> {
@@ -1011,12 +1072,14 @@ impl<'p, S: Copy + PartialEq, K: Key<S>> Tree<'p, S, K> {
     }
 }
 
-/// One step of an iteration's path: the node, the action taken there and the reward paid.
+/// One step of an iteration's path: the node, the action taken there, the reward paid and
+/// (once a Monte Carlo backup has summed it) the discounted return from there.
 #[derive(Clone, Copy, Debug)]
 struct Hop {
     node: u32,
     action: u32,
     reward: f32,
+    ret: f32,
 }
 
 /// A leaf evaluator: the value of a state just added to the tree (or where an iteration
@@ -1489,6 +1552,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             node: NONE,
             action: 0,
             reward: 0.0,
+            ret: 0.0,
         }; MAX_TREE_DEPTH];
         for done in 0..self.settings.budget {
             if stop(done) {
@@ -1614,12 +1678,12 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         };
         // The saturating sum, without a saturation per edge.
         let total: u64 = edges.iter().map(|e| u64::from(e.visits)).sum();
-        let total = total.clamp(1, u64::from(u32::MAX)) as u32 as f32;
+        let total = total.clamp(1, u64::from(u32::MAX)) as u32;
         // Once per node, not per action.
-        let (log_total, sqrt_total) = if prior.is_some() {
-            (0.0, libm::sqrtf(total))
+        let (c_root_log, sqrt_total) = if prior.is_some() {
+            (0.0, libm::sqrtf(total as f32))
         } else {
-            (libm::logf(total), 0.0)
+            (self.c * libm::sqrtf(ln_count(total)), 0.0)
         };
         let (mut best, mut best_score) = (0, f32::NEG_INFINITY);
         for (a, e) in edges.iter().enumerate() {
@@ -1627,7 +1691,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             let q = scale(if e.visits > 0 { e.value } else { node.value });
             let bonus = match prior {
                 Some(p) => self.c * p[a] as f32 * sqrt_total / (1.0 + visits),
-                None => self.c * libm::sqrtf(log_total / visits),
+                // c·sqrt(ln N)·sqrt(1/n): only the last product waits for the node's root.
+                None => c_root_log * libm::sqrtf(1.0 / visits),
             };
             if q + bonus > best_score {
                 (best, best_score) = (a, q + bonus);
@@ -1672,6 +1737,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 node,
                 action: action as u32,
                 reward: step.reward,
+                ret: 0.0,
             };
             len += 1;
             let (found, tail) = tree.find(node, action, &step.state);
@@ -1695,7 +1761,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 rest,
             );
         };
-        self.backup(tree, &path[..len], end, leaf);
+        self.backup(tree, &mut path[..len], end, leaf);
         // Leaf first, root last: a parent is then always more recently visited than its
         // children, and the least recently visited node is a leaf. Only recycling reads the
         // order (a tree searched with both policies may offer a stale victim: one with
@@ -1716,7 +1782,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     fn backup<K: Key<E::State>>(
         &self,
         tree: &mut Tree<'_, E::State, K>,
-        path: &[Hop],
+        path: &mut [Hop],
         end: u32,
         mut g: f32,
     ) {
@@ -1739,6 +1805,24 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                     node.set_choice(self.uct_choice(node));
                 }
             }
+        }
+        if !bellman {
+            // Monte Carlo: every hop's return first (they accumulate from the leaf up), then
+            // the updates from the root down, so that the root's choice, which the next
+            // descent reads first, is the first one computed and not the last.
+            for hop in path.iter_mut().rev() {
+                g = hop.reward + self.gamma * g;
+                hop.ret = g;
+            }
+            for (i, hop) in path.iter().enumerate() {
+                let node = &mut tree.pool[hop.node as usize];
+                node.edges[hop.action as usize % MAX_ACTIONS].add_return(hop.ret);
+                update(node, hop.ret, i.checked_sub(1).map(|j| &path[j]));
+                if choices {
+                    node.set_choice(self.uct_choice(node));
+                }
+            }
+            return;
         }
         let mut hops = path.iter().rev().peekable();
         while let Some(hop) = hops.next() {
@@ -1944,6 +2028,24 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
 mod tests {
     use super::*;
     use crate::env::GRIDWORLD;
+
+    /// `ln_count` against `f64`'s `ln`: every count up to 2²⁰, then every 997th, and the
+    /// extremes.
+    #[test]
+    fn ln_count_is_within_1_ulp() {
+        let counts = (1..1 << 20).chain((1 << 20..u32::MAX).step_by(997));
+        for n in counts.chain([0, u32::MAX]) {
+            let x = n.max(1) as f32;
+            let exact = libm::log(f64::from(x));
+            let got = ln_count(n);
+            let ulp = f64::from(libm::nextafterf(exact as f32, f32::INFINITY) - exact as f32);
+            assert!(
+                (f64::from(got) - exact).abs() <= ulp,
+                "ln_count({n}) = {got}, ln = {exact}"
+            );
+        }
+        assert_eq!(ln_count(1), 0.0);
+    }
 
     /// Every node's stored choice is the one UCT computes from its edges, when the tree says
     /// its choices are kept for `mcts`.
