@@ -120,6 +120,29 @@ impl TileShape {
     };
 }
 
+/// Extra one-dimensional tilings of each velocity, on top of a [`TileCoder`]'s tilings of all
+/// four dimensions: `tilings` tilings of ω1 alone and as many of ω2 alone, each of `tiles`
+/// tiles over the coder's velocity span, hashed into the same table. They tell apart
+/// velocities the 4-D tiles lump together, whatever the angles: REINFORCE's greedy policy on
+/// Acrobot could settle into a small swing near rest under one constant torque, spanning less
+/// than one tile offset of ω1 and ω2, so that all its phases shared features.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct VelocityTiles {
+    /// Tilings per velocity, at least 1; the coder then activates `2·tilings` more features.
+    pub tilings: u32,
+    /// Tiles in each of them, 1 to [`MAX_TILES`].
+    pub tiles: u32,
+}
+
+impl VelocityTiles {
+    /// REINFORCE's default on Acrobot ([`TileCoder::acrobot_reinforce`]): 2 tilings × 24
+    /// tiles of each velocity, a tile 1/4 as wide as the 4-D tiles'.
+    pub const ACROBOT: VelocityTiles = VelocityTiles {
+        tilings: 2,
+        tiles: 24,
+    };
+}
+
 /// Why a [`TileShape`] or a velocity span was refused.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum TileError {
@@ -140,6 +163,14 @@ pub enum TileError {
     },
     /// A velocity span must be positive and finite.
     VelocitySpan(f64),
+    /// The 4-D tilings and the two velocities' [`VelocityTiles`] together may activate at most
+    /// [`MAX_ACTIVE`] features.
+    TooManyActive {
+        /// Tilings of the four dimensions.
+        tilings: u32,
+        /// Tilings of each velocity.
+        velocity_tilings: u32,
+    },
 }
 
 impl fmt::Display for TileError {
@@ -161,6 +192,14 @@ impl fmt::Display for TileError {
             Self::VelocitySpan(v) => write!(
                 f,
                 "velocity span {v} is not allowed: it must be positive and finite"
+            ),
+            Self::TooManyActive {
+                tilings,
+                velocity_tilings,
+            } => write!(
+                f,
+                "{tilings} tilings and 2 x {velocity_tilings} velocity tilings are too many: at \
+                 most {MAX_ACTIVE} active features"
             ),
         }
     }
@@ -202,6 +241,8 @@ pub struct TileCoder {
     velocity_span: [f64; 2],
     /// The same, rounded to `f32` once, for [`Features::active`]'s scaling.
     span_f32: [f32; 2],
+    /// Extra 1-D tilings of ω1 and of ω2, if any.
+    velocity_tiles: Option<VelocityTiles>,
 }
 
 impl TileCoder {
@@ -234,6 +275,7 @@ impl TileCoder {
             shape,
             velocity_span: CLIP_VELOCITY_SPAN,
             span_f32: to_f32(CLIP_VELOCITY_SPAN),
+            velocity_tiles: None,
         })
     }
 
@@ -250,6 +292,25 @@ impl TileCoder {
             shape: TileShape::ACROBOT,
             velocity_span: NARROW_VELOCITY_SPAN,
             span_f32: to_f32(NARROW_VELOCITY_SPAN),
+            velocity_tiles: None,
+        }
+    }
+
+    /// REINFORCE's default Acrobot features: [`TileCoder::acrobot`] plus
+    /// [`VelocityTiles::ACROBOT`] (12 active features). The Actor-Critics keep
+    /// [`TileCoder::acrobot`]: these tilings cost AC(λ) about 2 points of evaluation return
+    /// after 1000 episodes.
+    ///
+    /// ```
+    /// use tinyrl::features::{TileCoder, VelocityTiles};
+    /// let coder = TileCoder::acrobot_reinforce();
+    /// assert_eq!(coder, TileCoder::acrobot().with_velocity_tiles(Some(VelocityTiles::ACROBOT))?);
+    /// # Ok::<(), tinyrl::features::TileError>(())
+    /// ```
+    pub const fn acrobot_reinforce() -> Self {
+        Self {
+            velocity_tiles: Some(VelocityTiles::ACROBOT),
+            ..Self::acrobot()
         }
     }
 
@@ -278,6 +339,60 @@ impl TileCoder {
         }
     }
 
+    /// This coder with extra 1-D tilings of each velocity ([`VelocityTiles`]), or without any
+    /// (`None`).
+    ///
+    /// ```
+    /// use tinyrl::env::AcrobotState;
+    /// use tinyrl::features::{Features, TileCoder, VelocityTiles};
+    /// let fine = VelocityTiles { tilings: 2, tiles: 24 };
+    /// let coder = TileCoder::acrobot().with_velocity_tiles(Some(fine))?;
+    /// let rest = AcrobotState { theta1: 0.0, theta2: 0.0, omega1: 0.0, omega2: 0.0 };
+    /// assert_eq!(coder.active(&rest).len(), 8 + 2 * 2);
+    /// assert!(coder.with_velocity_tiles(Some(VelocityTiles { tilings: 13, tiles: 24 })).is_err());
+    /// # Ok::<(), tinyrl::features::TileError>(())
+    /// ```
+    ///
+    /// # Errors
+    ///
+    /// [`TileError::ZeroTilings`], [`TileError::ZeroTiles`] or [`TileError::TooManyTiles`]
+    /// for such velocity tilings, [`TileError::TooManyActive`] when they and the 4-D tilings
+    /// would activate more than [`MAX_ACTIVE`] features.
+    pub const fn with_velocity_tiles(
+        self,
+        tiles: Option<VelocityTiles>,
+    ) -> Result<Self, TileError> {
+        if let Some(v) = tiles {
+            if v.tilings == 0 {
+                return Err(TileError::ZeroTilings);
+            }
+            if v.tiles == 0 {
+                return Err(TileError::ZeroTiles);
+            }
+            if v.tiles > MAX_TILES {
+                return Err(TileError::TooManyTiles(v.tiles));
+            }
+            // tilings ≤ MAX_ACTIVE (`new`), so only a huge v.tilings could overflow.
+            if v.tilings > MAX_ACTIVE as u32
+                || self.shape.tilings + 2 * v.tilings > MAX_ACTIVE as u32
+            {
+                return Err(TileError::TooManyActive {
+                    tilings: self.shape.tilings,
+                    velocity_tilings: v.tilings,
+                });
+            }
+        }
+        Ok(Self {
+            velocity_tiles: tiles,
+            ..self
+        })
+    }
+
+    /// The extra 1-D velocity tilings, if any.
+    pub const fn velocity_tiles(&self) -> Option<VelocityTiles> {
+        self.velocity_tiles
+    }
+
     /// The shape this coder was built with.
     pub const fn shape(&self) -> TileShape {
         self.shape
@@ -294,8 +409,31 @@ impl TileCoder {
     /// indices inside the table. The coordinates are `f32`, which resolves a tile of the
     /// finest coding (1/32 of 1/32 of a range) about 16 000 times over.
     pub fn code<const D: usize>(&self, unit: [f32; D], wrap: [bool; D]) -> Active {
-        let tilings = self.shape.tilings;
-        let tiles = self.shape.tiles;
+        let mut active = Active::new();
+        self.code_into(
+            unit,
+            wrap,
+            self.shape.tilings,
+            self.shape.tiles,
+            0,
+            &mut active,
+        );
+        active
+    }
+
+    /// [`TileCoder::code`] with `tilings` tilings of `tiles` tiles, appended to `active`. The
+    /// `salt` (0 for the coder's own tilings) starts each tiling's hash, so tilings of other
+    /// dimensions hash elsewhere in the table. The caller keeps `active` within
+    /// [`MAX_ACTIVE`] and `tilings · tiles` within `new`'s bounds.
+    fn code_into<const D: usize>(
+        &self,
+        unit: [f32; D],
+        wrap: [bool; D],
+        tilings: u32,
+        tiles: u32,
+        salt: u64,
+        active: &mut Active,
+    ) {
         // Quantise once to 1/tilings of a tile: q ∈ [0, tiles·tilings], at most 2²¹ (`new`).
         let steps = tiles * tilings;
         let mut q = [0u32; D];
@@ -339,9 +477,8 @@ impl TileCoder {
                 h % size
             }
         };
-        let mut active = Active::new();
         for t in 0..tilings {
-            let mut h = rng::splitmix64(u64::from(t));
+            let mut h = rng::splitmix64(u64::from(t) ^ salt);
             for d in 0..D {
                 h = rng::splitmix64(h ^ u64::from(c[d]));
                 // Step to tiling t + 1.
@@ -354,12 +491,15 @@ impl TileCoder {
                     c[d] -= tiles;
                 }
             }
-            // tilings ≤ MAX_ACTIVE, checked in `new`.
+            // Within MAX_ACTIVE, checked in `new` and `with_velocity_tiles`.
             let _ = active.push(index(h) as u32);
         }
-        active
     }
 }
+
+/// The hash salts of the 1-D tilings of ω1 and of ω2 ([`VelocityTiles`]): any constants that
+/// differ from each other and from the 4-D tilings' tiling numbers.
+const VELOCITY_SALTS: [u64; 2] = [1 << 40, 2 << 40];
 
 impl Features<AcrobotState> for TileCoder {
     fn num_features(&self) -> usize {
@@ -372,15 +512,20 @@ impl Features<AcrobotState> for TileCoder {
         use core::f32::consts::PI;
         let angle = |x: f64| (x as f32 + PI) / (2.0 * PI);
         let speed = |x: f64, max: f32| (x as f32 + max) / (2.0 * max);
-        self.code(
-            [
-                angle(s.theta1),
-                angle(s.theta2),
-                speed(s.omega1, self.span_f32[0]),
-                speed(s.omega2, self.span_f32[1]),
-            ],
+        let omega = [
+            speed(s.omega1, self.span_f32[0]),
+            speed(s.omega2, self.span_f32[1]),
+        ];
+        let mut active = self.code(
+            [angle(s.theta1), angle(s.theta2), omega[0], omega[1]],
             [true, true, false, false],
-        )
+        );
+        if let Some(v) = self.velocity_tiles {
+            for (u, salt) in omega.into_iter().zip(VELOCITY_SALTS) {
+                self.code_into([u], [false], v.tilings, v.tiles, salt, &mut active);
+            }
+        }
+        active
     }
 }
 
@@ -465,6 +610,70 @@ mod tests {
                 matches!(refused, Err(TileError::VelocitySpan(v)) if v.to_bits() == bad.to_bits())
             );
         }
+    }
+
+    #[test]
+    fn velocity_tilings_follow_the_4d_ones_with_their_own_hashes() {
+        let shape = TileShape {
+            tilings: 1,
+            tiles: 1,
+            table_size: 1 << 20,
+        };
+        let fine = VelocityTiles {
+            tilings: 2,
+            tiles: 4,
+        };
+        let plain = TileCoder::new(shape)
+            .unwrap()
+            .with_velocity_span([1.0, 2.0])
+            .unwrap();
+        let coder = plain.with_velocity_tiles(Some(fine)).unwrap();
+        assert_eq!(coder.velocity_tiles(), Some(fine));
+        let state = AcrobotState {
+            theta1: 0.5,
+            theta2: -2.0,
+            omega1: 0.3,
+            omega2: -1.2,
+        };
+        // By hand: one tile of everything, so all four coordinates are 0 (h ^ 0 = h).
+        let h = (0..4).fold(rng::splitmix64(0), |h, _| rng::splitmix64(h));
+        // ω1 = 0.3 of ±1 is 0.65 of its range: q = ⌊0.65 · 4 · 2⌋ = 5, so tile ⌊5/2⌋ = 2 in
+        // tiling 0 and ⌊(5 + 1)/2⌋ = 3 in tiling 1. ω2 = −1.2 of ±2 is 0.2: q = ⌊1.6⌋ = 1,
+        // tiles 0 and 1.
+        let tile = |salt: u64, t: u64, c: u64| rng::splitmix64(rng::splitmix64(t ^ salt) ^ c);
+        let [s1, s2] = VELOCITY_SALTS;
+        let expected = [
+            h,
+            tile(s1, 0, 2),
+            tile(s1, 1, 3),
+            tile(s2, 0, 0),
+            tile(s2, 1, 1),
+        ]
+        .map(|h| (h & ((1 << 20) - 1)) as u32);
+        assert_eq!(coder.active(&state).as_slice(), &expected);
+        // The 4-D tilings are the plain coder's.
+        assert_eq!(plain.active(&state).as_slice(), &expected[..1]);
+    }
+
+    #[test]
+    fn velocity_tilings_are_checked() {
+        let c = TileCoder::acrobot();
+        let with = |tilings, tiles| c.with_velocity_tiles(Some(VelocityTiles { tilings, tiles }));
+        assert_eq!(with(0, 24), Err(TileError::ZeroTilings));
+        assert_eq!(with(2, 0), Err(TileError::ZeroTiles));
+        assert_eq!(
+            with(2, MAX_TILES + 1),
+            Err(TileError::TooManyTiles(MAX_TILES + 1))
+        );
+        // 8 + 2·12 = 32 active features fit; 8 + 2·13 do not.
+        assert!(with(12, MAX_TILES).is_ok());
+        let too_many = |velocity_tilings| TileError::TooManyActive {
+            tilings: 8,
+            velocity_tilings,
+        };
+        assert_eq!(with(13, 24), Err(too_many(13)));
+        assert_eq!(with(u32::MAX, 24), Err(too_many(u32::MAX)));
+        assert_eq!(c.with_velocity_tiles(None), Ok(c));
     }
 
     #[test]

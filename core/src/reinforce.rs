@@ -141,7 +141,7 @@ const CAT_STATE_SCALE: StateScale = StateScale {
 impl ReinforceConfig {
     /// Tuned defaults for each bundled environment (γ is the study's for learning: 0.95 on
     /// the 687-Gridworld, 0.925 on Cat vs Monsters, 0.9 on Cliff Walking, 1 on Acrobot). The
-    /// grid worlds use [`crate::features::OneHot`], Acrobot [`TileCoder::acrobot`].
+    /// grid worlds use [`crate::features::OneHot`], Acrobot [`TileCoder::acrobot_reinforce`].
     ///
     /// | environment | α_θ | α_w | β (entropy) | β decay | normalise rate | schedule | actor steps |
     /// |---|---|---|---|---|---|---|---|
@@ -149,7 +149,7 @@ impl ReinforceConfig {
     /// | cliff-walking | 0.2 | 0.1 | 0.3 | × 0.5 every 250 episodes | 0.03 | constant | even, first visits only |
     /// | cat-monsters | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1, per state from episode 1500 | constant | × γ^t |
     /// | cat-monsters-cs687 | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant | × γ^t |
-    /// | acrobot ([`TileCoder::acrobot`]) | 0.05 | 0.05 | 0 | – | 0.03, θ sharpened from episode 800 | constant | × γ^t |
+    /// | acrobot ([`TileCoder::acrobot_reinforce`]) | 0.05 | 0.05 | 0.01 | – | 0.03, θ sharpened from episode 800 | constant | × γ^t |
     ///
     /// Normalising δ takes the reward scale out of α_θ, so Cliff Walking and Cat vs Monsters
     /// share one α_θ.
@@ -233,10 +233,26 @@ impl ReinforceConfig {
     /// return −91.46 and −91.49 (−91.28 and −91.40 without); on 27000–27099, looked at once,
     /// 2 of 500 (9 without), median −91.47 (−91.53). Fewer, not none: the trap is rarer.
     ///
-    /// [`TileCoder::acrobot`]: crate::features::TileCoder::acrobot
+    /// What was left of the trap is a feature problem: the greedy policy's swing near rest
+    /// under one constant torque spans less than one tile offset of ω1 and ω2, so all its
+    /// phases share their tiles and one torque wins along all of it. So REINFORCE's Acrobot
+    /// features add 2 tilings × 24 tiles of ω1 alone and as many of ω2 alone
+    /// ([`VelocityTiles::ACROBOT`]), which tell those velocities apart. With them alone a run
+    /// now and then locked into one torque from the first episodes, −500 stochastic and greedy
+    /// (3 of 1000 on base seeds 100–299); an entropy bonus β 0.01 keeps those early policies
+    /// soft (β 0.003: 1 of 1000, at −216). Runs below −120 of 1000 and the median greedy
+    /// return (5 runs a base seed), without (`--velocity-tiles off --entropy 0`) and with:
+    /// 100–299 4 (worst −173.5) and 1 (−130.6), 30000–30199 7 and 0, 31000–31199 5 (one −500)
+    /// and 0, and 1 and 0 of 500 on 14000–14099; the median −91.5…−91.7 without and
+    /// −84.2…−84.5 with. β 0.01 without these tilings: 3 of 1000 on 100–299, median −91.22.
+    /// On 32000–32199, looked at once, 6 of 1000 (worst −300.6, median −91.71) without and 2
+    /// (−182.6, median −84.28) with: rarer again, still not none.
+    ///
+    /// [`TileCoder::acrobot_reinforce`]: crate::features::TileCoder::acrobot_reinforce
+    /// [`VelocityTiles::ACROBOT`]: crate::features::VelocityTiles::ACROBOT
     pub const fn for_env(id: EnvId) -> Self {
         let (alpha_policy, alpha_value, entropy, entropy_schedule, normalise) = match id {
-            EnvId::Acrobot => (0.05, 0.05, 0.0, Schedule::Constant, 0.03),
+            EnvId::Acrobot => (0.05, 0.05, 0.01, Schedule::Constant, 0.03),
             EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.2, 0.05, 1.0, HALVE_EVERY_250, 0.1),
             EnvId::Gridworld => (0.03, 0.05, 0.3, HALVE_EVERY_250, 0.03),
             EnvId::CliffWalking | EnvId::CliffWalkingTerminal => {

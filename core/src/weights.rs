@@ -2,12 +2,12 @@
 //! microcontroller: `tinyrl train --export FILE` writes it, `tinyrl play --weights FILE` and
 //! the `acrobot-controller` firmware read it.
 //!
-//! Everything is little-endian; the file is a 40-byte header followed by the weights:
+//! Everything is little-endian; the file is a 48-byte header followed by the weights:
 //!
 //! | offset | size | field |
 //! |-------:|-----:|-------|
 //! | 0 | 4 | magic `TRLW` |
-//! | 4 | 2 | format version, `u16`, 1 |
+//! | 4 | 2 | format version, `u16`, 2 |
 //! | 6 | 2 | number of actions `A`, `u16`, 1 to [`MAX_ACTIONS`] |
 //! | 8 | 4 | tilings, `u32` ([`TileShape::tilings`]) |
 //! | 12 | 4 | tiles per dimension, `u32` |
@@ -15,36 +15,46 @@
 //! | 20 | 8 | velocity span of ω1, `f64` ([`TileCoder::with_velocity_span`]) |
 //! | 28 | 8 | velocity span of ω2, `f64` |
 //! | 36 | 4 | length `L` = `A·M`: the number of weights that follow, `u32` |
-//! | 40 | 4·L | θ, `f32`, action-major as in [`SoftmaxPolicy`](crate::policy::SoftmaxPolicy) |
+//! | 40 | 4 | velocity tilings, `u32` ([`VelocityTiles::tilings`]), 0 for none |
+//! | 44 | 4 | velocity tiles, `u32` ([`VelocityTiles::tiles`]), 0 for none |
+//! | 48 | 4·L | θ, `f32`, action-major as in [`SoftmaxPolicy`](crate::policy::SoftmaxPolicy) |
 //!
-//! A reader checks all of it: magic, version, a tile shape [`TileCoder::new`] accepts, a
-//! length that matches the shape and the actions, and a file exactly as long as the length
-//! says, so a truncated or mismatched file is a typed error, never a wrong policy.
+//! A reader checks all of it: magic, version, a tile coding [`TileCoder::new`] and
+//! [`TileCoder::with_velocity_tiles`] accept, a length that matches the shape and the
+//! actions, and a file exactly as long as the length says, so a truncated or mismatched file
+//! is a typed error, never a wrong policy.
+//!
+//! Version 1 files, written before the velocity tilings existed, are still read: they are the
+//! first 40 bytes of this header (no velocity tilings) followed by θ, and describe their actor
+//! exactly, so refusing them would only break files already exported. They are never written.
 //!
 //! ```
-//! use tinyrl::features::{TileCoder, TileShape};
+//! use tinyrl::features::{TileCoder, TileShape, VelocityTiles};
 //! use tinyrl::weights::{ActorWeights, encode, encoded_len};
-//! let coder = TileCoder::new(TileShape { tilings: 2, tiles: 3, table_size: 4 })?;
+//! let coder = TileCoder::new(TileShape { tilings: 2, tiles: 3, table_size: 4 })?
+//!     .with_velocity_tiles(Some(VelocityTiles { tilings: 1, tiles: 5 }))?;
 //! let theta = [0.5f32, -1.0, 2.0, 0.0, 1.5, 0.25, -3.0, 8.0];
 //! let mut file = [0u8; encoded_len(8)];
 //! encode(&coder, 2, &theta, &mut file)?;
 //! let read = ActorWeights::parse(&file)?;
 //! assert_eq!((read.coder(), read.num_actions()), (coder, 2));
 //! assert!(read.weights().eq(theta));
-//! assert!(ActorWeights::parse(&file[..47]).is_err()); // truncated
+//! assert!(ActorWeights::parse(&file[..79]).is_err()); // truncated
 //! # Ok::<(), tinyrl::weights::WeightsError>(())
 //! ```
 
-use crate::features::{TileCoder, TileError, TileShape};
+use crate::features::{TileCoder, TileError, TileShape, VelocityTiles};
 use crate::policy::MAX_ACTIONS;
 use core::fmt;
 
 /// The first four bytes of every weights file.
 pub const MAGIC: [u8; 4] = *b"TRLW";
-/// The format version this module reads and writes.
-pub const VERSION: u16 = 1;
+/// The format version this module writes (it reads version 1 too).
+pub const VERSION: u16 = 2;
 /// Bytes before the first weight.
-pub const HEADER_LEN: usize = 40;
+pub const HEADER_LEN: usize = 48;
+/// Bytes before the first weight in a version 1 file.
+pub const HEADER_LEN_V1: usize = 40;
 
 /// The size of a file holding `weights` weights.
 pub const fn encoded_len(weights: usize) -> usize {
@@ -56,7 +66,7 @@ pub const fn encoded_len(weights: usize) -> usize {
 pub enum WeightsError {
     /// The file does not start with [`MAGIC`]: it is not a tinyrl weights file.
     Magic,
-    /// A format version other than [`VERSION`].
+    /// A format version other than 1 and [`VERSION`].
     Version(u16),
     /// The number of actions must be 1 to [`MAX_ACTIONS`].
     Actions(usize),
@@ -82,7 +92,10 @@ impl fmt::Display for WeightsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             Self::Magic => f.write_str("not a tinyrl weights file: it must start with 'TRLW'"),
-            Self::Version(v) => write!(f, "weights format version {v}: only {VERSION} is known"),
+            Self::Version(v) => write!(
+                f,
+                "weights format version {v}: only 1 and {VERSION} are known"
+            ),
             Self::Actions(n) => write!(
                 f,
                 "{n} actions is not allowed: it must be 1 to {MAX_ACTIONS}"
@@ -128,19 +141,22 @@ impl<'b> ActorWeights<'b> {
             expected,
             actual: bytes.len(),
         };
-        let header = bytes.get(..HEADER_LEN).ok_or(size(HEADER_LEN))?;
-        if header[..4] != MAGIC {
+        let magic = bytes.get(..6).ok_or(size(HEADER_LEN))?;
+        if magic[..4] != MAGIC {
             return Err(WeightsError::Magic);
         }
+        let version = u16::from_le_bytes([magic[4], magic[5]]);
+        let header_len = match version {
+            1 => HEADER_LEN_V1,
+            VERSION => HEADER_LEN,
+            _ => return Err(WeightsError::Version(version)),
+        };
+        let header = bytes.get(..header_len).ok_or(size(header_len))?;
         let field = |at: usize, n: usize| {
             let mut word = [0u8; 8];
             word[..n].copy_from_slice(&header[at..at + n]);
             u64::from_le_bytes(word)
         };
-        let version = field(4, 2) as u16;
-        if version != VERSION {
-            return Err(WeightsError::Version(version));
-        }
         let actions = field(6, 2) as usize;
         if actions == 0 || actions > MAX_ACTIONS {
             return Err(WeightsError::Actions(actions));
@@ -151,7 +167,16 @@ impl<'b> ActorWeights<'b> {
             table_size: field(16, 4) as u32,
         };
         let span = [f64::from_bits(field(20, 8)), f64::from_bits(field(28, 8))];
-        let coder = TileCoder::new(shape)?.with_velocity_span(span)?;
+        let velocity_tiles = match header.get(40..48).map(|_| (field(40, 4), field(44, 4))) {
+            None | Some((0, 0)) => None,
+            Some((tilings, tiles)) => Some(VelocityTiles {
+                tilings: tilings as u32,
+                tiles: tiles as u32,
+            }),
+        };
+        let coder = TileCoder::new(shape)?
+            .with_velocity_span(span)?
+            .with_velocity_tiles(velocity_tiles)?;
         let expected = actions as u64 * u64::from(shape.table_size);
         let length = field(36, 4);
         if length != expected {
@@ -163,7 +188,7 @@ impl<'b> ActorWeights<'b> {
         // Saturates where no such file could be in memory (a 32-bit target), refusing it.
         let total = usize::try_from(length)
             .ok()
-            .and_then(|l| l.checked_mul(4)?.checked_add(HEADER_LEN))
+            .and_then(|l| l.checked_mul(4)?.checked_add(header_len))
             .unwrap_or(usize::MAX);
         if bytes.len() != total {
             return Err(size(total));
@@ -171,7 +196,7 @@ impl<'b> ActorWeights<'b> {
         Ok(Self {
             coder,
             actions,
-            theta: &bytes[HEADER_LEN..],
+            theta: &bytes[header_len..],
         })
     }
 
@@ -250,6 +275,11 @@ pub fn encode(
     header[20..28].copy_from_slice(&span[0].to_le_bytes());
     header[28..36].copy_from_slice(&span[1].to_le_bytes());
     header[36..40].copy_from_slice(&length.to_le_bytes());
+    let velocity = coder
+        .velocity_tiles()
+        .map_or((0, 0), |v| (v.tilings, v.tiles));
+    header[40..44].copy_from_slice(&velocity.0.to_le_bytes());
+    header[44..48].copy_from_slice(&velocity.1.to_le_bytes());
     for (bytes, w) in body.chunks_exact_mut(4).zip(theta) {
         bytes.copy_from_slice(&w.to_le_bytes());
     }

@@ -24,8 +24,9 @@ const SEED: u64 = 0;
 
 #[cfg_attr(target_os = "none", cortex_m_rt::entry)]
 fn main() -> ! {
-    let coder =
-        TileCoder::new(actor::TILE_SHAPE).and_then(|c| c.with_velocity_span(actor::VELOCITY_SPAN));
+    let coder = TileCoder::new(actor::TILE_SHAPE)
+        .and_then(|c| c.with_velocity_span(actor::VELOCITY_SPAN))
+        .and_then(|c| c.with_velocity_tiles(actor::VELOCITY_TILES));
     let policy = SoftmaxPolicy::new(&actor::THETA[..], actor::ACTIONS);
     let (Ok(coder), Ok(policy)) = (coder, policy) else {
         Line::new()

@@ -31,10 +31,12 @@ use tinyrl::env::{
     Acrobot, AcrobotState, Cell, CellKind, CliffRule, EnvId, Environment, Episode, GridWorld, Step,
     StepError,
 };
-use tinyrl::features::{Features, MAX_ACTIVE, MAX_TILES, OneHot, TileCoder, TileError, TileShape};
+use tinyrl::features::{
+    Features, MAX_ACTIVE, MAX_TILES, OneHot, TileCoder, TileError, TileShape, VelocityTiles,
+};
 use tinyrl::policy::{ActorWeight, LearnError, LearnerConfig, Linear, MAX_ACTIONS, Schedule};
 use tinyrl::rng::{self, Xoshiro256PlusPlus};
-use tinyrl::weights::{self, ActorWeights, HEADER_LEN, MAGIC, VERSION};
+use tinyrl::weights::{self, ActorWeights, HEADER_LEN, HEADER_LEN_V1, MAGIC, VERSION};
 
 /// The most steps one input drives; enough to walk into goals, cliffs and time limits.
 const MAX_STEPS: usize = 64;
@@ -567,10 +569,42 @@ fn shape_error(shape: TileShape) -> Option<TileError> {
     }
 }
 
-/// Checks that `active` is a valid tile list of `coder`.
-fn check_tiles(coder: &TileCoder, active: &[u32], input: &dyn core::fmt::Debug) {
+/// Velocity tilings: mostly small and valid, sometimes zero or huge.
+fn arbitrary_velocity_tiles(u: &mut Unstructured) -> Result<VelocityTiles> {
+    let pick = |u: &mut Unstructured| -> Result<u32> {
+        Ok(match u.int_in_range(0u8..=3)? {
+            0..=2 => u.int_in_range(0..=MAX_ACTIVE as u32)?,
+            _ => u.arbitrary()?,
+        })
+    };
+    Ok(VelocityTiles {
+        tilings: pick(u)?,
+        tiles: pick(u)?,
+    })
+}
+
+/// The fuzzer's own reading of the documented velocity-tiling rules, on top of `shape`.
+fn velocity_tiles_error(shape: TileShape, v: VelocityTiles) -> Option<TileError> {
+    if v.tilings == 0 {
+        Some(TileError::ZeroTilings)
+    } else if v.tiles == 0 {
+        Some(TileError::ZeroTiles)
+    } else if v.tiles > MAX_TILES {
+        Some(TileError::TooManyTiles(v.tiles))
+    } else if u64::from(shape.tilings) + 2 * u64::from(v.tilings) > MAX_ACTIVE as u64 {
+        Some(TileError::TooManyActive {
+            tilings: shape.tilings,
+            velocity_tilings: v.tilings,
+        })
+    } else {
+        None
+    }
+}
+
+/// Checks that `active` is a valid tile list of `coder` with `tilings` tilings.
+fn check_tiles(coder: &TileCoder, tilings: u32, active: &[u32], input: &dyn core::fmt::Debug) {
     let shape = coder.shape();
-    assert_eq!(active.len(), shape.tilings as usize, "{input:?}");
+    assert_eq!(active.len(), tilings as usize, "{input:?}");
     assert!(
         active.iter().all(|&i| i < shape.table_size),
         "{input:?} gave {active:?} outside {shape:?}"
@@ -614,6 +648,24 @@ fn drive_tile_coder(u: &mut Unstructured) -> Result<()> {
     } else {
         coder
     };
+    // Sometimes extra velocity tilings (valid or not).
+    let coder = if u.arbitrary()? {
+        let v = arbitrary_velocity_tiles(u)?;
+        match coder.with_velocity_tiles(Some(v)) {
+            Ok(fine) => {
+                assert_eq!(velocity_tiles_error(shape, v), None, "{v:?} accepted");
+                assert_eq!(fine.velocity_tiles(), Some(v));
+                fine
+            }
+            Err(e) => {
+                assert_eq!(Some(e), velocity_tiles_error(shape, v), "{v:?} refused");
+                return Ok(());
+            }
+        }
+    } else {
+        coder
+    };
+    let acrobot_tilings = shape.tilings + coder.velocity_tiles().map_or(0, |v| 2 * v.tilings);
     for _ in 0..MAX_STEPS {
         if u.is_empty() {
             break;
@@ -622,24 +674,24 @@ fn drive_tile_coder(u: &mut Unstructured) -> Result<()> {
             0 => {
                 let point = [edgy_f64(u, 1.0)? as f32];
                 let wrap = [u.arbitrary()?];
-                check_tiles(&coder, &coder.code(point, wrap), &(point, wrap));
+                check_tiles(&coder, shape.tilings, &coder.code(point, wrap), &(point, wrap));
             }
             1 => {
                 let point = [edgy_f64(u, 1.0)? as f32, edgy_f64(u, 1.0)? as f32];
                 let wrap = [u.arbitrary()?, u.arbitrary()?];
-                check_tiles(&coder, &coder.code(point, wrap), &(point, wrap));
+                check_tiles(&coder, shape.tilings, &coder.code(point, wrap), &(point, wrap));
             }
             2 => {
                 let point = [0; 4].map(|_| edgy_f64(u, 1.0).unwrap_or(0.0) as f32);
                 let wrap: [bool; 4] = u.arbitrary()?;
                 let active = coder.code(point, wrap);
-                check_tiles(&coder, &active, &(point, wrap));
+                check_tiles(&coder, shape.tilings, &active, &(point, wrap));
                 assert_eq!(active, coder.code(point, wrap), "not deterministic");
             }
             _ => {
                 let state = Acrobot::default().arbitrary_state(u)?;
                 let active = coder.active(&state);
-                check_tiles(&coder, &active, &state);
+                check_tiles(&coder, acrobot_tilings, &active, &state);
                 assert_eq!(coder.num_features(), shape.table_size as usize);
             }
         }
@@ -879,10 +931,10 @@ const MAX_BODY_WEIGHTS: u64 = 1 << 14;
 
 fn drive_weights_file(u: &mut Unstructured) -> Result<()> {
     let good_magic = u.ratio(15, 16)?;
-    let version = if u.ratio(15, 16)? {
-        VERSION
-    } else {
-        u.arbitrary()?
+    let version = match u.int_in_range(0u8..=15)? {
+        0..=10 => VERSION,
+        11..=14 => 1,
+        _ => u.arbitrary()?,
     };
     let actions: u16 = match u.int_in_range(0u8..=3)? {
         0..=2 => u.int_in_range(0..=MAX_ACTIONS as u16 + 1)?,
@@ -900,6 +952,15 @@ fn drive_weights_file(u: &mut Unstructured) -> Result<()> {
         2 => u32::try_from(expected).unwrap_or(u32::MAX) ^ 1,
         _ => u.arbitrary()?,
     };
+    // Version 2's velocity tilings: mostly none, as a version 1 file has.
+    let velocity = if u.arbitrary()? {
+        VelocityTiles {
+            tilings: 0,
+            tiles: 0,
+        }
+    } else {
+        arbitrary_velocity_tiles(u)?
+    };
     let body = match u.int_in_range(0u8..=3)? {
         0..=2 if u64::from(length) <= MAX_BODY_WEIGHTS => 4 * length as usize,
         _ => u.int_in_range(0..=4 * MAX_BODY_WEIGHTS as usize + 3)?,
@@ -914,6 +975,11 @@ fn drive_weights_file(u: &mut Unstructured) -> Result<()> {
     file.extend_from_slice(&span[0].to_le_bytes());
     file.extend_from_slice(&span[1].to_le_bytes());
     file.extend_from_slice(&length.to_le_bytes());
+    if version != 1 {
+        file.extend_from_slice(&velocity.tilings.to_le_bytes());
+        file.extend_from_slice(&velocity.tiles.to_le_bytes());
+    }
+    let header_len = file.len();
     file.extend((0..body).map(|_| u.arbitrary::<u8>().unwrap_or(0)));
     // Sometimes cut the file anywhere, header included.
     if u.ratio(1, 8)? {
@@ -927,16 +993,19 @@ fn drive_weights_file(u: &mut Unstructured) -> Result<()> {
         shape,
         span,
         length,
+        velocity,
         file.len(),
     );
-    let valid = file.len() >= HEADER_LEN
+    let no_velocity = velocity.tilings == 0 && velocity.tiles == 0;
+    let valid = file.len() >= header_len
         && good_magic
-        && version == VERSION
+        && (version == VERSION || version == 1)
         && (1..=MAX_ACTIONS).contains(&usize::from(actions))
         && shape_error(shape).is_none()
         && span.iter().all(|w| w.is_finite() && *w > 0.0)
+        && (version == 1 || no_velocity || velocity_tiles_error(shape, velocity).is_none())
         && u64::from(length) == expected
-        && file.len() == HEADER_LEN + 4 * length as usize;
+        && file.len() == header_len + 4 * length as usize;
     match ActorWeights::parse(&file) {
         Err(e) => assert!(!valid, "{input:?} refused: {e:?}"),
         Ok(read) => {
@@ -944,11 +1013,19 @@ fn drive_weights_file(u: &mut Unstructured) -> Result<()> {
             assert_eq!(read.num_actions(), usize::from(actions), "{input:?}");
             assert_eq!(read.coder().shape(), shape, "{input:?}");
             assert_eq!(read.len(), length as usize, "{input:?}");
+            let velocity = (version != 1 && !no_velocity).then_some(velocity);
+            assert_eq!(read.coder().velocity_tiles(), velocity, "{input:?}");
             let theta: Vec<f32> = read.weights().collect();
-            let mut again = vec![0u8; file.len()];
+            // A version 1 file is written back as version 2 with no velocity tilings.
+            let mut newest = file.clone();
+            if version == 1 {
+                newest[4..6].copy_from_slice(&VERSION.to_le_bytes());
+                newest.splice(HEADER_LEN_V1..HEADER_LEN_V1, [0u8; HEADER_LEN - HEADER_LEN_V1]);
+            }
+            let mut again = vec![0u8; newest.len()];
             let written = weights::encode(&read.coder(), read.num_actions(), &theta, &mut again);
-            assert_eq!(written, Ok(file.len()), "{input:?}");
-            assert!(again == file, "{input:?} does not encode back to its bytes");
+            assert_eq!(written, Ok(newest.len()), "{input:?}");
+            assert!(again == newest, "{input:?} does not encode back to its bytes");
         }
     }
     Ok(())

@@ -661,6 +661,54 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
             ],
             "--first-visit: first-visit policy steps over 196608 state-actions",
         ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "gridworld",
+                "--velocity-tiles",
+                "2/24",
+            ],
+            "--velocity-tiles is not allowed with --env gridworld",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "acrobot",
+                "--velocity-tiles",
+                "2x24",
+            ],
+            "'2x24' is not a velocity tiling",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "acrobot",
+                "--velocity-tiles",
+                "13/24",
+            ],
+            "--velocity-tiles: 8 tilings and 2 x 13 velocity tilings are too many",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
+                "reinforce",
+                "--env",
+                "acrobot",
+                "--velocity-tiles",
+                "2/0",
+            ],
+            "--velocity-tiles: tiles 0 is not allowed",
+        ),
         (&["train", "--algo", "sarsa", "--env", "gridworld"], "sarsa"),
         (&["train", "--algo", "reinforce", "--env", "pong"], "pong"),
     ] {
@@ -737,6 +785,31 @@ fn the_sharpening_is_a_default_and_an_option() {
     let runs = |value| short_reinforce_runs("gridworld", "--sharpen", value);
     assert_eq!(runs("5/9/2"), runs("off"));
     assert_ne!(runs("1/9/2"), runs("off"));
+}
+
+/// REINFORCE on Acrobot adds 2 tilings × 24 tiles of each velocity by default, the
+/// Actor-Critics none; `--velocity-tiles` sets or turns them off for any learner, the JSON and
+/// the text record them, and they change the runs.
+#[test]
+fn the_velocity_tilings_are_a_default_and_an_option() {
+    let cases = [
+        ("reinforce", None, Some(vec![2.0, 24.0])),
+        ("reinforce", Some("off"), None),
+        ("actor-critic-lambda", None, None),
+        ("actor-critic-lambda", Some("1/12"), Some(vec![1.0, 12.0])),
+    ];
+    for (algo, value, expected) in cases {
+        let settings = settings_of_short_run(
+            (algo, "acrobot"),
+            value.map(|v| ("--velocity-tiles", v)),
+            ("tiles of each velocity", expected.is_some()),
+        );
+        let read = numbers_of(&settings, "velocity_tiles", &["tilings", "tiles"]);
+        assert_eq!(read, expected, "{algo} {value:?}");
+    }
+    let runs = |value| short_reinforce_runs("acrobot", "--velocity-tiles", value);
+    assert_ne!(runs("2/24"), runs("off"));
+    assert_eq!(runs("2/24"), short_reinforce_runs("acrobot", "--seed", "0"));
 }
 
 /// REINFORCE on Cat vs Monsters scales δ per state from episode 1500 by default, nowhere else;

@@ -25,7 +25,7 @@ use std::fmt::Write as _;
 use std::io::Write;
 use std::path::PathBuf;
 use tinyrl::env::EnvId;
-use tinyrl::features::{NARROW_VELOCITY_SPAN, TileShape};
+use tinyrl::features::{NARROW_VELOCITY_SPAN, TileShape, VelocityTiles};
 use tinyrl::policy::{ActorWeight, Schedule};
 use tinyrl::reinforce::{Sharpen, StateScale};
 
@@ -156,6 +156,12 @@ pub(crate) struct Args {
     /// tiles; 4,9 is the clip ranges [default: 2.5,5].
     #[arg(long, value_name = "W1,W2", value_parser = parse_span)]
     pub(crate) velocity_span: Option<[f64; 2]>,
+    /// Acrobot: T extra 1-D tilings of ω1 and T of ω2, each of K tiles over the velocity span
+    /// and hashed into the same table, so the policy can tell apart velocities the 4-D tiles
+    /// lump together; off codes the 4-D tilings only. At most 32 active features in all
+    /// [default: below].
+    #[arg(long, value_name = "T/K|off", value_parser = parse_velocity_tiles)]
+    pub(crate) velocity_tiles: Option<MaybeVelocityTiles>,
     /// Acrobot: evaluation episodes per run, each of the stochastic and the greedy policy
     /// [default: 100].
     #[arg(long, value_name = "E", value_parser = args::count)]
@@ -243,6 +249,26 @@ pub(crate) fn parse_sharpen(text: &str) -> Result<Option<Sharpen>, String> {
              episodes FROM < UNTIL and FACTOR >= 1, e.g. 800/1000/1.004, or off"
         )
     })
+}
+
+/// Velocity tilings or none (`off`); an alias for the same reason as [`MaybeSharpen`].
+pub(crate) type MaybeVelocityTiles = Option<VelocityTiles>;
+
+/// `T/K` as extra velocity tilings, or `off` for none; the counts are checked by the core.
+pub(crate) fn parse_velocity_tiles(text: &str) -> Result<Option<VelocityTiles>, String> {
+    if text == "off" {
+        return Ok(None);
+    }
+    let parsed = text
+        .split_once('/')
+        .and_then(|(t, k)| Some((t.trim().parse().ok()?, k.trim().parse().ok()?)));
+    let Some((tilings, tiles)) = parsed else {
+        return Err(format!(
+            "'{text}' is not a velocity tiling: give T/K with whole numbers T >= 1 of tilings \
+             and K >= 1 of tiles, e.g. 2/24, or off"
+        ));
+    };
+    Ok(Some(VelocityTiles { tilings, tiles }))
 }
 
 /// `discounted` or `even` as an [`ActorWeight`].
@@ -354,7 +380,8 @@ pub(crate) fn defaults_help() -> String {
          tile-coded with {} tilings × {} tiles per dimension hashed into {} entries (angles \
          over [-pi, pi], wrapping; velocities over \
          ±{}pi and ±{}pi, faster ones in the end tiles; `--velocity-span 4,9` tiles the clip ranges) \
-         and evaluated over 100 episodes per policy. Grid \
+         and evaluated over 100 episodes per policy; for reinforce it adds {} tilings × {} tiles \
+         of ω1 alone and as many of ω2 alone (--velocity-tiles). Grid \
          policies are evaluated exactly from the layout's start; cliff-walking and \
          cliff-walking-terminal train from uniform starts, as the study did. Runs of one \
          setting are identical for any number of threads.",
@@ -368,7 +395,9 @@ pub(crate) fn defaults_help() -> String {
         tiles.tiles,
         tiles.table_size,
         NARROW_VELOCITY_SPAN[0] / PI,
-        NARROW_VELOCITY_SPAN[1] / PI
+        NARROW_VELOCITY_SPAN[1] / PI,
+        VelocityTiles::ACROBOT.tilings,
+        VelocityTiles::ACROBOT.tiles
     );
     text
 }

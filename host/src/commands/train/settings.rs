@@ -91,7 +91,7 @@ impl Settings {
                 (CAT_MONSTERS_REINFORCE_EPISODES, None)
             }
             (AnyEnv::Grid(_), _) => (2000, None),
-            (AnyEnv::Acrobot(_), Algo::Reinforce) => (1000, Some(TileCoder::acrobot())),
+            (AnyEnv::Acrobot(_), Algo::Reinforce) => (1000, Some(TileCoder::acrobot_reinforce())),
             (AnyEnv::Acrobot(_), _) => (500, Some(TileCoder::acrobot())),
         };
         Settings {
@@ -145,6 +145,7 @@ impl Settings {
                 ("--tiles", args.tiles.is_some()),
                 ("--table-size", args.table_size.is_some()),
                 ("--velocity-span", args.velocity_span.is_some()),
+                ("--velocity-tiles", args.velocity_tiles.is_some()),
                 ("--eval", args.eval.is_some()),
             ];
             if let Some((flag, _)) = acrobot_only.iter().find(|(_, given)| *given) {
@@ -181,7 +182,9 @@ impl Settings {
             let span = args.velocity_span.unwrap_or(coder.velocity_span());
             let coder = TileCoder::new(shape)
                 .and_then(|c| c.with_velocity_span(span))
-                .map_err(tile_usage)?;
+                .map_err(tile_usage)?
+                .with_velocity_tiles(args.velocity_tiles.unwrap_or(coder.velocity_tiles()))
+                .map_err(|e| UsageError(format!("--velocity-tiles: {e}")))?;
             s.tiles = Some(coder);
         }
         s.eval = args.eval.unwrap_or(s.eval);
@@ -338,6 +341,13 @@ impl Settings {
                 span[0] / PI,
                 span[1] / PI
             );
+            if let Some(v) = coder.velocity_tiles() {
+                let _ = write!(
+                    text,
+                    ", plus {} tilings × {} tiles of each velocity",
+                    v.tilings, v.tiles
+                );
+            }
         }
         if uniform_starts(self.env) {
             text.push_str(", uniform training starts");
@@ -384,6 +394,10 @@ impl Settings {
                         tiles: shape.tiles,
                         table_size: shape.table_size,
                         velocity_span_pi: coder.velocity_span().map(|w| w / PI),
+                        velocity_tiles: coder.velocity_tiles().map(|v| VelocityTilesRecord {
+                            tilings: v.tilings,
+                            tiles: v.tiles,
+                        }),
                         eval: self.eval,
                     }
                 }
@@ -453,6 +467,13 @@ struct SharpenRecord {
     factor: f64,
 }
 
+/// Extra 1-D tilings: `tilings` of ω1 and as many of ω2, of `tiles` tiles each.
+#[derive(Debug, Serialize)]
+struct VelocityTilesRecord {
+    tilings: u32,
+    tiles: u32,
+}
+
 /// A step decay: × `factor` every `every` episodes.
 #[derive(Debug, Serialize)]
 struct Decay {
@@ -469,6 +490,9 @@ enum FeaturesRecord {
         tiles: u32,
         table_size: u32,
         velocity_span_pi: [f64; 2],
+        /// The extra 1-D tilings of each velocity; absent when there are none.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        velocity_tiles: Option<VelocityTilesRecord>,
         eval: u32,
     },
     Grid {
@@ -513,6 +537,7 @@ fn tile_usage(e: TileError) -> UsageError {
         TileError::ZeroTiles | TileError::TooManyTiles(_) => "--tiles",
         TileError::TableTooSmall { .. } => "--table-size",
         TileError::VelocitySpan(_) => "--velocity-span",
+        TileError::TooManyActive { .. } => "--tilings",
     };
     UsageError(format!("{flag}: {e}"))
 }
