@@ -674,12 +674,22 @@ fn drive_tile_coder(u: &mut Unstructured) -> Result<()> {
             0 => {
                 let point = [edgy_f64(u, 1.0)? as f32];
                 let wrap = [u.arbitrary()?];
-                check_tiles(&coder, shape.tilings, &coder.code(point, wrap), &(point, wrap));
+                check_tiles(
+                    &coder,
+                    shape.tilings,
+                    &coder.code(point, wrap),
+                    &(point, wrap),
+                );
             }
             1 => {
                 let point = [edgy_f64(u, 1.0)? as f32, edgy_f64(u, 1.0)? as f32];
                 let wrap = [u.arbitrary()?, u.arbitrary()?];
-                check_tiles(&coder, shape.tilings, &coder.code(point, wrap), &(point, wrap));
+                check_tiles(
+                    &coder,
+                    shape.tilings,
+                    &coder.code(point, wrap),
+                    &(point, wrap),
+                );
             }
             2 => {
                 let point = [0; 4].map(|_| edgy_f64(u, 1.0).unwrap_or(0.0) as f32);
@@ -1020,12 +1030,18 @@ fn drive_weights_file(u: &mut Unstructured) -> Result<()> {
             let mut newest = file.clone();
             if version == 1 {
                 newest[4..6].copy_from_slice(&VERSION.to_le_bytes());
-                newest.splice(HEADER_LEN_V1..HEADER_LEN_V1, [0u8; HEADER_LEN - HEADER_LEN_V1]);
+                newest.splice(
+                    HEADER_LEN_V1..HEADER_LEN_V1,
+                    [0u8; HEADER_LEN - HEADER_LEN_V1],
+                );
             }
             let mut again = vec![0u8; newest.len()];
             let written = weights::encode(&read.coder(), read.num_actions(), &theta, &mut again);
             assert_eq!(written, Ok(newest.len()), "{input:?}");
-            assert!(again == newest, "{input:?} does not encode back to its bytes");
+            assert!(
+                again == newest,
+                "{input:?} does not encode back to its bytes"
+            );
         }
     }
     Ok(())
