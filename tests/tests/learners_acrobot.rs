@@ -124,21 +124,20 @@ fn one_step_actor_critic_500_episodes() {
 }
 
 /// REINFORCE after 1000 episodes, pooled over the 50 runs of the ten base seeds: the median
-/// run is above Gymnasium's "solved" threshold of −100 and at most 5 runs (10 %) are below
-/// −120.
+/// run is at least −90 and at most one run is below −120.
 ///
-/// Not every run above −120, which is issue 11's goal and not met: on base seeds 10–109
-/// (500 runs) 7 runs fell below it (worst −417.8), and 9 once the RK4 step's trigonometry was
-/// rewritten (worst −389.5; the same learner, its rounding changed), so the every-run form
-/// passed or failed on seeds 0–9 by the luck of the rounding (0 of 50, then 1 at −173.6).
-/// A learner that loses its way in one run of ten fails this.
+/// Not every run above −120, which is issue 11's goal and not met on every seed: with the
+/// 1-D velocity tilings 1 of 3500 tuning runs and 2 of 1000 runs on 32000–32199 fell below
+/// it, so at that rate two or more of 50 fail about once in 200 seed sets, and the every-run
+/// form would fail about once in ten by the luck of the seeds. The medians there were −84.2 to
+/// −84.5 (−91.5 with the 4-D tiles alone, which this test would fail).
 #[test]
 fn reinforce_1000_episodes_median_and_tail() {
     let runs = pooled_runs("reinforce", 1000);
     let median = median_of(&runs);
     let below = runs.iter().filter(|&&r| r < -120.0).count();
     assert!(
-        median > -100.0 && below <= 5,
+        median >= -90.0 && below <= 1,
         "median {median}, {below} of 50 runs below -120: {runs:?}"
     );
 }
