@@ -197,21 +197,28 @@ pub(crate) fn parse_decay(text: &str) -> Result<Schedule, String> {
 /// option that takes a value, not as one whose value is optional.
 pub(crate) type MaybeStateScale = Option<StateScale>;
 
-/// `FROM/CLIP` as a per-state scale, or `off` for none; the clip is checked by the core.
-pub(crate) fn parse_state_scale(text: &str) -> Result<Option<StateScale>, String> {
+/// `off` as `None` and `A/B` as `Some((a, b))`; anything else is `Err`, for the caller to name.
+fn parse_pair_or_off<A: std::str::FromStr, B: std::str::FromStr>(
+    text: &str,
+) -> Result<Option<(A, B)>, ()> {
     if text == "off" {
         return Ok(None);
     }
-    let parsed = text
-        .split_once('/')
-        .and_then(|(f, c)| Some((f.trim().parse().ok()?, c.trim().parse().ok()?)));
-    let Some((from, clip)) = parsed else {
-        return Err(format!(
+    text.split_once('/')
+        .and_then(|(a, b)| Some((a.trim().parse().ok()?, b.trim().parse().ok()?)))
+        .map(Some)
+        .ok_or(())
+}
+
+/// `FROM/CLIP` as a per-state scale, or `off` for none; the clip is checked by the core.
+pub(crate) fn parse_state_scale(text: &str) -> Result<Option<StateScale>, String> {
+    let pair = parse_pair_or_off(text).map_err(|()| {
+        format!(
             "'{text}' is not a state scale: give FROM/CLIP with FROM a whole number of \
              episodes and CLIP > 0, e.g. 1500/3, or off"
-        ));
-    };
-    Ok(Some(StateScale { from, clip }))
+        )
+    })?;
+    Ok(pair.map(|(from, clip)| StateScale { from, clip }))
 }
 
 /// `on` or `off` as a switch.
@@ -256,19 +263,13 @@ pub(crate) type MaybeVelocityTiles = Option<VelocityTiles>;
 
 /// `T/K` as extra velocity tilings, or `off` for none; the counts are checked by the core.
 pub(crate) fn parse_velocity_tiles(text: &str) -> Result<Option<VelocityTiles>, String> {
-    if text == "off" {
-        return Ok(None);
-    }
-    let parsed = text
-        .split_once('/')
-        .and_then(|(t, k)| Some((t.trim().parse().ok()?, k.trim().parse().ok()?)));
-    let Some((tilings, tiles)) = parsed else {
-        return Err(format!(
+    let pair = parse_pair_or_off(text).map_err(|()| {
+        format!(
             "'{text}' is not a velocity tiling: give T/K with whole numbers T >= 1 of tilings \
              and K >= 1 of tiles, e.g. 2/24, or off"
-        ));
-    };
-    Ok(Some(VelocityTiles { tilings, tiles }))
+        )
+    })?;
+    Ok(pair.map(|(tilings, tiles)| VelocityTiles { tilings, tiles }))
 }
 
 /// `discounted` or `even` as an [`ActorWeight`].
