@@ -1072,14 +1072,12 @@ impl<'p, S: Copy + PartialEq, K: Key<S>> Tree<'p, S, K> {
     }
 }
 
-/// One step of an iteration's path: the node, the action taken there, the reward paid and
-/// (once a Monte Carlo backup has summed it) the discounted return from there.
+/// One step of an iteration's path: the node, the action taken there and the reward paid.
 #[derive(Clone, Copy, Debug)]
 struct Hop {
     node: u32,
     action: u32,
     reward: f32,
-    ret: f32,
 }
 
 /// A leaf evaluator: the value of a state just added to the tree (or where an iteration
@@ -1552,7 +1550,6 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             node: NONE,
             action: 0,
             reward: 0.0,
-            ret: 0.0,
         }; MAX_TREE_DEPTH];
         for done in 0..self.settings.budget {
             if stop(done) {
@@ -1737,7 +1734,6 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 node,
                 action: action as u32,
                 reward: step.reward,
-                ret: 0.0,
             };
             len += 1;
             let (found, tail) = tree.find(node, action, &step.state);
@@ -1761,7 +1757,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 rest,
             );
         };
-        self.backup(tree, &mut path[..len], end, leaf);
+        self.backup(tree, &path[..len], end, leaf);
         // Leaf first, root last: a parent is then always more recently visited than its
         // children, and the least recently visited node is a leaf. Only recycling reads the
         // order (a tree searched with both policies may offer a stale victim: one with
@@ -1782,7 +1778,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     fn backup<K: Key<E::State>>(
         &self,
         tree: &mut Tree<'_, E::State, K>,
-        path: &mut [Hop],
+        path: &[Hop],
         end: u32,
         mut g: f32,
     ) {
@@ -1805,24 +1801,6 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                     node.set_choice(self.uct_choice(node));
                 }
             }
-        }
-        if !bellman {
-            // Monte Carlo: every hop's return first (they accumulate from the leaf up), then
-            // the updates from the root down, so that the root's choice, which the next
-            // descent reads first, is the first one computed and not the last.
-            for hop in path.iter_mut().rev() {
-                g = hop.reward + self.gamma * g;
-                hop.ret = g;
-            }
-            for (i, hop) in path.iter().enumerate() {
-                let node = &mut tree.pool[hop.node as usize];
-                node.edges[hop.action as usize % MAX_ACTIONS].add_return(hop.ret);
-                update(node, hop.ret, i.checked_sub(1).map(|j| &path[j]));
-                if choices {
-                    node.set_choice(self.uct_choice(node));
-                }
-            }
-            return;
         }
         let mut hops = path.iter().rev().peekable();
         while let Some(hop) = hops.next() {
