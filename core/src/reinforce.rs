@@ -543,30 +543,30 @@ where
                 let delta = finite_scale(stored.reward - self.value.value(&x));
                 self.value.step(&x, alpha_w / n * delta);
                 let action = usize::from(stored.action);
-                if c.first_visit {
-                    // `new` checked that every pair of the features' range has a bit; an
-                    // index out of that range, which the weights ignore too, has none.
-                    let pair = x[0] as usize * actions + action;
+                // `new` checked that every pair of the features' range has a bit; an index out
+                // of that range, which the weights ignore too, has none.
+                let repeat = c.first_visit && {
+                    let pair = (x[0] as usize)
+                        .saturating_mul(actions)
+                        .saturating_add(action);
                     let bit = 1u64 << (pair % 64);
-                    let seen = visited
+                    visited
                         .get_mut(pair / 64)
-                        .is_some_and(|word| core::mem::replace(word, *word | bit) & bit != 0);
-                    if seen {
-                        discount *= rates.actor_gamma;
-                        continue;
+                        .is_some_and(|word| core::mem::replace(word, *word | bit) & bit != 0)
+                };
+                if !repeat {
+                    let p = self.policy.probabilities(&x);
+                    let state = state_clip.map(|clip| (x[0], clip));
+                    let policy_delta = self.scale.apply(delta, rate, state);
+                    self.policy
+                        .step(&x, action, &p, alpha_theta / n * discount * policy_delta);
+                    if entropy > 0.0 {
+                        let scale = alpha_theta / n * discount * entropy;
+                        self.policy.entropy_step(&x, &p, scale);
                     }
-                }
-                let p = self.policy.probabilities(&x);
-                let state = state_clip.map(|clip| (x[0], clip));
-                let policy_delta = self.scale.apply(delta, rate, state);
-                self.policy
-                    .step(&x, action, &p, alpha_theta / n * discount * policy_delta);
-                if entropy > 0.0 {
-                    let scale = alpha_theta / n * discount * entropy;
-                    self.policy.entropy_step(&x, &p, scale);
+                    stats.policy_loss += f64::from(policy_loss(discount * policy_delta, p[action]));
                 }
                 stats.value_loss += f64::from(0.5 * delta * delta);
-                stats.policy_loss += f64::from(policy_loss(discount * policy_delta, p[action]));
             }
             discount *= rates.actor_gamma;
         }

@@ -257,7 +257,8 @@ impl Features<u8> for OneState {
 }
 
 /// With `first_visit` the second visit of a state-action in an episode takes no policy step,
-/// the baseline still learns from it, and another action in the same state still steps.
+/// the baseline still learns from it (and its loss is counted), and another action in the
+/// same state still steps.
 ///
 /// Chain under [`OneState`], v(s0) = v(s1) = w0 = 1; G1 = 2, G0 = 1 + γ·2 = 2.
 /// t = 0: δ = 2 − 1 = 1; w0 → 1 + 0.3·1 = 1.3; θ(·, f0) += 0.4 · 1 · (1[b = 0] − ½) = ±0.2.
@@ -280,13 +281,19 @@ fn first_visit_reinforce_steps_the_policy_once_per_state_action() {
         };
         let mut learner =
             Reinforce::<_, _, 8>::new(config, OneState, 2, &mut theta, &mut w).unwrap();
-        learner
+        let stats = learner
             .train_episode(&Chain { limit: 10 }, &mut Scripted(vec![0, second_action]))
             .unwrap();
         let policy = learner.policy();
         let (t0, t1) = (policy.weights()[0], policy.weights()[4]);
         let w0 = learner.value().weights()[0];
         assert!((w0 - 1.51).abs() < 1e-6, "w0 {w0}");
+        // The value loss counts both steps, skipped policy step or not: (½·1² + ½·0.7²)/2.
+        assert!(
+            (stats.value_loss - 0.3725).abs() < 1e-6,
+            "{}",
+            stats.value_loss
+        );
         assert_eq!(t0, -t1);
         t0
     };
