@@ -596,8 +596,8 @@ pub struct Tree<'p, S, K = NoKey> {
     /// The `c` (its bits) and the number of actions of the UCT choices every node stores
     /// ([`Node::choice`]), or `None` when they are not kept up to date. A search without
     /// normalisation computes a node's choice in the backup that changes its edges, off the
-    /// descent's chain of dependent steps, where each hop waited for a `logf`, four divisions
-    /// and four square roots.
+    /// descent's chain of dependent steps, where each hop waited for a logarithm, four
+    /// divisions and four square roots.
     choices: Option<(u32, usize)>,
     shared: Option<Transpositions<'p, K>>,
 }

@@ -495,9 +495,10 @@ fn a_tree_with_no_transpositions_is_the_plain_tree() {
 
 /// UCB1 over the root's actions, written out here from its definition: untried actions
 /// first (lowest index), then the largest `Q + c·sqrt(ln N / n)`, each return `r + γ·G` with
-/// G from the same random rollout the search uses, in `f32` as the search computes (with
-/// libm's `logf` and `sqrtf`); the most visited action wins (ties: higher value, then lower
-/// index).
+/// G from the same random rollout the search uses, in `f32`, with libm's `logf` and `sqrtf`
+/// in the textbook form (the search's own logarithm and its c·√(ln N)·√(1/n) agree with it to
+/// about an ulp, which flips no choice on these seeds); the most visited action wins (ties:
+/// higher value, then lower index).
 fn ucb1(world: &GridWorld, settings: Settings, seed: u64) -> ([u32; 4], [f32; 4], usize) {
     let root = world.start_cell();
     let mut rng = tinyrl::rng::seeded(seed);
