@@ -17,7 +17,7 @@ pub const MAX_CELLS: usize = 64;
 const NO_STATE: u8 = u8::MAX;
 
 /// A grid cell, `(row, col)` with row 0 at the top. It is the state of every grid world.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, Eq, PartialOrd, Ord)]
 pub struct Cell {
     /// Row, 0 at the top.
     pub row: u8,
@@ -29,6 +29,24 @@ impl Cell {
     /// The cell at `(row, col)`.
     pub const fn new(row: u8, col: u8) -> Self {
         Self { row, col }
+    }
+}
+
+/// Both coordinates compared at once, as one 16-bit number: a search's lookup of the stored
+/// outcome a step reached compares cells, and which one it reached is random, so a branch per
+/// coordinate (what a derive compiles to) mispredicts twice as often.
+impl PartialEq for Cell {
+    #[inline]
+    fn eq(&self, other: &Cell) -> bool {
+        u16::from_ne_bytes([self.row, self.col]) == u16::from_ne_bytes([other.row, other.col])
+    }
+}
+
+/// By hand because [`PartialEq`] is: row, then column, as a derive would hash them.
+impl core::hash::Hash for Cell {
+    fn hash<H: core::hash::Hasher>(&self, state: &mut H) {
+        self.row.hash(state);
+        self.col.hash(state);
     }
 }
 
