@@ -304,9 +304,9 @@ fn running_mean(visits: &mut u32, mean: &mut f32, x: f32) {
 /// division, within 1 ulp of the logarithm of `n as f32` (see the test), so that UCT's choice,
 /// whose every score waits on it, is ready sooner than through `libm::logf`. With
 /// `n = 2^k·m`, `m` in `[1, 2)`, and `c = 1 + j/32` the largest such step at or below `m`,
-/// `ln n = k·ln 2 + ln c + ln(1 + r)` with `r = (m − c)/c` in `[0, 1/32)`: `m − c` is exact,
-/// `1/c` and `ln c` come from a table, and `ln(1 + r)` is its Taylor series to `r⁵` (what is
-/// left out is below `r⁶/6`, 1.5·10⁻¹⁰).
+/// `ln n = k·ln 2 + ln c + ln(1 + r)` with `r = (m − c)/c` in `[0, 1/32)`: `m − c` is exact
+/// (the mantissa bits below j's), `1/c` and `ln c` come from a table, and `ln(1 + r)` is its
+/// Taylor series to `r⁵` (what is left out is below `r⁶/6`, 1.5·10⁻¹⁰).
 #[inline]
 fn ln_count(n: u32) -> f32 {
     /// `(1/c, ln c)` for `c = 1 + j/32`, `j` = 0 to 31, each rounded to `f32`.
@@ -351,10 +351,11 @@ fn ln_count(n: u32) -> f32 {
     let bits = (n.max(1) as f32).to_bits();
     let k = ((bits >> 23) - 127) as f32;
     let j = (bits >> 18) & 31;
-    let m = f32::from_bits(bits & 0x007f_ffff | 0x3f80_0000);
-    let c = f32::from_bits(0x3f80_0000 | j << 18);
     let (inv_c, ln_c) = STEPS[j as usize];
-    let r = (m - c) * inv_c;
+    // m − c, exactly: the mantissa bits below j's, times 2⁻²³ (an integer below 2¹⁸ is an
+    // exact `f32`, and so is its product with a power of two): one conversion instead of
+    // building m and c and subtracting them, the same bits for every `u32`.
+    let r = (bits & 0x3_ffff) as f32 * (1.0 / 8_388_608.0) * inv_c;
     let r2 = r * r;
     // r − r²/2 + r³/3 − r⁴/4 + r⁵/5, grouped so that its products overlap.
     let series = r + r2 * (r * (1.0 / 3.0) - 0.5) + r2 * r2 * (r * 0.2 - 0.25);
