@@ -212,7 +212,10 @@ impl ActorCriticLambdaConfig {
     /// (8 without) on 14000–14019; a true online TD(λ) critic (dutch traces, α_w 0.6) 14 of 40,
     /// with no gain after 1000 episodes (12 against 13 of 40 below −80); and a separate actor
     /// λ_θ (0.5 or 0.9 with λ_w 0.8, λ_w 0.6–0.95 with λ_θ 0.8: 10 to 16 of 20 on 100–119, 10
-    /// with one λ) no better.
+    /// with one λ) no better. What helps is where the actor starts: `tinyrl train` starts
+    /// every weight of the zero-torque action ([`crate::env::ZERO_TORQUE`]) at −0.5, so that
+    /// action starts at π 0.9 % instead of ⅓ (base seeds 100–139 and 200–239 below −82 after
+    /// 500 episodes: 33 → 8 of 80; see its `--idle-preference`).
     pub const fn for_env(id: EnvId) -> Self {
         const CONSTANT: Schedule = Schedule::Constant;
         let (alpha_policy, alpha_value, lambda, entropy, entropy_schedule, schedule) = match id {

@@ -37,8 +37,9 @@ pub(crate) enum Command {
     /// Train REINFORCE, Actor-Critic or Actor-Critic(λ) over independent runs: learning
     /// curves, and the learned policy against value iteration (grids) or by evaluation
     /// episodes (acrobot).
+    // Boxed: its options are far larger than any other command's.
     #[command(after_help = commands::train::defaults_help())]
-    Train(commands::train::Args),
+    Train(Box<commands::train::Args>),
     /// A trained acrobot actor from `tinyrl train --export` acting greedily: each episode's
     /// return, exactly as the acrobot-controller firmware prints it.
     Play(commands::play::Args),

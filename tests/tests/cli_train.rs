@@ -436,6 +436,7 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
         (&["--velocity-span", "0,5"], "0 is out of range"),
         (&["--velocity-span", "2.5"], "'2.5'"),
         (&["--velocity-span", "1,inf"], "inf"),
+        (&["--idle-preference", "inf"], "--idle-preference inf"),
     ] {
         let args: Vec<&str> = base.iter().chain(extra).copied().collect();
         let (code, out, err) = tinyrl(&args);
@@ -810,6 +811,48 @@ fn the_velocity_tilings_are_a_default_and_an_option() {
     let runs = |value| short_reinforce_runs("acrobot", "--velocity-tiles", value);
     assert_ne!(runs("2/24"), runs("off"));
     assert_eq!(runs("2/24"), short_reinforce_runs("acrobot", "--seed", "0"));
+}
+
+/// AC(λ) on Acrobot starts the zero-torque action's weights at −0.5 by default, the other
+/// learners at 0; `--idle-preference` sets it for any learner, the JSON and the text record it
+/// (0 is recorded as none), it changes the runs, and the grids refuse it.
+#[test]
+fn the_idle_preference_is_a_default_and_an_option() {
+    let cases = [
+        ("actor-critic-lambda", None, Some(-0.5)),
+        ("actor-critic-lambda", Some("0"), None),
+        ("reinforce", None, None),
+        ("actor-critic", Some("-1.5"), Some(-1.5)),
+    ];
+    for (algo, value, expected) in cases {
+        let settings = settings_of_short_run(
+            (algo, "acrobot"),
+            value.map(|v| ("--idle-preference", v)),
+            ("zero torque's weights starting at", expected.is_some()),
+        );
+        assert_eq!(
+            settings["idle_preference"].as_f64(),
+            expected,
+            "{algo} {value:?}"
+        );
+    }
+    let runs = |value| {
+        let mut args = one_short_run("actor-critic-lambda", "acrobot");
+        args.extend(["--idle-preference", value, "--json"]);
+        json(&args)["runs"].clone()
+    };
+    assert_ne!(runs("0"), runs("-0.5"));
+    let mut args = one_short_run("actor-critic-lambda", "acrobot");
+    args.push("--json");
+    assert_eq!(json(&args)["runs"], runs("-0.5"));
+    let mut grid = one_short_run("actor-critic-lambda", "gridworld");
+    grid.extend(["--idle-preference", "-0.5"]);
+    let (code, _, err) = tinyrl(&grid);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--idle-preference is not allowed with --env gridworld"),
+        "{err}"
+    );
 }
 
 /// REINFORCE on Cat vs Monsters scales δ per state from episode 1500 by default, nowhere else;

@@ -17,6 +17,9 @@ pub const MAX_VELOCITY_2: f64 = 9.0 * PI;
 const DT: f64 = 0.2;
 /// Torque of actions 0, 1, 2.
 const TORQUES: [f64; 3] = [-1.0, 0.0, 1.0];
+/// The action that applies no torque.
+pub const ZERO_TORQUE: usize = 1;
+const _: () = assert!(TORQUES[ZERO_TORQUE] == 0.0);
 
 const MASS_1: f64 = 1.0;
 const MASS_2: f64 = 1.0;

@@ -14,7 +14,7 @@ mod cliff_walking;
 mod grid;
 mod gridworld;
 
-pub use acrobot::{Acrobot, AcrobotState, MAX_VELOCITY_1, MAX_VELOCITY_2};
+pub use acrobot::{Acrobot, AcrobotState, MAX_VELOCITY_1, MAX_VELOCITY_2, ZERO_TORQUE};
 pub use cat_monsters::{CAT_MONSTERS, CAT_MONSTERS_CS687};
 pub use cliff_walking::{CLIFF_WALKING, CLIFF_WALKING_TERMINAL};
 pub use grid::{

@@ -9,7 +9,7 @@ use crate::commands::solve::{self, Solution};
 use crate::dispatch::AnyEnv;
 use crate::runs;
 use tinyrl::actor_critic::{ActorCritic, ActorCriticLambda, TRACE_CAPACITY};
-use tinyrl::env::{Environment, GridWorld, StartRule, StepError};
+use tinyrl::env::{Environment, GridWorld, StartRule, StepError, ZERO_TORQUE};
 use tinyrl::features::{Features, OneHot};
 use tinyrl::model::{TabularModel, Tolerance, evaluate_policy, reaches_terminal};
 use tinyrl::policy::{EpisodeStats, GridPolicy, Learner, Mode, SoftmaxPolicy, episode_return};
@@ -89,14 +89,25 @@ pub(crate) fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcom
                 *world
             };
             let features = OneHot::new(world);
-            let (episodes, weights) =
-                learn(config, &training, features, settings.episodes, &mut rng)?;
+            let theta = vec![0.0f32; features.num_features() * Environment::num_actions(world)];
+            let (episodes, weights) = learn(
+                config,
+                &training,
+                features,
+                theta,
+                settings.episodes,
+                &mut rng,
+            )?;
             let judgement = judge_grid(settings, world, &weights.0)?;
             (episodes, weights, Judgement::Grid(judgement))
         }
         (AnyEnv::Acrobot(env), tiles) => {
             let coder = tiles.ok_or_else(|| UsageError("acrobot needs a tile coder".into()))?;
-            let (episodes, weights) = learn(config, &env, coder, settings.episodes, &mut rng)?;
+            let n = coder.num_features();
+            let mut theta = vec![0.0f32; n * env.num_actions()];
+            theta[ZERO_TORQUE * n..][..n].fill(settings.idle_preference as f32);
+            let (episodes, weights) =
+                learn(config, &env, coder, theta, settings.episodes, &mut rng)?;
             let policy = SoftmaxPolicy::new(&weights.0[..], env.num_actions())?;
             let mean = |mode, tag| -> Result<f64, StepError> {
                 let mut rng = eval_rng(tag);
@@ -125,12 +136,14 @@ pub(crate) fn run_one(settings: &Settings, run: u32) -> anyhow::Result<RunOutcom
 /// A learner's policy weights θ and value weights w.
 type Weights = (Vec<f32>, Vec<f32>);
 
-/// Trains a fresh learner of `config` on `env` for `episodes` episodes; returns the per-episode
-/// statistics and the policy and value weights.
+/// Trains a fresh learner of `config` on `env` from policy weights `theta` (action-major) and
+/// a zero critic for `episodes` episodes; returns the per-episode statistics and the policy
+/// and value weights.
 fn learn<E, F>(
     config: Config,
     env: &E,
     features: F,
+    mut theta: Vec<f32>,
     episodes: u32,
     rng: &mut Xoshiro256PlusPlus,
 ) -> anyhow::Result<(Vec<EpisodeStats>, Weights)>
@@ -138,8 +151,8 @@ where
     E: Environment,
     F: Features<E::State>,
 {
-    let (n, actions) = (features.num_features(), env.num_actions());
-    let (mut theta, mut w) = (vec![0.0f32; n * actions], vec![0.0f32; n]);
+    let actions = env.num_actions();
+    let mut w = vec![0.0f32; features.num_features()];
     let curve = match config {
         Config::Reinforce(c) => {
             let learner =

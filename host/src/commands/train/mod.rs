@@ -162,6 +162,11 @@ pub(crate) struct Args {
     /// [default: below].
     #[arg(long, value_name = "T/K|off", value_parser = parse_velocity_tiles)]
     pub(crate) velocity_tiles: Option<MaybeVelocityTiles>,
+    /// Acrobot: every actor weight of the zero-torque action starts at P (the torques' at 0),
+    /// so with T active features π(0 N·m) starts at e^(T·P)/(2 + e^(T·P)) in every state
+    /// [default: actor-critic-lambda -0.5, the others 0].
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
+    pub(crate) idle_preference: Option<f64>,
     /// Acrobot: evaluation episodes per run, each of the stochastic and the greedy policy
     /// [default: 100].
     #[arg(long, value_name = "E", value_parser = args::count)]
@@ -382,7 +387,8 @@ pub(crate) fn defaults_help() -> String {
          over [-pi, pi], wrapping; velocities over \
          ±{}pi and ±{}pi, faster ones in the end tiles; `--velocity-span 4,9` tiles the clip ranges) \
          and evaluated over 100 episodes per policy; for reinforce it adds {} tilings × {} tiles \
-         of ω1 alone and as many of ω2 alone (--velocity-tiles). Grid \
+         of ω1 alone and as many of ω2 alone (--velocity-tiles); for actor-critic-lambda every \
+         weight of the zero-torque action starts at {} (--idle-preference). Grid \
          policies are evaluated exactly from the layout's start; cliff-walking and \
          cliff-walking-terminal train from uniform starts, as the study did. Runs of one \
          setting are identical for any number of threads.",
@@ -398,7 +404,8 @@ pub(crate) fn defaults_help() -> String {
         NARROW_VELOCITY_SPAN[0] / PI,
         NARROW_VELOCITY_SPAN[1] / PI,
         VelocityTiles::ACROBOT.tilings,
-        VelocityTiles::ACROBOT.tiles
+        VelocityTiles::ACROBOT.tiles,
+        settings::ACROBOT_LAMBDA_IDLE_PREFERENCE
     );
     text
 }

@@ -41,6 +41,9 @@ pub(crate) struct Settings {
     pub(crate) sharpen: Option<Sharpen>,
     /// The tile coder (shape and velocity span); `Some` exactly for Acrobot.
     pub(crate) tiles: Option<TileCoder>,
+    /// Acrobot: the starting value of every actor weight of the zero-torque action (the
+    /// others start at 0); 0 on the grids.
+    pub(crate) idle_preference: f64,
     /// Acrobot: evaluation episodes of each policy.
     pub(crate) eval: u32,
 }
@@ -52,6 +55,15 @@ pub(super) enum Config {
     ActorCritic(ActorCriticConfig),
     Lambda(ActorCriticLambdaConfig),
 }
+
+/// AC(λ)'s starting weight of the zero-torque action on Acrobot: with 8 active features its
+/// preference starts 4 below the torques' in every state, so π(0 N·m) starts at 0.9 %
+/// instead of ⅓. Zero torque is rarely the best action there, and from uniform preferences
+/// the actor spends its early episodes learning that in every state before it can refine
+/// when to push which way. Base seeds (of 80: 100–139, 200–239) whose median is below −82
+/// after 500 episodes: 33 from zero weights; 31, 18, 11, 6, 17 and 9 with −0.05, −0.15,
+/// −0.3, −0.6, −1 and −2; below −80 after 1000 episodes: 29 from zero, 9 with −0.3 and −0.6.
+pub(crate) const ACROBOT_LAMBDA_IDLE_PREFERENCE: f64 = -0.5;
 
 /// The study's training starts: uniform over the non-terminal cells on Cliff Walking (the
 /// layout's start elsewhere). Policies are always judged from the layout's start.
@@ -94,6 +106,10 @@ impl Settings {
             (AnyEnv::Acrobot(_), Algo::Reinforce) => (1000, Some(TileCoder::acrobot_reinforce())),
             (AnyEnv::Acrobot(_), _) => (500, Some(TileCoder::acrobot())),
         };
+        let idle_preference = match (AnyEnv::of(env), algo) {
+            (AnyEnv::Acrobot(_), Algo::ActorCriticLambda) => ACROBOT_LAMBDA_IDLE_PREFERENCE,
+            _ => 0.0,
+        };
         Settings {
             env,
             algo,
@@ -107,6 +123,7 @@ impl Settings {
             first_visit,
             sharpen,
             tiles,
+            idle_preference,
             eval: 100,
         }
     }
@@ -146,6 +163,7 @@ impl Settings {
                 ("--table-size", args.table_size.is_some()),
                 ("--velocity-span", args.velocity_span.is_some()),
                 ("--velocity-tiles", args.velocity_tiles.is_some()),
+                ("--idle-preference", args.idle_preference.is_some()),
                 ("--eval", args.eval.is_some()),
             ];
             if let Some((flag, _)) = acrobot_only.iter().find(|(_, given)| *given) {
@@ -187,6 +205,7 @@ impl Settings {
                 .map_err(|e| UsageError(format!("--velocity-tiles: {e}")))?;
             s.tiles = Some(coder);
         }
+        s.idle_preference = args.idle_preference.unwrap_or(s.idle_preference);
         s.eval = args.eval.unwrap_or(s.eval);
         s.check()?;
         Ok(s)
@@ -249,6 +268,12 @@ impl Settings {
             return Err(UsageError(format!(
                 "--table-size {} is too large: at most {MAX_TABLE} (2^24) entries",
                 coder.shape().table_size
+            )));
+        }
+        if !self.idle_preference.is_finite() {
+            return Err(UsageError(format!(
+                "--idle-preference {} is not allowed: it must be finite",
+                self.idle_preference
             )));
         }
         if self.eval == 0 {
@@ -348,6 +373,13 @@ impl Settings {
                     v.tilings, v.tiles
                 );
             }
+            if self.idle_preference != 0.0 {
+                let _ = write!(
+                    text,
+                    ", zero torque's weights starting at {}",
+                    self.idle_preference
+                );
+            }
         }
         if uniform_starts(self.env) {
             text.push_str(", uniform training starts");
@@ -386,6 +418,7 @@ impl Settings {
                 .then(|| actor_weight_name(c.actor_weight)),
             decay: decay(c.schedule),
             entropy_decay: decay(c.entropy_schedule),
+            idle_preference: (self.idle_preference != 0.0).then_some(self.idle_preference),
             features: match self.tiles {
                 Some(coder) => {
                     let shape = coder.shape();
@@ -448,6 +481,9 @@ pub(crate) struct SettingsRecord {
     /// `null` for constant step sizes.
     decay: Option<Decay>,
     entropy_decay: Option<Decay>,
+    /// Acrobot's starting weight of the zero-torque action; absent when it starts at 0.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    idle_preference: Option<f64>,
     #[serde(flatten)]
     features: FeaturesRecord,
 }
