@@ -61,8 +61,9 @@ pub(super) enum Config {
 /// instead of ⅓. Zero torque is rarely the best action there, and from uniform preferences
 /// the actor spends its early episodes learning that in every state before it can refine
 /// when to push which way. Base seeds (of 80: 100–139, 200–239) whose median is below −82
-/// after 500 episodes: 33 from zero weights; 31, 18, 11, 6, 17 and 9 with −0.05, −0.15,
-/// −0.3, −0.6, −1 and −2; below −80 after 1000 episodes: 29 from zero, 9 with −0.3 and −0.6.
+/// after 500 episodes: 33 from zero weights; 31, 18, 11, 8, 6, 17 and 9 with −0.05, −0.15,
+/// −0.3, −0.5, −0.6, −1 and −2; below −80 after 1000 episodes: 29 from zero, 9, 7 and 5 with
+/// −0.3, −0.5 and −0.6. On 35000–35039, looked at once: 11 → 5 of 40 and 12 → 6 of 40.
 pub(crate) const ACROBOT_LAMBDA_IDLE_PREFERENCE: f64 = -0.5;
 
 /// The study's training starts: uniform over the non-terminal cells on Cliff Walking (the
