@@ -33,7 +33,7 @@
 use crate::env::{EnvId, Environment, Episode, StepError};
 use crate::features::{Active, Features, MAX_ACTIVE};
 use crate::policy::{
-    ActionValues, EpisodeStats, HALVE_EVERY_250, HALVE_EVERY_400, HALVE_EVERY_500, LearnError,
+    ActionValues, EpisodeStats, HALVE_EVERY_250, HALVE_EVERY_500, HALVE_EVERY_1000, LearnError,
     Learner, LearnerConfig, Linear, LinearValue, MAX_ACTIONS, Rates, Schedule, SoftmaxPolicy,
     finite_scale, linear_pair, nudge, policy_loss, saturate,
 };
@@ -64,7 +64,7 @@ impl ActorCriticConfig {
     /// | environment | α_θ | α_w | β (entropy) | β decay | step sizes | actor steps |
     /// |---|---|---|---|---|---|---|
     /// | gridworld | 0.3 | 0.2 | 0.3 | × 0.5 every 250 episodes | constant | × γ^t |
-    /// | cat-monsters | 0.07 | 0.1 | 1 | × 0.5 every 400 episodes | constant | × γ^t |
+    /// | cat-monsters | 0.07 | 0.1 | 1 | × 0.5 every 500 episodes | × 0.5 every 1000 episodes | × γ^t |
     /// | cliff-walking | 0.1 | 0.3 | 2 | × 0.5 every 250 episodes | constant | even |
     /// | acrobot | 0.03 | 0.3 | 0 | – | constant | × γ^t |
     ///
@@ -82,11 +82,26 @@ impl ActorCriticConfig {
     /// from pushing a state's policy into a wall-bumping trap: a run below 0.95·V* on 3 of
     /// 160 base seeds (7000–7079, 8000–8079) before, on none after.
     ///
-    /// Halving the step sizes after 1000 episodes on Cat vs Monsters, as AC(λ) does every 500
-    /// (see [`ActorCriticLambdaConfig::for_env`]), is not kept: runs below 0.95·V* of 6000
-    /// (base seeds 100–339, 7000–7079, 8000–8079, 15 runs each) fell from 10 to 4, but on
-    /// 20000–20079, looked at once, rose from 0 to 2 of 400 (halving every 500 episodes: 54
-    /// of 3600, 18 trapped, as this Actor-Critic escapes the trap later).
+    /// On Cat vs Monsters both step sizes halve after 1000 episodes, and β halves every 500
+    /// episodes (was 400). Its runs below 0.95·V* had lost a close pair by noise: at (1,3)
+    /// beside the monster, moving right (Q* 4.850) against waiting at the furniture (4.608;
+    /// V 1.881 when it waits), or off the path at (0,0), (0,2) and (0,3) (V 2.39–2.48), where
+    /// some runs' greedy value flipped between 2.458 and 2.664 every few hundred episodes.
+    /// Moving right at (1,3) slips into the monster 12 % of the time, with δ about −10
+    /// against about +2 for a safe step, so one hit moves that pair's preferences by about
+    /// 0.3, while the expected drift of a visit is a hundredth of that; half the step averages
+    /// over twice the episodes. Halved steps alone left runs that leave the trap late (base
+    /// seed 36099's run 3 at episode 1400) waiting at (1,3) for good: waiting is the better
+    /// move while the values past the monster are still low, it wins the softmax before they
+    /// rise, and the gradient that would undo it shrinks with p(right); full steps had let
+    /// such runs recover by chance. β halved every 500 episodes keeps those states trying
+    /// both moves longer. Base seeds with a run below 0.95·V* (5 runs each) before, with
+    /// the halved steps, and with both: on 100–499 and 26000–26399 (tuning) 9, 2 and 0 of
+    /// 800 (β every 500 with constant steps: 5 of 400 on 100–499, against 3); on
+    /// 36000–36399 6, 5 and 0 of 400; on 36400–36799, looked at once, 0 and 2 of 400 (both
+    /// soft at (1,3) and flipped there in the last 100 episodes). Halving every 750 episodes
+    /// gave 6 of the first 275 bases (2 before); an earlier round had halving every 500
+    /// keep runs in the trap.
     ///
     /// On Cliff Walking the actor's steps are weighted evenly ([`ActorWeight::Even`]), not by
     /// I = γ^t. With γ^t the greedy policy of a run now and then looped by bumping a wall at
@@ -109,20 +124,21 @@ impl ActorCriticConfig {
     ///
     /// [`ActorWeight::Even`]: crate::policy::ActorWeight::Even
     pub const fn for_env(id: EnvId) -> Self {
-        let (alpha_policy, alpha_value, entropy, entropy_schedule) = match id {
-            EnvId::Gridworld => (0.3, 0.2, 0.3, HALVE_EVERY_250),
-            EnvId::CatMonsters | EnvId::CatMonstersCs687 => (0.07, 0.1, 1.0, HALVE_EVERY_400),
-            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => (0.1, 0.3, 2.0, HALVE_EVERY_250),
-            EnvId::Acrobot => (0.03, 0.3, 0.0, Schedule::Constant),
+        const CONSTANT: Schedule = Schedule::Constant;
+        let (alpha_policy, alpha_value, entropy, entropy_schedule, schedule) = match id {
+            EnvId::Gridworld => (0.3, 0.2, 0.3, HALVE_EVERY_250, CONSTANT),
+            EnvId::CatMonsters | EnvId::CatMonstersCs687 => {
+                (0.07, 0.1, 1.0, HALVE_EVERY_500, HALVE_EVERY_1000)
+            }
+            EnvId::CliffWalking | EnvId::CliffWalkingTerminal => {
+                (0.1, 0.3, 2.0, HALVE_EVERY_250, CONSTANT)
+            }
+            EnvId::Acrobot => (0.03, 0.3, 0.0, CONSTANT, CONSTANT),
         };
-        Self {
-            common: LearnerConfig::tuned(
-                id,
-                (alpha_policy, alpha_value),
-                entropy,
-                entropy_schedule,
-            ),
-        }
+        let mut common =
+            LearnerConfig::tuned(id, (alpha_policy, alpha_value), entropy, entropy_schedule);
+        common.schedule = schedule;
+        Self { common }
     }
 
     /// Checks every field.

@@ -198,18 +198,20 @@ pub(crate) const HALVE_EVERY_250: Schedule = Schedule::StepDecay {
     every: 250,
 };
 
-/// β × 0.5 every 400 episodes (β/16 by episode 2000), for the one-step Actor-Critic on Cat
-/// vs Monsters, which needs longer to find the way past the monsters.
-pub(crate) const HALVE_EVERY_400: Schedule = Schedule::StepDecay {
-    factor: 0.5,
-    every: 400,
-};
-
-/// Step sizes × 0.5 every 500 episodes (/8 by episode 2000), for AC(λ) on Cat vs Monsters:
-/// full steps while it escapes the trap, smaller ones once it only has to hold close moves.
+/// × 0.5 every 500 episodes (/8 by episode 2000). For AC(λ)'s step sizes on Cat vs Monsters:
+/// full steps while it escapes the trap, smaller ones once it only has to hold close moves;
+/// and for the one-step Actor-Critic's β there, which needs longer to find the way past the
+/// monsters.
 pub(crate) const HALVE_EVERY_500: Schedule = Schedule::StepDecay {
     factor: 0.5,
     every: 500,
+};
+
+/// Step sizes × 0.5 every 1000 episodes (/2 for the last 1000 of 2000), for the one-step
+/// Actor-Critic on Cat vs Monsters, which leaves the trap later than AC(λ).
+pub(crate) const HALVE_EVERY_1000: Schedule = Schedule::StepDecay {
+    factor: 0.5,
+    every: 1000,
 };
 
 /// The discount the study used for learning in each environment: 0.95 on the 687-Gridworld

@@ -726,14 +726,14 @@ fn help_documents_the_defaults_of_every_environment() {
     assert_eq!(code, 0);
     assert!(text.contains("Defaults"), "{text}");
     // One row per (environment, algorithm): its fields, e.g. the β decay of Actor-Critic on
-    // Cat vs Monsters (0.5/400) and the lack of one on Acrobot.
+    // Cat vs Monsters (0.5/500) and the lack of one on Acrobot.
     let row = |env: &str, algo: &str| -> Vec<String> {
         text.lines()
             .map(|l| l.split_whitespace().map(String::from).collect::<Vec<_>>())
             .find(|f| f.len() == 10 && f[0] == env && f[1] == algo)
             .unwrap_or_else(|| panic!("no row for {env} {algo}:\n{text}"))
     };
-    assert_eq!(row("cat-monsters", "actor-critic")[7], "0.5/400");
+    assert_eq!(row("cat-monsters", "actor-critic")[7], "0.5/500");
     assert_eq!(row("acrobot", "actor-critic-lambda")[7], "-");
     assert_eq!(row("cliff-walking", "reinforce")[8], "0.03");
     assert_eq!(row("gridworld", "actor-critic")[9], "2000");
@@ -745,7 +745,9 @@ fn help_documents_the_defaults_of_every_environment() {
     assert!(
         words.contains(
             "Step sizes are constant by default, but decay (--decay) for cat-monsters \
-             actor-critic-lambda (0.5/500), cat-monsters-cs687 actor-critic-lambda (0.5/500);"
+             actor-critic (0.5/1000), cat-monsters actor-critic-lambda (0.5/500), \
+             cat-monsters-cs687 actor-critic (0.5/1000), cat-monsters-cs687 actor-critic-lambda \
+             (0.5/500);"
         ),
         "{words}"
     );
@@ -1022,8 +1024,9 @@ fn one_short_run<'a>(algo: &'a str, env: &'a str) -> Vec<&'a str> {
     ]
 }
 
-/// AC(λ) on Cat vs Monsters halves its step sizes every 500 episodes by default, the other
-/// learners there and the other environments keep them constant; `--decay` overrides it.
+/// On Cat vs Monsters AC(λ) halves its step sizes every 500 episodes by default and
+/// Actor-Critic every 1000, REINFORCE there and the other environments keep them constant;
+/// `--decay` overrides it.
 #[test]
 fn the_step_decay_is_a_default_and_an_option() {
     for (algo, env, flag, expected) in [
@@ -1033,7 +1036,8 @@ fn the_step_decay_is_a_default_and_an_option() {
             None,
             Some((0.5, 500)),
         ),
-        ("actor-critic", "cat-monsters", None, None),
+        ("actor-critic", "cat-monsters", None, Some((0.5, 1000))),
+        ("actor-critic", "gridworld", None, None),
         ("reinforce", "cat-monsters", None, None),
         ("actor-critic-lambda", "gridworld", None, None),
         (
