@@ -33,7 +33,9 @@
 //!   statistics keep accumulating; with a pool of one node the search is exactly UCB1 (or
 //!   PUCT) over the root's actions. A Bellman search of a shared tree larger than one node
 //!   values a node on the kept region's frontier (an action of it has an outcome with no node)
-//!   by its mean return, not by the max over its actions, which would favour staying inside.
+//!   by its mean return, not by the max over its actions, which would favour staying inside,
+//!   and values an outcome with no node by [`FRONTIER_WALK`] random steps past it, then the
+//!   leaf, so that the ways out of the region are told apart.
 //! - [`WhenFull::Recycle`]: memory-bounded MCTS (Powley, Cowling and Whitehouse, AIIDE 2017).
 //!   Nodes sit on a least-recently-visited list; a full pool reclaims the least recently
 //!   visited leaf that is not on the current path, so the tree keeps growing where the search
@@ -92,6 +94,10 @@ use rand_core::RngCore;
 /// edges inline, so it is kept at what the environments here need (4 for the grids, 3 for
 /// Acrobot): each extra action costs 12 bytes in every node.
 pub const MAX_ACTIONS: usize = 4;
+
+/// The uniformly random steps that value an outcome a full kept pool has no node for, before
+/// the leaf value (see `Mcts::frontier_walk`).
+pub const FRONTIER_WALK: u32 = 10;
 
 /// The deepest path the tree itself grows. Beyond it an iteration stops descending and the
 /// leaf evaluator covers the rest of the depth limit, so the path buffer lives on the stack
@@ -1742,21 +1748,17 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 node = found;
                 continue;
             }
+            let added = tree.add(node, action, tail, &step, recycle, &path[..len]);
+            let left = s.depth - len as u32;
             let rest = if step.terminated {
                 0.0
+            } else if added == NONE && self.walks_past_frontier(tree) {
+                self.frontier_walk(&step.state, left, rng)?
             } else {
-                self.evaluator.evaluate(
-                    self.env,
-                    &step.state,
-                    s.depth - len as u32,
-                    self.gamma,
-                    rng,
-                )?
+                self.evaluator
+                    .evaluate(self.env, &step.state, left, self.gamma, rng)?
             };
-            break (
-                tree.add(node, action, tail, &step, recycle, &path[..len]),
-                rest,
-            );
+            break (added, rest);
         };
         self.backup(tree, &path[..len], end, leaf);
         // Leaf first, root last: a parent is then always more recently visited than its
@@ -1772,6 +1774,55 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             }
         }
         Ok(())
+    }
+
+    /// Whether an outcome that got no node is valued by [`Mcts::frontier_walk`]: in a full kept
+    /// pool of more than one node of a shared Bellman tree, whose region is then fixed.
+    fn walks_past_frontier<K>(&self, tree: &Tree<'_, E::State, K>) -> bool {
+        let s = &self.settings;
+        tree.limited
+            && s.when_full == WhenFull::Keep
+            && s.backup == Backup::Bellman
+            && tree.shared.is_some()
+            && tree.pool.len() > 1
+    }
+
+    /// The return from `state`, an outcome a full kept pool has no node for, with `left` steps
+    /// to the depth limit: [`FRONTIER_WALK`] uniformly random steps, then the leaf value where
+    /// the walk ends (nothing more if it ended the episode).
+    ///
+    /// With the constant optimistic leaf every way out of the kept region was worth the same,
+    /// so a region without the goal followed noise between them; the walk charges each way out
+    /// what lies just past it (water, the goal). With the best preset and pools of 1, 4, 16 and
+    /// 64 kept nodes, a larger pool found a worse policy than a smaller one by more than
+    /// 0.05·|V*| on 1 of 160 Gridworld curves instead of 11 (seeds 100–139, 16 000–16 039 and
+    /// 19 000–19 079, tuned on) and on 0 of 40 as before (Cat vs Monsters and Cliff Walking,
+    /// 100–119). Gridworld's 16-node mean rose from 8.53 to 9.14 (100–139), its 4-node one fell
+    /// from 2.81 to 0.03, about the one node's 0.01; Cat vs Monsters' 16-node one rose from 2.33
+    /// to 2.59.
+    fn frontier_walk<R: RngCore + ?Sized>(
+        &self,
+        state: &E::State,
+        left: u32,
+        rng: &mut R,
+    ) -> Result<f32, StepError> {
+        let actions = self.env.num_actions() as u32;
+        let (mut state, mut total, mut discount) = (*state, 0.0f32, 1.0f32);
+        for _ in 0..FRONTIER_WALK.min(left) {
+            let action = crate::rng::below(rng, actions) as usize;
+            let step = self.env.step_f32_from(&state, action, true, rng)?;
+            total += discount * step.reward;
+            discount *= self.gamma;
+            if step.terminated {
+                return Ok(total);
+            }
+            state = step.state;
+        }
+        let rest = left.saturating_sub(FRONTIER_WALK);
+        let leaf = self
+            .evaluator
+            .evaluate(self.env, &state, rest, self.gamma, rng)?;
+        Ok(total + discount * leaf)
     }
 
     /// Backpropagation along `path` of the return `g` from its end node `end` (or from an
