@@ -1799,7 +1799,10 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     /// 19 000–19 079, tuned on) and on 0 of 40 as before (Cat vs Monsters and Cliff Walking,
     /// 100–119). Gridworld's 16-node mean rose from 8.53 to 9.14 (100–139), its 4-node one fell
     /// from 2.81 to 0.03, about the one node's 0.01; Cat vs Monsters' 16-node one rose from 2.33
-    /// to 2.59.
+    /// to 2.59. Looked at once on 35 100–35 179 (the three grids, kept and recycled): 0 of 480
+    /// curves broke instead of 3; Gridworld's kept means moved from 8.19 to 9.13 (16 nodes) and
+    /// from 2.68 to 0.06 (4: its walks meet the water, and the small region then bumps a wall),
+    /// Cat vs Monsters' 16-node one from 2.66 to 2.58.
     fn frontier_walk<R: RngCore + ?Sized>(
         &self,
         state: &E::State,
