@@ -34,8 +34,9 @@
 //!   PUCT) over the root's actions. A Bellman search of a shared tree larger than one node
 //!   values a node on the kept region's frontier (an action of it has an outcome with no node)
 //!   by its mean return, not by the max over its actions, which would favour staying inside,
-//!   and values an outcome with no node by [`FRONTIER_WALK`] random steps past it, then the
-//!   leaf, so that the ways out of the region are told apart.
+//!   and values an outcome with no node by whether [`FRONTIER_WALK`] random steps past it end
+//!   the episode (that step's reward) or not (the leaf where they end), so that the ways out
+//!   of the region are told apart.
 //! - [`WhenFull::Recycle`]: memory-bounded MCTS (Powley, Cowling and Whitehouse, AIIDE 2017).
 //!   Nodes sit on a least-recently-visited list; a full pool reclaims the least recently
 //!   visited leaf that is not on the current path, so the tree keeps growing where the search
@@ -95,8 +96,8 @@ use rand_core::RngCore;
 /// Acrobot): each extra action costs 12 bytes in every node.
 pub const MAX_ACTIONS: usize = 4;
 
-/// The uniformly random steps that value an outcome a full kept pool has no node for, before
-/// the leaf value (see `Mcts::frontier_walk`).
+/// The uniformly random steps that value an outcome a full kept pool has no node for by the
+/// episode's end they reach, or else the leaf value (see `Mcts::frontier_walk`).
 pub const FRONTIER_WALK: u32 = 10;
 
 /// The deepest path the tree itself grows. Beyond it an iteration stops descending and the
@@ -1788,21 +1789,23 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     }
 
     /// The return from `state`, an outcome a full kept pool has no node for, with `left` steps
-    /// to the depth limit: [`FRONTIER_WALK`] uniformly random steps, then the leaf value where
-    /// the walk ends (nothing more if it ended the episode).
+    /// to the depth limit: the reward of the step that ends the episode, discounted, if a walk
+    /// of [`FRONTIER_WALK`] uniformly random steps ends it, else the leaf value where the walk
+    /// ends, discounted.
     ///
     /// With the constant optimistic leaf every way out of the kept region was worth the same,
-    /// so a region without the goal followed noise between them; the walk charges each way out
-    /// what lies just past it (water, the goal). With the best preset and pools of 1, 4, 16 and
-    /// 64 kept nodes, a larger pool found a worse policy than a smaller one by more than
-    /// 0.05·|V*| on 1 of 160 Gridworld curves instead of 11 (seeds 100–139, 16 000–16 039 and
-    /// 19 000–19 079, tuned on) and on 0 of 40 as before (Cat vs Monsters and Cliff Walking,
-    /// 100–119). Gridworld's 16-node mean rose from 8.53 to 9.14 (100–139), its 4-node one fell
-    /// from 2.81 to 0.03, about the one node's 0.01; Cat vs Monsters' 16-node one rose from 2.33
-    /// to 2.59. Looked at once on 35 100–35 179 (the three grids, kept and recycled): 0 of 480
-    /// curves broke instead of 3; Gridworld's kept means moved from 8.19 to 9.13 (16 nodes) and
-    /// from 2.68 to 0.06 (4: its walks meet the water, and the small region then bumps a wall),
-    /// Cat vs Monsters' 16-node one from 2.66 to 2.58.
+    /// so a region without the goal followed noise between them; the walk tells them apart by
+    /// how soon the goal lies past each. The walk's other rewards are left out: counted, the
+    /// water a random walk meets and a policy avoids made a small region shun its ways out (4
+    /// Gridworld nodes bumped a wall forever: kept mean 2.81 → 0.03 on seeds 100–139). With the
+    /// best preset and pools of 1, 4, 16 and 64 kept nodes, a larger pool found a worse policy
+    /// than a smaller one by more than 0.05·|V*| on 2 of 160 Gridworld curves instead of 11
+    /// (seeds 100–139, 16 000–16 039 and 19 000–19 079, tuned on) and on 0 of 40 as before (Cat
+    /// vs Monsters and Cliff Walking, 100–119). Gridworld's kept means rose from 2.81 to 6.78 (4
+    /// nodes) and from 8.53 to 9.11 (16) on 100–139, Cat vs Monsters' from 2.33 to 2.66 (16).
+    /// Looked at once on 35 200–35 279 (kept, those two): 0 of 160 curves broke instead of 9;
+    /// Gridworld's means 2.17 → 6.64 (4 nodes) and 8.11 → 9.15 (16), Cat vs Monsters' 2.46 →
+    /// 2.66 (16).
     fn frontier_walk<R: RngCore + ?Sized>(
         &self,
         state: &E::State,
@@ -1810,22 +1813,21 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         rng: &mut R,
     ) -> Result<f32, StepError> {
         let actions = self.env.num_actions() as u32;
-        let (mut state, mut total, mut discount) = (*state, 0.0f32, 1.0f32);
+        let (mut state, mut discount) = (*state, 1.0f32);
         for _ in 0..FRONTIER_WALK.min(left) {
             let action = crate::rng::below(rng, actions) as usize;
             let step = self.env.step_f32_from(&state, action, true, rng)?;
-            total += discount * step.reward;
-            discount *= self.gamma;
             if step.terminated {
-                return Ok(total);
+                return Ok(discount * step.reward);
             }
+            discount *= self.gamma;
             state = step.state;
         }
         let rest = left.saturating_sub(FRONTIER_WALK);
         let leaf = self
             .evaluator
             .evaluate(self.env, &state, rest, self.gamma, rng)?;
-        Ok(total + discount * leaf)
+        Ok(discount * leaf)
     }
 
     /// Backpropagation along `path` of the return `g` from its end node `end` (or from an

@@ -757,11 +757,11 @@ fn a_full_kept_pool_values_frontier_nodes_by_their_mean_return() {
     assert_near_optimal_start("16", "keep", &[112, 134]);
 }
 
-/// A full kept pool of more than one node values an outcome it has no node for by a short
-/// random walk past it, then the leaf, instead of the leaf alone, so the ways out of a region
-/// without the goal no longer look alike. Oracle check: Gridworld's best preset with 16 kept
-/// nodes finds ≥ 0.95·V*(start) on seeds where the constant leaf gave 6.64 and 2.02, below
-/// what 4 nodes found (7.21 and 4.60; seeds 100–139 were tuned on).
+/// A full kept pool of more than one node values an outcome it has no node for by whether a
+/// short random walk past it reaches the episode's end, instead of by the leaf alone, so the
+/// ways out of a region without the goal no longer look alike. Oracle check: Gridworld's best
+/// preset with 16 kept nodes finds ≥ 0.95·V*(start) on seeds where the constant leaf gave 6.64
+/// and 2.02, below what 4 nodes found (7.21 and 4.60; seeds 100–139 were tuned on).
 #[test]
 fn a_full_kept_pool_walks_past_its_frontier() {
     assert_near_optimal_start("16", "keep", &[119, 129]);
