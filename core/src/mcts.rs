@@ -540,6 +540,11 @@ impl Default for Entry {
 /// `Fn(&S) -> Option<usize>` is one. A type, not a `dyn Fn`, so that it inlines into the
 /// search: a Bellman backup looks up every outcome's state.
 pub trait Key<S> {
+    /// Whether any state can have an entry: `false` only for [`NoKey`], so that the code of
+    /// shared trees compiles away in the searches without a table (on a microcontroller that
+    /// is flash).
+    const SHARES: bool = true;
+
     /// The index of `state`'s entry.
     fn key(&self, state: &S) -> Option<usize>;
 }
@@ -555,6 +560,8 @@ impl<S, F: Fn(&S) -> Option<usize>> Key<S> for F {
 pub struct NoKey;
 
 impl<S> Key<S> for NoKey {
+    const SHARES: bool = false;
+
     fn key(&self, _state: &S) -> Option<usize> {
         None
     }
@@ -1779,9 +1786,10 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
 
     /// Whether an outcome that got no node is valued by [`Mcts::frontier_walk`]: in a full kept
     /// pool of more than one node of a shared Bellman tree, whose region is then fixed.
-    fn walks_past_frontier<K>(&self, tree: &Tree<'_, E::State, K>) -> bool {
+    fn walks_past_frontier<K: Key<E::State>>(&self, tree: &Tree<'_, E::State, K>) -> bool {
         let s = &self.settings;
-        tree.limited
+        K::SHARES
+            && tree.limited
             && s.when_full == WhenFull::Keep
             && s.backup == Backup::Bellman
             && tree.shared.is_some()
