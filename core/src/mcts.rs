@@ -1787,11 +1787,15 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     /// Whether an outcome that got no node is valued by [`Mcts::frontier_walk`]: in a full kept
     /// pool of more than one node of a shared Bellman tree, whose region is then fixed.
     fn walks_past_frontier<K: Key<E::State>>(&self, tree: &Tree<'_, E::State, K>) -> bool {
-        let s = &self.settings;
-        K::SHARES
-            && tree.limited
-            && s.when_full == WhenFull::Keep
-            && s.backup == Backup::Bellman
+        K::SHARES && self.settings.backup == Backup::Bellman && self.holds_fixed_region(tree)
+    }
+
+    /// Whether `tree` is a full kept shared pool of more than one node: its region of states
+    /// is then fixed, and its frontier (the outcomes it has no node for) is valued apart
+    /// ([`Mcts::node_value`], [`Mcts::frontier_walk`]).
+    fn holds_fixed_region<K>(&self, tree: &Tree<'_, E::State, K>) -> bool {
+        tree.limited
+            && self.settings.when_full == WhenFull::Keep
             && tree.shared.is_some()
             && tree.pool.len() > 1
     }
@@ -1925,11 +1929,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             }
         }
         // In a full kept pool of more than one node, the max also needs every outcome known.
-        let frontier = tree.limited
-            && self.settings.when_full == WhenFull::Keep
-            && tree.shared.is_some()
-            && tree.pool.len() > 1
-            && !self.all_known(tree, index, n);
+        let frontier = self.holds_fixed_region(tree) && !self.all_known(tree, index, n);
         let node = &mut tree.pool[index as usize];
         if !complete || frontier {
             return node.value;
