@@ -135,10 +135,14 @@ impl ActorCriticConfig {
             }
             EnvId::Acrobot => (0.03, 0.3, 0.0, CONSTANT, CONSTANT),
         };
-        let mut common =
-            LearnerConfig::tuned(id, (alpha_policy, alpha_value), entropy, entropy_schedule);
-        common.schedule = schedule;
-        Self { common }
+        Self {
+            common: LearnerConfig::tuned(
+                id,
+                (alpha_policy, alpha_value, schedule),
+                entropy,
+                entropy_schedule,
+            ),
+        }
     }
 
     /// Checks every field.
@@ -244,11 +248,13 @@ impl ActorCriticLambdaConfig {
             }
             EnvId::Acrobot => (0.1, 0.4, 0.8, 0.0, CONSTANT, CONSTANT),
         };
-        let mut common =
-            LearnerConfig::tuned(id, (alpha_policy, alpha_value), entropy, entropy_schedule);
-        common.schedule = schedule;
         Self {
-            common,
+            common: LearnerConfig::tuned(
+                id,
+                (alpha_policy, alpha_value, schedule),
+                entropy,
+                entropy_schedule,
+            ),
             lambda,
             trace_threshold: 0.01,
         }

@@ -291,16 +291,15 @@ impl LearnerConfig {
         }
     }
 
-    /// The defaults tuned for `id`: its learning γ ([`learning_gamma`]), the step sizes
-    /// held constant (a learner's `for_env` may then set a decay), and the entropy bonus β
-    /// with its schedule. Each learner's `for_env` picks the numbers. The actor's steps are
+    /// The defaults tuned for `id`: its learning γ ([`learning_gamma`]), the step sizes with
+    /// their schedule, and the entropy bonus β with its schedule. Each learner's `for_env` picks the numbers. The actor's steps are
     /// weighted evenly on both Cliff Walkings, whose start is mostly reached late in an
     /// episode (see
     /// [`ActorCriticConfig::for_env`](crate::actor_critic::ActorCriticConfig::for_env)), and
     /// by γ^t elsewhere.
     pub(crate) const fn tuned(
         id: EnvId,
-        (alpha_policy, alpha_value): (f64, f64),
+        (alpha_policy, alpha_value, schedule): (f64, f64, Schedule),
         entropy: f64,
         entropy_schedule: Schedule,
     ) -> Self {
@@ -309,7 +308,7 @@ impl LearnerConfig {
             alpha_policy,
             alpha_value,
             entropy,
-            schedule: Schedule::Constant,
+            schedule,
             entropy_schedule,
             actor_weight: match id {
                 EnvId::CliffWalking | EnvId::CliffWalkingTerminal => ActorWeight::Even,

@@ -262,7 +262,7 @@ impl ReinforceConfig {
         Self {
             common: LearnerConfig::tuned(
                 id,
-                (alpha_policy, alpha_value),
+                (alpha_policy, alpha_value, Schedule::Constant),
                 entropy,
                 entropy_schedule,
             ),
