@@ -760,11 +760,14 @@ fn a_full_kept_pool_values_frontier_nodes_by_their_mean_return() {
 /// A full kept pool of more than one node values an outcome it has no node for by whether a
 /// short random walk past it reaches the episode's end, instead of by the leaf alone, so the
 /// ways out of a region without the goal no longer look alike. Oracle check: Gridworld's best
-/// preset with 16 kept nodes finds ≥ 0.95·V*(start) on seeds where the constant leaf gave 6.64
-/// and 2.02, below what 4 nodes found (7.21 and 4.60; seeds 100–139 were tuned on).
+/// preset with 16 kept nodes finds ≥ 0.95·V*(start) on the ten base seeds, which the walk was
+/// not tuned on (without the walk seeds 1 and 3 found 2.02 and 6.63), and on two tuning
+/// seeds where the constant leaf gave 6.64 and 2.02, below what 4 nodes found
+/// (7.21 and 4.60; seeds 100–139 were tuned on).
 #[test]
 fn a_full_kept_pool_walks_past_its_frontier() {
-    assert_near_optimal_start("16", "keep", &[119, 129]);
+    let seeds: Vec<u64> = (0..10).chain([119, 129]).collect();
+    assert_near_optimal_start("16", "keep", &seeds);
 }
 
 /// A full recycled shared pool solves a node's Bellman value for the outcomes that stay in its
