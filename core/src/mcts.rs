@@ -35,8 +35,8 @@
 //!   values a node on the kept region's frontier (an action of it has an outcome with no node)
 //!   by its mean return, not by the max over its actions, which would favour staying inside,
 //!   and values an outcome with no node by whether [`FRONTIER_WALK`] random steps past it end
-//!   the episode (that step's reward) or not (the leaf where they end), so that the ways out
-//!   of the region are told apart.
+//!   the episode (that step's reward) or not (the evaluator's [`Evaluator::past_frontier`]
+//!   where they end), so that the ways out of the region are told apart.
 //! - [`WhenFull::Recycle`]: memory-bounded MCTS (Powley, Cowling and Whitehouse, AIIDE 2017).
 //!   Nodes sit on a least-recently-visited list; a full pool reclaims the least recently
 //!   visited leaf that is not on the current path, so the tree keeps growing where the search
@@ -1111,6 +1111,26 @@ pub trait Evaluator<E: Environment + ?Sized> {
         gamma: f32,
         rng: &mut R,
     ) -> Result<f32, StepError>;
+
+    /// The estimated return from `state` where a walk past a full kept pool's frontier ended
+    /// ([`FRONTIER_WALK`]): [`Evaluator::evaluate`] unless the evaluator has a value that
+    /// knows how far the episode's end is (the host values it by the goal-distance bound
+    /// behind its constant optimistic leaf). Only full kept pools read it, so a search whose
+    /// pool never fills, and a pool of one node, never do.
+    ///
+    /// # Errors
+    ///
+    /// Any [`StepError`] of the environment.
+    fn past_frontier<R: RngCore + ?Sized>(
+        &self,
+        env: &E,
+        state: &E::State,
+        remaining: u32,
+        gamma: f32,
+        rng: &mut R,
+    ) -> Result<f32, StepError> {
+        self.evaluate(env, state, remaining, gamma, rng)
+    }
 }
 
 /// The study's leaf value: one uniformly random rollout to a terminal state or the depth
@@ -1144,6 +1164,16 @@ impl<E: Environment + ?Sized, V: Evaluator<E> + ?Sized> Evaluator<E> for &V {
         rng: &mut R,
     ) -> Result<f32, StepError> {
         (**self).evaluate(env, state, remaining, gamma, rng)
+    }
+    fn past_frontier<R: RngCore + ?Sized>(
+        &self,
+        env: &E,
+        state: &E::State,
+        remaining: u32,
+        gamma: f32,
+        rng: &mut R,
+    ) -> Result<f32, StepError> {
+        (**self).past_frontier(env, state, remaining, gamma, rng)
     }
 }
 
@@ -1802,8 +1832,8 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
 
     /// The return from `state`, an outcome a full kept pool has no node for, with `left` steps
     /// to the depth limit: the reward of the step that ends the episode, discounted, if a walk
-    /// of [`FRONTIER_WALK`] uniformly random steps ends it, else the leaf value where the walk
-    /// ends, discounted.
+    /// of [`FRONTIER_WALK`] uniformly random steps ends it, else the evaluator's value past the
+    /// frontier ([`Evaluator::past_frontier`]) where the walk ends, discounted.
     ///
     /// With the constant optimistic leaf every way out of the kept region was worth the same,
     /// so a region without the goal followed noise between them; the walk tells them apart by
@@ -1818,6 +1848,18 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     /// Looked at once on 35 200–35 279 (kept, those two): 0 of 160 curves broke instead of 9;
     /// Gridworld's means 2.17 → 6.64 (4 nodes) and 8.11 → 9.15 (16), Cat vs Monsters' 2.46 →
     /// 2.66 (16).
+    ///
+    /// A walk that does not end is worth more the nearer its end lies to a terminal state when
+    /// the evaluator knows that distance (the host's grids: their goal-distance bound, see
+    /// [`Evaluator::past_frontier`]): with the constant leaf, a walk ended 8 steps from the goal
+    /// was worth as much as one ended beside it, and near the start, where walks rarely reach the
+    /// goal, a kept region's ways out again differed by noise (Gridworld seed 19 016: 4 kept nodes
+    /// looped, 0.00, below 1 node's 1.09; seed 139: 16 kept nodes 7.70, below 4 nodes' 9.11).
+    /// With the bound, 0 of 280 kept curves broke instead of those 2 (Gridworld 100–139,
+    /// 16 000–16 079 and 19 000–19 079, Cat vs Monsters and Cliff Walking 100–139, tuned on),
+    /// and 0 of 240 as before looked at once on 40 000–40 079 (all three grids), where
+    /// Gridworld's kept means rose from 6.36 to 7.12 (4 nodes) and 9.14 to 9.15 (16), and Cat
+    /// vs Monsters' 4-node mean, in its trap either way, fell from −0.53 to −0.62.
     fn frontier_walk<R: RngCore + ?Sized>(
         &self,
         state: &E::State,
@@ -1838,7 +1880,7 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         let rest = left.saturating_sub(FRONTIER_WALK);
         let leaf = self
             .evaluator
-            .evaluate(self.env, &state, rest, self.gamma, rng)?;
+            .past_frontier(self.env, &state, rest, self.gamma, rng)?;
         Ok(discount * leaf)
     }
 

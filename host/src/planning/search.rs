@@ -213,7 +213,9 @@ impl PlanEnv for Acrobot {
 }
 
 /// The plan's leaf evaluator over a [`PlanEnv`], with the bound leaf's table or the rollout
-/// leaf's tables if it has them.
+/// leaf's tables if it has them. Past a full kept pool's frontier the constant optimistic
+/// leaf gives way to the goal-distance bound: both are upper bounds on the return, and only
+/// the bound tells a walk that ended next to the goal from one that ended far from it.
 struct HostLeaf<'b> {
     leaf: Leaf,
     bounds: Option<&'b [f32]>,
@@ -237,6 +239,23 @@ impl<E: PlanEnv> Evaluator<E> for HostLeaf<'_> {
             }
             .evaluate(env, state, remaining, gamma, rng),
             (leaf, _) => Ok(env.leaf_value(leaf, state, remaining, f64::from(gamma), rng)? as f32),
+        }
+    }
+    fn past_frontier<R: rand_core::RngCore + ?Sized>(
+        &self,
+        env: &E,
+        state: &E::State,
+        remaining: u32,
+        gamma: f32,
+        rng: &mut R,
+    ) -> Result<f32, tinyrl::env::StepError> {
+        match (self.leaf, self.bounds) {
+            (Leaf::Optimistic, Some(values)) => StateValues {
+                values,
+                key: HostKey(env),
+            }
+            .evaluate(env, state, remaining, gamma, rng),
+            _ => self.evaluate(env, state, remaining, gamma, rng),
         }
     }
 }
@@ -279,8 +298,9 @@ impl<E: PlanEnv> OutcomeModel<E::State> for HostModel<'_, E> {
 }
 
 /// What a plan's leaf reads that depends only on the environment: the bound leaf's values
-/// or the rollout leaf's tables, computed once and lent to every search of it (the states of
-/// a policy search share them).
+/// (which the optimistic leaf also reads past a full kept pool's frontier) or the rollout
+/// leaf's tables, computed once and lent to every search of it (the states of a policy
+/// search share them).
 pub(crate) struct LeafData {
     bounds: Option<Vec<f32>>,
     rollouts: Option<Box<TwoStepRollouts>>,
@@ -295,7 +315,7 @@ impl LeafData {
     pub(crate) fn new<E: PlanEnv>(env: &E, plan: &Plan) -> anyhow::Result<Self> {
         Ok(Self {
             bounds: match plan.leaf {
-                Leaf::Bound => env.distance_bounds(plan.gamma)?,
+                Leaf::Bound | Leaf::Optimistic => env.distance_bounds(plan.gamma)?,
                 _ => None,
             },
             rollouts: match plan.leaf {
