@@ -1831,35 +1831,17 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     }
 
     /// The return from `state`, an outcome a full kept pool has no node for, with `left` steps
-    /// to the depth limit: the reward of the step that ends the episode, discounted, if a walk
-    /// of [`FRONTIER_WALK`] uniformly random steps ends it, else the evaluator's value past the
-    /// frontier ([`Evaluator::past_frontier`]) where the walk ends, discounted.
+    /// to the depth limit: the discounted reward of the step that ends the episode if a walk
+    /// of [`FRONTIER_WALK`] uniformly random steps ends it, else the discounted value past the
+    /// frontier ([`Evaluator::past_frontier`]) where the walk stops.
     ///
-    /// With the constant optimistic leaf every way out of the kept region was worth the same,
-    /// so a region without the goal followed noise between them; the walk tells them apart by
-    /// how soon the goal lies past each. The walk's other rewards are left out: counted, the
-    /// water a random walk meets and a policy avoids made a small region shun its ways out (4
-    /// Gridworld nodes bumped a wall forever: kept mean 2.81 → 0.03 on seeds 100–139). With the
-    /// best preset and pools of 1, 4, 16 and 64 kept nodes, a larger pool found a worse policy
-    /// than a smaller one by more than 0.05·|V*| on 2 of 160 Gridworld curves instead of 11
-    /// (seeds 100–139, 16 000–16 039 and 19 000–19 079, tuned on) and on 0 of 40 as before (Cat
-    /// vs Monsters and Cliff Walking, 100–119). Gridworld's kept means rose from 2.81 to 6.78 (4
-    /// nodes) and from 8.53 to 9.11 (16) on 100–139, Cat vs Monsters' from 2.33 to 2.66 (16).
-    /// Looked at once on 35 200–35 279 (kept, those two): 0 of 160 curves broke instead of 9;
-    /// Gridworld's means 2.17 → 6.64 (4 nodes) and 8.11 → 9.15 (16), Cat vs Monsters' 2.46 →
-    /// 2.66 (16).
-    ///
-    /// A walk that does not end is worth more the nearer its end lies to a terminal state when
-    /// the evaluator knows that distance (the host's grids: their goal-distance bound, see
-    /// [`Evaluator::past_frontier`]): with the constant leaf, a walk ended 8 steps from the goal
-    /// was worth as much as one ended beside it, and near the start, where walks rarely reach the
-    /// goal, a kept region's ways out again differed by noise (Gridworld seed 19 016: 4 kept nodes
-    /// looped, 0.00, below 1 node's 1.09; seed 139: 16 kept nodes 7.70, below 4 nodes' 9.11).
-    /// With the bound, 0 of 280 kept curves broke instead of those 2 (Gridworld 100–139,
-    /// 16 000–16 079 and 19 000–19 079, Cat vs Monsters and Cliff Walking 100–139, tuned on),
-    /// and 0 of 240 as before looked at once on 40 000–40 079 (all three grids), where
-    /// Gridworld's kept means rose from 6.36 to 7.12 (4 nodes) and 9.14 to 9.15 (16), and Cat
-    /// vs Monsters' 4-node mean, in its trap either way, fell from −0.53 to −0.62.
+    /// With the constant optimistic leaf every way out of a kept region was worth the same, so
+    /// a region without the goal chose between them by noise. The walk tells them apart by
+    /// how soon the episode ends past each, and the value where it stops (on the host's grids
+    /// their goal-distance bound) by how far the end still lies. The walk's other rewards are
+    /// left out: counted, the water a random walk meets and a policy avoids made small regions
+    /// shun every way out and bump a wall. The counts behind each choice are in the notebook
+    /// ("Full pools: which answer, and which values").
     fn frontier_walk<R: RngCore + ?Sized>(
         &self,
         state: &E::State,
