@@ -216,6 +216,7 @@ impl PlanEnv for Acrobot {
 /// leaf's tables if it has them. Past a full kept pool's frontier the constant optimistic
 /// leaf gives way to the goal-distance bound: both are upper bounds on the return, and only
 /// the bound tells a walk that ended next to the goal from one that ended far from it.
+#[derive(Clone, Copy)]
 struct HostLeaf<'b> {
     leaf: Leaf,
     bounds: Option<&'b [f32]>,
@@ -249,14 +250,11 @@ impl<E: PlanEnv> Evaluator<E> for HostLeaf<'_> {
         gamma: f32,
         rng: &mut R,
     ) -> Result<f32, tinyrl::env::StepError> {
-        match (self.leaf, self.bounds) {
-            (Leaf::Optimistic, Some(values)) => StateValues {
-                values,
-                key: HostKey(env),
-            }
-            .evaluate(env, state, remaining, gamma, rng),
-            _ => self.evaluate(env, state, remaining, gamma, rng),
-        }
+        let leaf = match (self.leaf, self.bounds) {
+            (Leaf::Optimistic, Some(_)) => Leaf::Bound,
+            (leaf, _) => leaf,
+        };
+        HostLeaf { leaf, ..*self }.evaluate(env, state, remaining, gamma, rng)
     }
 }
 
