@@ -292,9 +292,9 @@ impl LearnerConfig {
     }
 
     /// The defaults tuned for `id`: its learning γ ([`learning_gamma`]), the step sizes with
-    /// their schedule, and the entropy bonus β with its schedule. Each learner's `for_env` picks the numbers. The actor's steps are
-    /// weighted evenly on both Cliff Walkings, whose start is mostly reached late in an
-    /// episode (see
+    /// their schedule, and the entropy bonus β with its schedule. Each learner's `for_env`
+    /// picks the numbers. The actor's steps are weighted evenly on both Cliff Walkings, whose
+    /// start is mostly reached late in an episode (see
     /// [`ActorCriticConfig::for_env`](crate::actor_critic::ActorCriticConfig::for_env)), and
     /// by γ^t elsewhere.
     pub(crate) const fn tuned(
