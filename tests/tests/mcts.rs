@@ -773,24 +773,27 @@ fn a_full_kept_pool_walks_past_its_frontier() {
 /// A walk past a full kept pool's frontier that does not end is valued by the grid's
 /// goal-distance bound where it stops, not by the constant optimistic leaf, so the ways out of
 /// a region near the start, where walks rarely reach the goal, are told apart by how far the
-/// goal lies past them. Oracle check (exact policy values, V* by value iteration): on Gridworld
-/// seeds 19 016 and 139 (tuned on) a larger kept pool of 1, 4 and 16 nodes is never worse than
-/// a smaller one by more than 0.05·|V*|; with the constant leaf 4 nodes looped (0.00) below
-/// 1 node's 1.09 on 19 016, and 16 nodes found 7.70 below 4 nodes' 9.11 on 139.
+/// goal lies past them. Oracle check (exact policy values, V* by value iteration): a larger
+/// kept pool of 1, 4 and 16 nodes is never worse than a smaller one by more than 0.05·|V*|, on
+/// the ten base seeds, which the rule was not tuned on, and on Gridworld seeds 19 016 and 139
+/// (tuned on), where with the constant leaf 4 nodes looped (0.00) below 1 node's 1.09 and 16
+/// nodes found 7.70 below 4 nodes' 9.11.
 #[test]
 fn a_walk_past_a_full_kept_frontier_ends_at_the_goal_distance_bound() {
     let start = GRIDWORLD.start_index();
-    for seed in [19_016, 139] {
-        let found: Vec<(f64, f64)> = ["1", "4", "16"]
+    for seed in (0..10).chain([19_016, 139]) {
+        let mut v_star = 0.0;
+        let found: Vec<f64> = ["1", "4", "16"]
             .iter()
             .map(|pool| {
                 let (_, _, values, v) = best_policy(EnvId::Gridworld, pool, "keep", seed);
-                (values[start], v[start])
+                v_star = v[start];
+                values[start]
             })
             .collect();
-        let tolerance = 0.05 * found[0].1.abs();
-        for (i, &(small, _)) in found.iter().enumerate() {
-            for &(large, _) in &found[i + 1..] {
+        let tolerance = 0.05 * f64::abs(v_star);
+        for (i, &small) in found.iter().enumerate() {
+            for &large in &found[i + 1..] {
                 assert!(large >= small - tolerance, "seed {seed}: {found:?}");
             }
         }
