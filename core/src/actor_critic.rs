@@ -68,59 +68,33 @@ impl ActorCriticConfig {
     /// | cliff-walking | 0.1 | 0.3 | 2 | × 0.5 every 250 episodes | constant | even |
     /// | acrobot | 0.03 | 0.3 | 0 | – | constant | × γ^t |
     ///
-    /// A large β that decays (as for [`crate::reinforce::ReinforceConfig::for_env`]) keeps
-    /// the policy exploring until it has found the way past the monsters or along the cliff,
-    /// then lets it commit: with a constant β the softmax policy stays soft where two moves
-    /// are close, and under a soft policy the safe move (bumping a wall next to a monster,
-    /// say) can be worth more than the optimal one, so the greedy policy picks it. With a
-    /// constant β (0.3 and 0.5), 2 of 20 base seeds (100–119) had a run below 0.95·V* on Cat
-    /// vs Monsters, and 2 of 40 a run on Cliff Walking whose greedy policy loops. On the
-    /// gridworld, without entropy, a run could commit early to the worse of two close moves
-    /// next to the start (V 6.236 against V* 6.393): the median fell below 0.98·V* on 6 of 80
-    /// base seeds (7000–7039, 8000–8039), with β 0.3 halved every 250 episodes on none. On Cat
-    /// vs Monsters a smaller actor step (0.07, was 0.1) keeps an early run of monster hits
-    /// from pushing a state's policy into a wall-bumping trap: a run below 0.95·V* on 3 of
-    /// 160 base seeds (7000–7079, 8000–8079) before, on none after.
+    /// Why they depart from the textbook (how each was tuned, with its counts:
+    /// `docs/notebook.md`, "Learners"):
     ///
-    /// On Cat vs Monsters both step sizes halve after 1000 episodes, and β halves every 500
-    /// episodes (was 400). Its runs below 0.95·V* had lost a close pair by noise: at (1,3)
-    /// beside the monster, moving right (Q* 4.850) against waiting at the furniture (4.608;
-    /// V 1.881 when it waits), or off the path at (0,0), (0,2) and (0,3) (V 2.39–2.48), where
-    /// some runs' greedy value flipped between 2.458 and 2.664 every few hundred episodes.
-    /// Moving right at (1,3) slips into the monster 12 % of the time, with δ about −10
-    /// against about +2 for a safe step, so one hit moves that pair's preferences by about
-    /// 0.3, while the expected drift of a visit is a hundredth of that; half the step averages
-    /// over twice the episodes. Halved steps alone left runs that leave the trap late (base
-    /// seed 36099's run 3 at episode 1400) waiting at (1,3) for good: waiting is the better
-    /// move while the values past the monster are still low, it wins the softmax before they
-    /// rise, and the gradient that would undo it shrinks with p(right); full steps had let
-    /// such runs recover by chance. β halved every 500 episodes keeps those states trying
-    /// both moves longer. Base seeds with a run below 0.95·V* (5 runs each) before, with
-    /// the halved steps, and with both: on 100–499 and 26000–26399 (tuning) 9, 2 and 0 of
-    /// 800 (β every 500 with constant steps: 5 of 400 on 100–499, against 3); on
-    /// 36000–36399 6, 5 and 0 of 400; on 36400–36799, looked at once, 0 and 2 of 400 (both
-    /// soft at (1,3) and flipped there in the last 100 episodes). Halving every 750 episodes
-    /// gave 6 of the first 275 bases (2 before); an earlier round had halving every 500
-    /// keep runs in the trap.
-    ///
-    /// On Cliff Walking the actor's steps are weighted evenly ([`ActorWeight::Even`]), not by
-    /// I = γ^t. With γ^t the greedy policy of a run now and then looped by bumping a wall at
-    /// the start. Bumping is worth −1 + γ·v(start), more than v(start) while v(start) is
-    /// below −1/(1 − γ) = −10, as it is under the first episodes' random walk; so the early
-    /// steps raise a bump's preference there, and the start, mostly reached mid-episode
-    /// after a fall (which sends the agent back without ending the episode), where I is tiny
-    /// (γ^30 ≈ 0.04), got too little training to undo it once the policy was good. The
-    /// greedy policy is judged in every cell, so every visit's step should count alike.
-    /// Runs whose greedy policy loops, of 5400 (base seeds 100–139, 200–239, 300–339, runs
-    /// 0–44): 15 with γ^t, 1 with even (5 and 0 of runs 0–14; restarting I at 1 after each
-    /// fall instead: 0 of those 1800, but 26 for AC(λ)); on 17000–17079, looked at once,
-    /// base seeds with a looping run 2 and 0 of 80. β 2 (was 1) had kept the start's
-    /// preferences closer through the early episodes: 19 loops of runs 0–14 with β 1, 6
-    /// with 1.5, 5 with 2 (α_θ 0.2: 21 of 600), all with γ^t. With uniform training starts
-    /// the start is rarely an episode's first state even where a fall ends the episode
-    /// (cliff-walking-terminal), and even steps helped there too: loops of runs 0–14 with γ^t
-    /// and evenly, REINFORCE 17 and 2, Actor-Critic 1 and 0, AC(λ) 1 and 0; on 17000–17079,
-    /// looked at once, base seeds with a looping run 6 and 1, 0 and 0, 2 and 0 of 80.
+    /// - **A large β that decays** (as for [`crate::reinforce::ReinforceConfig::for_env`])
+    ///   keeps the policy exploring until it has found the way past the monsters or along the
+    ///   cliff, then lets it commit: with a constant β the softmax policy stays soft where two
+    ///   moves are close, and under a soft policy the safe move (bumping a wall next to a
+    ///   monster, say) can be worth more than the optimal one, so the greedy policy picks it.
+    ///   On the gridworld, without entropy, a run could commit early to the worse of two close
+    ///   moves next to the start.
+    /// - **Cat vs Monsters**: a smaller actor step (0.07) keeps an early run of monster hits
+    ///   from pushing a state's policy into a wall-bumping trap. Both step sizes halve after
+    ///   1000 episodes, because the runs that ended low had lost a close pair late, by noise:
+    ///   at (1,3) beside the monster, moving right (Q* 4.850) slips into the monster 12 % of
+    ///   the time, with δ about −10 against about +2 for a safe step, so one hit moves that
+    ///   pair's preferences by about 0.3, a hundred times a visit's expected drift; half the
+    ///   step averages over twice the episodes. β halves every 500 episodes (not 400), because
+    ///   with the halved steps alone a run that left the trap late could settle on waiting at
+    ///   (1,3), the better move while the values past the monster are still low.
+    /// - **Cliff Walking**: the actor's steps are weighted evenly ([`ActorWeight::Even`]), not
+    ///   by I = γ^t. Bumping a wall is worth −1 + γ·v(start), more than v(start) while v(start)
+    ///   is below −1/(1 − γ) = −10, as it is under the first episodes' random walk, so the early
+    ///   steps raise a bump's preference at the start; and the start, mostly reached
+    ///   mid-episode after a fall (which sends the agent back without ending the episode),
+    ///   where I is tiny, got too little training to undo it. The greedy policy is judged in
+    ///   every cell, so every visit's step should count alike. β 2 keeps the start's
+    ///   preferences close through the early episodes.
     ///
     /// [`ActorWeight::Even`]: crate::policy::ActorWeight::Even
     pub const fn for_env(id: EnvId) -> Self {
@@ -179,63 +153,30 @@ impl ActorCriticLambdaConfig {
     /// | cliff-walking | 0.05 | 0.3 | 0.3 | 3 | × 0.5 every 250 episodes | constant | even |
     /// | acrobot | 0.1 | 0.4 | 0.8 | 0 | – | constant | × γ^t |
     ///
-    /// The grid settings were tuned on base seeds 100–139, which the tests do not use; β
-    /// decays for the reason given at [`ActorCriticConfig::for_env`]. On the gridworld the
-    /// previous α_θ 0.5, λ 0.8 (no entropy) left the median run just under 0.98·V* on 12 of
-    /// 40 base seeds; on Cliff Walking λ 0.5 let a run's greedy policy loop on 3 of 20, and
-    /// β 2 (was 1; see [`ActorCriticConfig::for_env`] for why) cut the runs that loop from 15
-    /// to 3 of 1800 (base seeds 100–139, 200–239, 300–339, runs 0–14; 6 with β 1.5), and
-    /// weighting the actor's steps evenly (see there) from 10 to 2 of 5400 (runs 0–44; evenly
-    /// with β 1, β 3 and α_θ 0.1: 2, 0 and 0; restarting I at 1 after each fall instead: 26
-    /// of runs 0–14; on 17000–17079, looked at once, base seeds with a looping run 1 and 0 of
-    /// 80); on
-    /// Cat vs Monsters λ 0.4 and β 1 left a run below 0.95·V* on 2 of 80 (100–139, 200–239),
-    /// and β halved every 400 episodes let a run drift late, in cells off the path such as
-    /// (0,2) and (0,3), to V 2.458: runs below 0.95·V* of 1000 (base seeds 7000–7079,
-    /// 8000–8079, 100–139) were 15 with β halved every 500 episodes, 5 every 400, 1 every 300,
-    /// 1 every 250 and 2 every 200 (those left at (1,3) bumping the furniture, V 1.881); on
-    /// 16000–16079, looked at once, 2 of 80 base seeds had such a run with 400, 1 with 250.
+    /// Why they depart from the textbook (how each was tuned, with its counts:
+    /// `docs/notebook.md`, "Learners"):
     ///
-    /// On Cliff Walking β starts at 3 (2 before). The runs whose greedy policy still looped
-    /// had not settled the start: their softmax policy was still soft there (start value
-    /// −8.7 to −8.9) and only slowly leaving the −10 plateau of the early episodes, where
-    /// every cell is worth about as much as bumping forever, so up and a bump at the start
-    /// differ by little and the greedy choice flipped to the bump late (base 24034's run 1
-    /// between episodes 1000 and 1500). A larger β early keeps the policy trying moves until
-    /// it has found the path, and the path it then finds is more often the one beside the
-    /// cliff (V* −7.458). Runs whose greedy policy loops and mean greedy start value (5 runs
-    /// a base): base seeds 100–499 4 and −7.917 with β 2, 1 and −7.594 with β 3;
-    /// 7000–8079 2 and −7.912, 1 and −7.599; 16000–16079 1 and −7.922, 0 and −7.599 (α_θ 0.1
-    /// instead: 0, 0, 0 loops, but means −7.923, −7.918, −7.917).
-    ///
-    /// On Cat vs Monsters both step sizes halve every 500 episodes. The runs that still ended
-    /// below 0.95·V* had learned the way and then lost a close pair late, by noise: at (1,3),
-    /// beside the monster, moving right (Q* 4.850; it slips into the monster 12 % of the
-    /// time) against waiting at the furniture below (Q* 4.608), which leaves V 1.881; or off
-    /// the path at (0,2)/(0,3) (V 2.458). Base seed 16075's run 3 was optimal at 1900
-    /// episodes and waited at (1,3) at 2000 (the one-step Actor-Critic's run 0 of 17032:
-    /// optimal at 1750, waiting from 1850). With full steps an unlucky stretch of monster
-    /// hits tips such a pair; smaller late steps let it settle. Runs below 0.95·V* of 6000
-    /// (base seeds 100–339, 7000–7079, 8000–8079, 15 runs each): 12 with constant steps, 5
-    /// halved every 500 episodes, 9 every 1000; runs not optimal from the start (mostly
-    /// (0,0)'s close pair) 1538, 739 and 972. On 20000–20079, looked at once, runs below 2
-    /// and 0 of 400 (base seeds with one 2 and 0 of 80).
-    ///
-    /// On
-    /// Acrobot the step sizes were tuned with [`crate::features::TileCoder::acrobot`] on base
-    /// seeds that the tests do not use (λ and step decay were flat around these).
-    ///
-    /// Acrobot learns too slowly for a median ≥ −82 after 500 episodes on every base seed
-    /// (base medians on 100–119 and 200–219: mean −82.1, standard deviation 1.7, 20 of 40
-    /// below −82), and three changes to the algorithm did not fix it: the actor's δ divided
-    /// by a running RMS of δ (rate 0.03, α_θ 0.2) left 12 of those 40 below −82, but 11 of 20
-    /// (8 without) on 14000–14019; a true online TD(λ) critic (dutch traces, α_w 0.6) 14 of 40,
-    /// with no gain after 1000 episodes (12 against 13 of 40 below −80); and a separate actor
-    /// λ_θ (0.5 or 0.9 with λ_w 0.8, λ_w 0.6–0.95 with λ_θ 0.8: 10 to 16 of 20 on 100–119, 10
-    /// with one λ) no better. What helps is where the actor starts: `tinyrl train` starts
-    /// every weight of the zero-torque action ([`crate::env::ZERO_TORQUE`]) at −0.5, so that
-    /// action starts at π 0.9 % instead of ⅓ (base seeds 100–139 and 200–239 below −82 after
-    /// 500 episodes: 33 → 8 of 80; see its `--idle-preference`).
+    /// - **β decays** for the reason given at [`ActorCriticConfig::for_env`].
+    /// - **Cliff Walking**: the actor's steps are weighted evenly (see there), and β starts at
+    ///   3. The runs whose greedy policy still looped had not settled the start: their softmax
+    ///   policy was still soft there and only slowly leaving the −10 plateau of the early
+    ///   episodes, where every cell is worth about as much as bumping forever, so the greedy
+    ///   choice could flip to the bump late. A larger β early keeps the policy trying moves
+    ///   until it has found the path, and the path it then finds is more often the one beside
+    ///   the cliff.
+    /// - **Cat vs Monsters**: β halves every 250 episodes, since with 400 a run could drift
+    ///   late in cells off the path, and both step sizes halve every 500 episodes. The runs that
+    ///   still ended below 0.95·V* had learned the way and then lost a close pair late, by
+    ///   noise: at (1,3), beside the monster, moving right (Q* 4.850) against waiting at the
+    ///   furniture below (Q* 4.608), or off the path at (0,2)/(0,3). With full steps an unlucky
+    ///   stretch of monster hits tips such a pair; smaller late steps let it settle.
+    /// - **Acrobot**: the step sizes were tuned with [`crate::features::TileCoder::acrobot`]
+    ///   (λ and step decay were flat around them). It learns too slowly for a median ≥ −82
+    ///   after 500 episodes on every base seed, and neither a normalised δ, a true online
+    ///   TD(λ) critic nor a separate actor λ fixed that. What helps is where the actor starts:
+    ///   `tinyrl train` starts every weight of the zero-torque action
+    ///   ([`crate::env::ZERO_TORQUE`]) at −0.5, so that action starts at π 0.9 % instead of ⅓
+    ///   (see its `--idle-preference`).
     pub const fn for_env(id: EnvId) -> Self {
         const CONSTANT: Schedule = Schedule::Constant;
         let (alpha_policy, alpha_value, lambda, entropy, entropy_schedule, schedule) = match id {

@@ -1434,10 +1434,8 @@ pub struct SearchResult {
     /// The most-visited root action (ties: the higher value, then the lower index); after a
     /// search of a shared tree ([`Tree::with_transpositions`]) under [`Backup::Bellman`] that
     /// ran out of room (`pool_limited`), the tried action with the highest value (ties: the
-    /// lower index). There the visits follow values the full pool has since dropped: on
-    /// Gridworld (best preset, pools of 1, 4 and 16 nodes, kept or recycled) a larger pool then
-    /// found a worse policy than a smaller one on 8 of 80 curves instead of 22 (seeds 100–139),
-    /// and on 10 instead of 21 (seeds 16 000–16 039, not tuned on).
+    /// lower index). There the visits follow values the full pool has since dropped, and by
+    /// them a larger pool found a worse policy than a smaller one far more often.
     pub action: usize,
     /// Number of actions; entries of `visits` and `values` beyond it are 0.
     pub num_actions: usize,
@@ -1921,13 +1919,9 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     /// have no node: the region the pool holds is then fixed, an action that leaves it is
     /// valued by its known outcomes only, and a max at each frontier node, then at each node
     /// above, made staying inside the region look better than leaving it (policies that loop).
-    /// With the best preset and pools of 1, 4, 16 and 64 kept nodes, a larger pool then found a
-    /// worse policy than a smaller one on 2 of 60 curves instead of 4 (Gridworld seeds 100–139,
-    /// Cat vs Monsters 0–19, tuned on), on 0 of 80 instead of 12 (both, 18 000–18 039) and on 8
-    /// of 160 instead of 13 (both, 19 000–19 079). A one-node pool keeps the max: its root is
-    /// the frontier, and its mean return made Cat vs Monsters' policies worse (mean −7.52 →
-    /// −16.86, seeds 0–19). Recycled pools, whose region moves, gained nothing (as many runs
-    /// worse as better) from it, and solve their nodes' values instead ([`Mcts::solved_value`]).
+    /// A one-node pool keeps the max: its root is the frontier, and its mean return made Cat
+    /// vs Monsters' policies worse. Recycled pools, whose region moves, gained nothing from
+    /// the rule, and solve their nodes' values instead ([`Mcts::solved_value`]).
     fn node_value<K: Key<E::State>>(&self, tree: &mut Tree<'_, E::State, K>, index: u32) -> f32 {
         let n = self.env.num_actions().min(MAX_ACTIONS);
         if tree.pool[index as usize].is_terminal() {

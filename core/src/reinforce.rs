@@ -151,102 +151,44 @@ impl ReinforceConfig {
     /// | cat-monsters-cs687 | 0.2 | 0.05 | 1 | × 0.5 every 250 episodes | 0.1 | constant | × γ^t |
     /// | acrobot ([`TileCoder::acrobot_reinforce`]) | 0.05 | 0.05 | 0.01 | – | 0.03, θ sharpened from episode 800 | constant | × γ^t |
     ///
-    /// Normalising δ takes the reward scale out of α_θ, so Cliff Walking and Cat vs Monsters
-    /// share one α_θ.
-    /// β starts high and halves every 250 episodes: early on the policy must keep trying
-    /// moves (on Cat vs Monsters a random walk from the start meets the monsters so often
-    /// that bumping the wall forever, worth −0.667, looks better than moving, and a small β
-    /// lets that trap set in: 3 of 50 runs with a constant β 0.1); later a small β lets the
-    /// policy commit where two moves are close. On Cat vs Monsters a faster running scale
-    /// (rate 0.1) follows δ down as the monster hits become rare: at 0.03 the median run fell
-    /// just short of 0.95·V* on 1 of 80 base seeds, at 0.1 on none. There, from episode 1500,
-    /// δ is divided by its RMS per state ([`StateScale`], clip 3): the one running σ shrinks
-    /// the rare monster hits below the cell beside the monster, (0,2), so its policy drifts to
-    /// down (Q* 2.535) instead of left (2.812), against the run's own Q^π; a σ per state taken
-    /// before δ does not. Until 1500 the one σ damps the big early δ that would lock the start
-    /// into bumping a wall (a per-state σ from the start: 3 runs trapped, against 1). Runs
-    /// below 0.95·V*, runs ≤ 0, base seeds with a median below 0.95·V* (5 runs each; base seeds
-    /// 100–339, 7000–7079, 8000–8079, then 340–499): one σ 167, 1, 2 of 2000 and 72, 0, 0 of
-    /// 800; per state from 1500 133, 1, 1 and 51, 0, 0 (from 1000: 157, 1, 2; from 1250: 160,
-    /// 1, 2; from 2000: 153, 1, 2); on 23000–23079, looked at once, 39 and 25 of 400 below,
-    /// the same one run trapped (by episode 1500, so either way).
+    /// Why they depart from the textbook (how each was tuned, with its counts:
+    /// `docs/notebook.md`, "Learners"):
     ///
-    /// On Cat vs Monsters the episode after one cut by the time limit also trains with the
-    /// undecayed β ([`ReinforceConfig::restore_entropy`]). A run trapped for good (greedy start
-    /// value −0.667; base 8022 run 2, 26315 run 1) had turned away from the monster at (1,2)
-    /// and (1,3) by episode 500–1000, as the early random walk meets it often; its episodes
-    /// then grew to the 1000-step limit (mean length 925 by episode 2000), and (1,3), reached
-    /// only late in them, where γ^t is tiny, kept preferring left although right was its best
-    /// move under the run's own policy. Runs below 0.95·V*, runs ≤ 0 and base seeds with a
-    /// median below 0.95·V* of 4800 (base seeds 100–499, 7000–7079, 8000–8079, 26000–26399,
-    /// 5 runs each): 338, 2, 4 without and 344, 0, 6 with it; with β 0.5 (more traps), runs
-    /// ≤ 0 of 300 (100–159) 5 without, 1 with; on 24000–24079, looked at once, 24 and 25 of
-    /// 400 below, none ≤ 0 either way. A floor of 0.05 under γ^t instead freed every
-    /// run by episode 1500 but raised the runs below 0.95·V* from 184 to 213 of 2800.
-    ///
-    /// On Cliff Walking the
-    /// baseline learns twice as fast as on the gridworld (α_w 0.1): with 0.05 a run's greedy
-    /// policy was left looping somewhere in 8 of 1000 runs (base seeds 0–9, 100–139, 200–239,
-    /// 300–339, 400–449, 5000–5019), with 0.1 in 1 (0.08 and 0.15: 1 of 400 each on 100–139
-    /// and 200–239, so the gain is not a knife-edge), and the actor's steps are weighted
-    /// evenly, not by γ^t, for the reason given at
-    /// [`ActorCriticConfig::for_env`](crate::actor_critic::ActorCriticConfig::for_env): runs
-    /// whose greedy policy loops, of 5400 (base seeds 100–139, 200–239, 300–339, runs 0–44),
-    /// 19 with γ^t, 6 evenly (evenly with α_θ 0.1 or 0.3: 5 and 20 of runs 0–14; with β 0.5:
-    /// 2 of 5400; on 17000–17079, looked at once, base seeds with a looping run 1 and 0 of
-    /// 80). The one inspected of those left (base 311, run 2) locked the start into a
-    /// bump within 100 episodes, its stochastic policy too. Both Cliff Walkings step the policy
-    /// only at each state-action's first visit in an episode ([`ReinforceConfig::first_visit`]):
-    /// the runs still left looping had locked the start within about 100 episodes, by hundreds
-    /// of near-maximal steps at the start cell in a few looping episodes. Looping runs and mean
-    /// greedy start value (5 runs a base seed) on 100–499, 7000–8079 and 16000–16079: every
-    /// visit 5, 5, 0 of 2000, 5400, 400 (−7.961, −7.955, −7.960); first visits 0, 0, 0 (−7.843,
-    /// −7.850, −7.845).
-    /// On Cat vs Monsters weighting the
-    /// steps evenly did not help: base seeds with a failing median or a trapped run, of 200
-    /// (7000–7079, 8000–8079, 100–139), 4 with γ^t, 12 evenly.
-    ///
-    /// On the gridworld the actor steps at
-    /// α_θ 0.03 (0.2 before): the normalised δ keeps a step's noise from shrinking as the
-    /// returns settle, and with 0.2 a run now and then ended on the worse of two close moves
-    /// next to the start ((0,0) down instead of right: V 6.196 against V* 6.393). Runs below
-    /// 0.98·V* of 1000 (base seeds 7000–7079, 8000–8079, 100–139): 130 with α_θ 0.3, 65 with
-    /// 0.2, 46 with 0.1, 17 with 0.05, 9 with 0.03, 10 with 0.02, the mean start value 6.33
-    /// throughout; on 16000–16079, looked at once, 39 of 400 with 0.2 and 3 with 0.03. Tuned
-    /// on base seeds 100–139 and 200–239 (the gridworld's α_θ on the three ranges above); the
-    /// tests use 0–9. On Acrobot normalising raised the worst of 50 runs after 1000 episodes
-    /// from −130 (unnormalised, α_θ 0.0003) to −104. The Acrobot runs that still end below
-    /// −120 (12 of 700 on base seeds 100–159, 5000–5019, 11000–11019 and 14000–14039) are
-    /// greedy policies stuck at the bottom: near rest the soft policy prefers one torque in
-    /// every state, so the greedy one pushes that way forever (−500) while the stochastic
-    /// one escapes, and training barely sees it. A sharper policy
-    /// (α_θ 0.07) halved them on base seeds 100–159 but not on 14000–14039, and from 0.07 a
-    /// run can lock into −500 early, stochastic and greedy alike. So the policy sharpens only
-    /// late ([`Sharpen`]): θ × 1.004 before every episode from 800 to 999 (× 2.2 by episode
-    /// 1000, where it stops). The greedy actions are kept, but the trained policy comes close to the judged
-    /// one, so a torque it would push forever costs the sampled episodes too and is trained
-    /// away. Runs below −120, tuned on base seeds 100–199 (500 runs, with the product taken
-    /// after the episode's rollout): 7 without it; 3 with × 1.001 from 400, 2 with × 1.002
-    /// from 600, 0 with × 1.004 from 800, 2 with × 1.008 from 900; a late α_θ × 2 gave 5 and a
-    /// negative entropy bonus (−0.1 from 600) 23 with −500 lock-ins. As implemented: 4 of
-    /// 1000 on 100–299 (15 without), 1 of 500 on 14000–14099 (10 without), the median greedy
-    /// return −91.46 and −91.49 (−91.28 and −91.40 without); on 27000–27099, looked at once,
-    /// 2 of 500 (9 without), median −91.47 (−91.53). Fewer, not none: the trap is rarer.
-    ///
-    /// What was left of the trap is a feature problem: the greedy policy's swing near rest
-    /// under one constant torque spans less than one tile offset of ω1 and ω2, so all its
-    /// phases share their tiles and one torque wins along all of it. So REINFORCE's Acrobot
-    /// features add 2 tilings × 24 tiles of ω1 alone and as many of ω2 alone
-    /// ([`VelocityTiles::ACROBOT`]), which tell those velocities apart. With them alone a run
-    /// now and then locked into one torque from the first episodes, −500 stochastic and greedy
-    /// (3 of 1000 on base seeds 100–299); an entropy bonus β 0.01 keeps those early policies
-    /// soft (β 0.003: 1 of 1000, at −216). Runs below −120 of 1000 and the median greedy
-    /// return (5 runs a base seed), without (`--velocity-tiles off --entropy 0`) and with:
-    /// 100–299 4 (worst −173.5) and 1 (−130.6), 30000–30199 7 and 0, 31000–31199 5 (one −500)
-    /// and 0, and 1 and 0 of 500 on 14000–14099; the median −91.5…−91.7 without and
-    /// −84.2…−84.5 with. β 0.01 without these tilings: 3 of 1000 on 100–299, median −91.22.
-    /// On 32000–32199, looked at once, 6 of 1000 (worst −300.6, median −91.71) without and 2
-    /// (−182.6, median −84.28) with: rarer again, still not none.
+    /// - **δ is normalised** by a running RMS, which takes the reward scale out of α_θ, so
+    ///   Cliff Walking and Cat vs Monsters share one α_θ.
+    /// - **β starts high and halves every 250 episodes**: early on the policy must keep trying
+    ///   moves (on Cat vs Monsters a random walk meets the monsters so often that bumping a
+    ///   wall forever, worth −0.667, looks better than moving); later a small β lets the
+    ///   policy commit where two moves are close.
+    /// - **Cat vs Monsters**: a faster running scale (rate 0.1) follows δ down as the monster
+    ///   hits become rare. From episode 1500, δ is divided by its RMS per state
+    ///   ([`StateScale`], clip 3): the one running RMS shrinks the rare monster hits beside
+    ///   the monster, so the policy at (0,2) drifted to down (Q* 2.535) instead of left
+    ///   (2.812), against the run's own Q^π. Until then the one RMS damps the big early δ that
+    ///   would lock the start into bumping a wall. The episode after one cut by the time limit
+    ///   trains with the undecayed β ([`ReinforceConfig::restore_entropy`]): a run that turned
+    ///   away from the corridor beside the monster early had episodes that ran to the limit,
+    ///   and (1,3), reached only late in them where γ^t is tiny, kept the wrong preference.
+    /// - **Cliff Walking**: the baseline learns twice as fast as on the gridworld (α_w 0.1;
+    ///   with 0.05 a run's greedy policy was now and then left looping), the actor's steps are
+    ///   weighted evenly for the reason given at
+    ///   [`ActorCriticConfig::for_env`](crate::actor_critic::ActorCriticConfig::for_env), and
+    ///   the policy steps only at each state-action's first visit in an episode
+    ///   ([`ReinforceConfig::first_visit`]): the runs left looping had locked the start within
+    ///   about 100 episodes, by hundreds of near-maximal steps at the start cell in a few
+    ///   looping episodes.
+    /// - **Gridworld**: the actor steps at α_θ 0.03. The normalised δ keeps a step's noise
+    ///   from shrinking as the returns settle, and with 0.2 a run now and then ended on the
+    ///   worse of two close moves next to the start ((0,0) down instead of right).
+    /// - **Acrobot**: near rest the soft policy can prefer one torque in every state, so the
+    ///   greedy policy pushes that way forever (−500) while the stochastic one escapes, and
+    ///   training barely sees it. θ sharpens late ([`Sharpen`]: × 1.004 before every episode
+    ///   from 800 to 999), so the trained policy comes close to the judged greedy one and such
+    ///   a torque costs the sampled episodes too; the window bounds the growth. The swing near
+    ///   rest spans less than one offset of the 4-D tiles, so all its phases shared their
+    ///   tiles; 1-D tilings of ω1 and of ω2 ([`VelocityTiles::ACROBOT`]) tell them apart. An
+    ///   entropy bonus β 0.01 keeps the first episodes' policies soft, which those tilings
+    ///   alone let lock into one torque.
     ///
     /// [`TileCoder::acrobot_reinforce`]: crate::features::TileCoder::acrobot_reinforce
     /// [`VelocityTiles::ACROBOT`]: crate::features::VelocityTiles::ACROBOT

@@ -60,10 +60,8 @@ pub(super) enum Config {
 /// preference starts 4 below the torques' in every state, so π(0 N·m) starts at 0.9 %
 /// instead of ⅓. Zero torque is rarely the best action there, and from uniform preferences
 /// the actor spends its early episodes learning that in every state before it can refine
-/// when to push which way. Base seeds (of 80: 100–139, 200–239) whose median is below −82
-/// after 500 episodes: 33 from zero weights; 31, 18, 11, 8, 6, 17 and 9 with −0.05, −0.15,
-/// −0.3, −0.5, −0.6, −1 and −2; below −80 after 1000 episodes: 29 from zero, 9, 7 and 5 with
-/// −0.3, −0.5 and −0.6. On 35000–35039, looked at once: 11 → 5 of 40 and 12 → 6 of 40.
+/// when to push which way. Every start from −0.3 to −2 helped; −0.5 is from the
+/// middle of that range (the counts: `docs/notebook.md`, "Acrobot").
 pub(crate) const ACROBOT_LAMBDA_IDLE_PREFERENCE: f64 = -0.5;
 
 /// The study's training starts: uniform over the non-terminal cells on Cliff Walking (the
@@ -75,11 +73,8 @@ pub(crate) fn uniform_starts(env: EnvId) -> bool {
 /// REINFORCE trains 3000 episodes on Cat vs Monsters, the other grid learners 2000. It leaves
 /// the wall-bumping trap late (episode 750–1250 in most runs), and what undoes its greedy
 /// value is then off-path cells it has had too few episodes to learn, such as (0,2) beside
-/// the monster going down instead of left (Q* 2.535 against 2.812). Runs below 0.95·V* of
-/// 2000 (base seeds 100–339, 7000–7079, 8000–8079, 5 runs each): 245 with 2000 episodes, 167
-/// with 3000, one run trapped either way (the same). Holding the step sizes until episode
-/// 1000 and then halving them every 250 episodes gave 185 of 1200 on 100–339 (136 with
-/// constant steps), 7 of them trapped.
+/// the monster going down instead of left (Q* 2.535 against 2.812); a thousand more episodes
+/// learn them (the counts: `docs/notebook.md`, "Cat vs Monsters").
 const CAT_MONSTERS_REINFORCE_EPISODES: u32 = 3000;
 
 impl Settings {
