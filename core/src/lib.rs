@@ -42,8 +42,10 @@
 //!   implement [`core::error::Error`].
 //!
 //! The crate has no cargo features: it is always `no_std` and needs neither `alloc` nor an
-//! allocator, on any target (CI builds it for `thumbv6m-none-eabi`, a Cortex-M0). The
-//! firmware examples to start from are in the repository's `embedded/examples/`.
+//! allocator, on any target (CI builds it for the Cortex-M0, M4F and M33 targets
+//! `thumbv6m-none-eabi`, `thumbv7em-none-eabihf` and `thumbv8m.main-none-eabihf`, and for the
+//! RISC-V `riscv32imc-unknown-none-elf`). The firmware examples to start from are in the
+//! repository's `embedded/examples/`.
 //!
 //! ## Example
 //!
