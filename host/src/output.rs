@@ -48,12 +48,19 @@ pub(crate) fn check_dir(option: &str, dir: &Path) -> Result<(), UsageError> {
         })
 }
 
-/// [`check_dir`] for the directory a file given as `option` goes into (`.` for a bare name).
+/// [`check_dir`] for the directory a file given as `option` goes into (`.` for a bare name),
+/// and that `path` is not a directory itself, which the final rename could not replace.
 ///
 /// # Errors
 ///
-/// As [`check_dir`].
+/// As [`check_dir`], or a [`UsageError`] naming a `path` that is a directory.
 pub(crate) fn check_file(option: &str, path: &Path) -> Result<(), UsageError> {
+    if path.is_dir() {
+        return Err(UsageError(format!(
+            "{option} {} is a directory: give the path of a file to write",
+            path.display()
+        )));
+    }
     let parent = path.parent().filter(|d| !d.as_os_str().is_empty());
     check_dir(option, parent.unwrap_or(Path::new(".")))
 }

@@ -142,6 +142,32 @@ fn an_unwritable_out_is_bad_input() {
     }
 }
 
+/// A directory where a file is to go could only be found when the file is renamed into place,
+/// after all the work: it is refused before any.
+#[test]
+fn a_directory_given_as_an_output_file_is_bad_input() {
+    let dir = std::env::temp_dir().join(format!("tinyrl-cli-errors-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.to_str().unwrap();
+    for args in [
+        &[
+            "train",
+            "--algo",
+            "reinforce",
+            "--env",
+            "acrobot",
+            "--episodes",
+            "1",
+            "--export",
+            path,
+        ][..],
+        &["policy", "--env", "gridworld", "--svg", path],
+    ] {
+        refused(args, &[path, "is a directory"]);
+    }
+    std::fs::remove_dir(dir).unwrap();
+}
+
 /// The same message for a terminal start on every environment, Acrobot's included.
 #[test]
 fn a_terminal_start_is_refused_alike_on_every_environment() {
