@@ -107,6 +107,17 @@ pub(crate) fn non_negative(text: &str) -> Result<f64, String> {
     })
 }
 
+/// Any number, for options whose range the core checks and names (`tinyrl train`'s
+/// hyperparameters); text that is not one is refused naming `allowed`.
+pub(crate) fn number(
+    allowed: &'static str,
+) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
+    move |text| {
+        text.parse()
+            .map_err(|_| format!("'{text}' is not a number: {allowed}"))
+    }
+}
+
 /// A whole number ≥ 1.
 pub(crate) fn count(text: &str) -> Result<u32, String> {
     checked(

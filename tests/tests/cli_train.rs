@@ -437,6 +437,20 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
         (&["--velocity-span", "2.5"], "'2.5'"),
         (&["--velocity-span", "1,inf"], "inf"),
         (&["--idle-preference", "inf"], "--idle-preference inf"),
+        // Text that is not a number is named with what is allowed, as every count is.
+        (
+            &["--gamma", "x"],
+            "'x' is not a number: it must be in (0, 1]",
+        ),
+        (
+            &["--lambda", "half"],
+            "'half' is not a number: it must be in [0, 1]",
+        ),
+        (
+            &["--alpha-value", ""],
+            "'' is not a number: it must be a number >= 0",
+        ),
+        (&["--idle-preference", "a"], "'a' is not a number"),
     ] {
         let args: Vec<&str> = base.iter().chain(extra).copied().collect();
         let (code, out, err) = tinyrl(&args);

@@ -88,24 +88,54 @@ pub(crate) struct Args {
     pub(crate) seed: u64,
     /// Discount γ in (0, 1] [default: gridworld 0.95, cat-monsters 0.925, cliff-walking 0.9,
     /// acrobot 1].
-    #[arg(long, value_name = "G", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "G",
+        allow_negative_numbers = true,
+        value_parser = args::number("it must be in (0, 1]")
+    )]
     pub(crate) gamma: Option<f64>,
     /// Actor step size α_θ ≥ 0, divided by the number of active features [default: below].
-    #[arg(long, value_name = "A", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "A",
+        allow_negative_numbers = true,
+        value_parser = args::number("it must be a number >= 0")
+    )]
     pub(crate) alpha_policy: Option<f64>,
     /// Critic (baseline) step size α_w ≥ 0, divided by the number of active features
     /// [default: below].
-    #[arg(long, value_name = "A", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "A",
+        allow_negative_numbers = true,
+        value_parser = args::number("it must be a number >= 0")
+    )]
     pub(crate) alpha_value: Option<f64>,
     /// Trace decay λ in [0, 1], actor-critic-lambda only [default: below].
-    #[arg(long, value_name = "L", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "L",
+        allow_negative_numbers = true,
+        value_parser = args::number("it must be in [0, 1]")
+    )]
     pub(crate) lambda: Option<f64>,
     /// Entropy regularisation β ≥ 0 [default: below].
-    #[arg(long, value_name = "B", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "B",
+        allow_negative_numbers = true,
+        value_parser = args::number("it must be a number >= 0")
+    )]
     pub(crate) entropy: Option<f64>,
     /// REINFORCE only: divide δ in the policy step by its running RMS, updated at rate R in
     /// [0, 1]; 0 turns it off [default: below].
-    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "R",
+        allow_negative_numbers = true,
+        value_parser = args::number("it must be in [0, 1]")
+    )]
     pub(crate) normalise: Option<f64>,
     /// REINFORCE only: from episode FROM on, divide δ by its running RMS in its own state
     /// (taken before this δ, so not biased against rare outcomes) and clip that to ±CLIP > 0;
@@ -165,7 +195,12 @@ pub(crate) struct Args {
     /// Acrobot: every actor weight of the zero-torque action starts at P (the torques' at 0),
     /// so with T active features π(0 N·m) starts at e^(T·P)/(2 + e^(T·P)) in every state
     /// [default: actor-critic-lambda -0.5, the others 0].
-    #[arg(long, value_name = "P", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "P",
+        allow_negative_numbers = true,
+        value_parser = args::number("it must be a finite number")
+    )]
     pub(crate) idle_preference: Option<f64>,
     /// Acrobot: evaluation episodes per run, each of the stochastic and the greedy policy
     /// [default: 100].
