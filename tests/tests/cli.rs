@@ -127,7 +127,7 @@ fn rollout_floats_parse_back_to_the_core_states() {
 
 #[test]
 fn rollout_reports_termination_and_truncation() {
-    // From (3,10) moving right enters the goal.
+    // From (2,11) moving down enters the goal.
     let report = json(&[
         "rollout",
         "--env",
@@ -257,11 +257,27 @@ fn bad_input_is_one_line_naming_the_value_with_exit_code_2() {
     }
 }
 
+/// Every command the top-level help lists has a help of its own.
 #[test]
 fn help_is_available_for_every_command() {
-    for command in ["envs", "solve", "model", "rollout"] {
+    let (code, top, _) = tinyrl(&["--help"]);
+    assert_eq!(code, 0);
+    let commands: Vec<&str> = top
+        .lines()
+        .skip_while(|l| *l != "Commands:")
+        .skip(1)
+        .take_while(|l| !l.is_empty())
+        .filter(|l| l.starts_with("  ") && !l.starts_with("   "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|&c| c != "help")
+        .collect();
+    assert_eq!(commands.len(), 11, "{top}");
+    for command in commands {
         let (code, out, _) = tinyrl(&[command, "--help"]);
         assert_eq!(code, 0);
-        assert!(out.contains("Usage"), "{command}");
+        assert!(
+            out.contains(&format!("Usage: tinyrl {command}")),
+            "{command}"
+        );
     }
 }
