@@ -512,6 +512,20 @@ fn bad_hyperparameters_exit_2_with_one_line_naming_the_value() {
             &[
                 "train",
                 "--algo",
+                "reinforce",
+                "--env",
+                "gridworld",
+                "--state-scale",
+                "1500/3",
+                "--normalise",
+                "0",
+            ],
+            "--state-scale needs --normalise above 0",
+        ),
+        (
+            &[
+                "train",
+                "--algo",
                 "actor-critic",
                 "--env",
                 "cliff-walking",

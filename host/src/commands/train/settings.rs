@@ -239,6 +239,13 @@ impl Settings {
                 self.algo.name()
             )));
         }
+        // At rate 0 the core scales no δ, per state or not: a per-state scale would be
+        // recorded and have no effect.
+        if self.state_scale.is_some() && self.normalise == Some(0.0) {
+            return Err(UsageError(
+                "--state-scale needs --normalise above 0: at rate 0 no δ is scaled".into(),
+            ));
+        }
         // The core checks this when the learner is built; here it is a usage error.
         let features = match (AnyEnv::of(self.env), self.tiles) {
             (AnyEnv::Grid(world), _) => OneHot::new(world).num_features(),
