@@ -49,15 +49,26 @@ impl Journal {
     }
 
     /// Every finished unit among `keys`, with its result. A file that does not parse (which an
-    /// atomic write never leaves, but a disk can) counts as not finished.
+    /// atomic write never leaves, but a disk or a hand can) is named in a warning, as a record
+    /// that fails its unit's check is, and counts as not finished.
     pub(crate) fn finished<'k>(
         &self,
         keys: impl IntoIterator<Item = &'k str>,
     ) -> BTreeMap<String, Value> {
         keys.into_iter()
             .filter_map(|key| {
-                let text = std::fs::read_to_string(file_of(&self.dir, key)).ok()?;
-                Some((key.to_string(), serde_json::from_str(&text).ok()?))
+                let path = file_of(&self.dir, key);
+                let text = std::fs::read_to_string(&path).ok()?;
+                match serde_json::from_str(&text) {
+                    Ok(value) => Some((key.to_string(), value)),
+                    Err(e) => {
+                        eprintln!(
+                            "warning: {} is not JSON ({e}): it is computed again",
+                            path.display()
+                        );
+                        None
+                    }
+                }
             })
             .collect()
     }
