@@ -84,8 +84,8 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     }
     if args.json {
         let name = |s: usize| {
-            (!world.is_terminal_index(s))
-                .then(|| Action::ALL[usize::from(found.actions[s]) % 4].name())
+            let action = (!world.is_terminal_index(s)).then_some(usize::from(found.actions[s]));
+            action.and_then(Action::from_index).map(Action::name)
         };
         return output::print_json(
             out,
