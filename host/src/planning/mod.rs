@@ -327,24 +327,33 @@ impl Plan {
         }
     }
 
-    /// One line describing the settings, for text output.
+    /// One line describing the settings, for text output; choices are spelt as their options
+    /// take them (`monte-carlo`, not `MonteCarlo`).
     pub(crate) fn describe(&self) -> String {
+        fn option(choice: impl clap::ValueEnum) -> String {
+            choice
+                .to_possible_value()
+                .map_or_else(String::new, |v| v.get_name().to_string())
+        }
         format!(
-            "preset {:?}: budget {}, depth {}, c {}, γ {}, leaf {:?}, {:?} backups{}{}{}{}, pool {} ({:?} when full)",
-            self.preset,
+            "preset {}: budget {}, depth {}, c {}, γ {}, leaf {}, {} backups{}{}{}{}, pool {} ({} when full)",
+            option(self.preset),
             self.budget,
             self.depth,
             self.c,
             self.gamma,
-            self.leaf,
-            self.backup,
+            option(self.leaf),
+            option(self.backup),
             if self.normalize { ", normalised" } else { "" },
             if self.reuse { ", tree reuse" } else { "" },
-            if self.transpositions { ", transpositions" } else { "" },
+            if self.transpositions {
+                ", transpositions"
+            } else {
+                ""
+            },
             if self.model { ", model weights" } else { "" },
             self.pool,
-            self.when_full
+            option(self.when_full)
         )
-        .to_lowercase()
     }
 }
