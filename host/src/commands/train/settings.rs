@@ -564,7 +564,11 @@ fn learn_usage(e: LearnError) -> UsageError {
         LearnError::StateScaleClip(_) | LearnError::StateScaleFeatures(_) => "--state-scale: ",
         LearnError::SharpenFactor(_) => "--sharpen: ",
         LearnError::FirstVisitPairs(_) => "--first-visit: ",
-        _ => "",
+        // No option sets these: the trace threshold is fixed, and the actions and weight
+        // lengths follow from the environment. Listed so a new error must be placed here.
+        LearnError::TraceThreshold(_)
+        | LearnError::Actions(_)
+        | LearnError::WeightLength { .. } => "",
     };
     UsageError(format!("{flag}{e}"))
 }
