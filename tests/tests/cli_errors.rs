@@ -168,6 +168,27 @@ fn a_directory_given_as_an_output_file_is_bad_input() {
     std::fs::remove_dir(dir).unwrap();
 }
 
+/// `--values` sets the swept option, so giving that option as well is refused, not ignored.
+#[test]
+fn a_sweep_refuses_the_option_it_varies() {
+    for (vary, option) in [("budget", "--budget"), ("depth", "--depth")] {
+        refused(
+            &[
+                "sweep",
+                "--env",
+                "gridworld",
+                "--vary",
+                vary,
+                "--values",
+                "10",
+                option,
+                "20",
+            ],
+            &[&format!("{option} 20 is not allowed with --vary {vary}")],
+        );
+    }
+}
+
 /// The same message for a terminal start on every environment, Acrobot's included.
 #[test]
 fn a_terminal_start_is_refused_alike_on_every_environment() {

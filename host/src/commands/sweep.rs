@@ -131,6 +131,16 @@ pub(crate) fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<
 }
 
 pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+    // `--values` replaces the swept option, so one given too would be ignored without a word.
+    let (swept, given) = match args.vary {
+        Vary::Budget => ("budget", args.search.budget),
+        Vary::Depth => ("depth", args.search.depth),
+    };
+    if let Some(value) = given {
+        args::usage!(
+            "--{swept} {value} is not allowed with --vary {swept}: --values gives the {swept}s"
+        );
+    }
     let base = args.search.resolve(args.env)?;
     output::check_dir("--out", &args.out)?;
     let plans: Vec<Plan> = args
