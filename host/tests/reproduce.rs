@@ -240,10 +240,12 @@ fn a_closed_stdout_ends_quietly() {
 fn a_record_that_is_not_its_units_result_is_computed_again() {
     let clean = scratch("clean");
     reproduce(&clean, &[]);
-    let record = "journal/learning/gridworld/reinforce/run-0.json";
-    let original = std::fs::read_to_string(clean.join(record)).unwrap();
+    let learning = "journal/learning/gridworld/reinforce/run-0.json";
+    let read = |record: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(clean.join(record)).unwrap()).unwrap()
+    };
     // The real record with every list cut to its first entry.
-    let mut short: serde_json::Value = serde_json::from_str(&original).unwrap();
+    let mut short = read(learning);
     for list in [
         "return",
         "length",
@@ -254,14 +256,20 @@ fn a_record_that_is_not_its_units_result_is_computed_again() {
     ] {
         short[list].as_array_mut().unwrap().truncate(1);
     }
-    for (i, broken) in [
-        r#"{"bogus": 1}"#.to_string(),
-        r#"{"return": [1.0], "bogus": 1}"#.to_string(),
-        short.to_string(),
+    // An Acrobot pool point's chunk that says it ran with another pool.
+    let pool = "journal/mcts-pool/acrobot/best/keep/p1/chunk-0.json";
+    let mut other_pool = read(pool);
+    other_pool["pool"] = (other_pool["pool"].as_u64().unwrap() + 1).into();
+    for (i, (record, broken)) in [
+        (learning, r#"{"bogus": 1}"#.to_string()),
+        (learning, r#"{"return": [1.0], "bogus": 1}"#.to_string()),
+        (learning, short.to_string()),
+        (pool, other_pool.to_string()),
     ]
     .iter()
     .enumerate()
     {
+        let original = std::fs::read_to_string(clean.join(record)).unwrap();
         let dir = scratch(&format!("broken{i}"));
         let status = Command::new("cp")
             .arg("-r")
@@ -295,4 +303,23 @@ fn a_record_that_is_not_its_units_result_is_computed_again() {
         std::fs::remove_dir_all(dir).unwrap();
     }
     std::fs::remove_dir_all(clean).unwrap();
+}
+
+/// A `journal/settings.json` that is not a settings record is bad input, as a journal of other
+/// settings is: exit 2 and one line naming the file.
+#[test]
+fn a_journal_whose_settings_do_not_parse_is_refused() {
+    let dir = scratch("bad-settings");
+    std::fs::create_dir_all(dir.join("journal")).unwrap();
+    std::fs::write(dir.join("journal/settings.json"), "{oops").unwrap();
+    let output = tinyrl()
+        .args(["reproduce", "--quick", "--resume", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("journal/settings.json"), "{stderr}");
+    std::fs::remove_dir_all(dir).unwrap();
 }

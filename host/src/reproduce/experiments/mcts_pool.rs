@@ -4,7 +4,7 @@
 //! episode return with its 95 % interval.
 
 use super::Experiment;
-use super::mcts_sweeps::preset_search;
+use super::mcts_sweeps::{budget_flag, preset_search};
 use crate::dispatch::AnyEnv;
 use crate::output;
 use crate::planning::{Plan, PoolUse, Preset, WhenFullArg, episode, find_policy};
@@ -29,7 +29,7 @@ const ENVS: [EnvId; 4] = [
 ];
 const MODES: [WhenFullArg; 2] = [WhenFullArg::Keep, WhenFullArg::Recycle];
 
-/// Pool sizes; `None` is the default pool, which never fills.
+/// Pool sizes; `None` is a pool that never fills ([`plan`] says which).
 fn pools(settings: &Settings) -> Vec<Option<u32>> {
     let sizes: &[u32] = if settings.quick {
         &[1, 16, 256]
@@ -64,6 +64,12 @@ fn episodes(settings: &Settings) -> usize {
 }
 const CHUNK: usize = 10;
 
+/// Acrobot's pool that never fills: a reused tree holds at most about 1600 nodes in a
+/// 500-step episode (29 MB). Acrobot's default pool, the best preset's 512 nodes, does fill.
+const ACROBOT_NEVER_FULL: u32 = 262_144;
+
+/// The plan of one point. A pool of `None` never fills: the default pool on the grids (one
+/// node per iteration, or per state with transpositions), [`ACROBOT_NEVER_FULL`] on Acrobot.
 fn plan(
     settings: &Settings,
     env: EnvId,
@@ -72,7 +78,10 @@ fn plan(
     pool: Option<u32>,
 ) -> anyhow::Result<Plan> {
     let mut search = preset_search(settings, env, preset);
-    search.pool = pool;
+    search.pool = match AnyEnv::of(env) {
+        AnyEnv::Grid(_) => pool,
+        AnyEnv::Acrobot(_) => Some(pool.unwrap_or(ACROBOT_NEVER_FULL)),
+    };
     search.when_full = Some(mode);
     search.resolve(env)
 }
@@ -225,10 +234,16 @@ impl Experiment for MctsPool {
         }
     }
 
-    fn check(&self, _: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
-        let PoolKey { env, .. } = key.parse()?;
-        match AnyEnv::of(env) {
-            AnyEnv::Grid(_) => GridRecord::deserialize(value).map(|_| ())?,
+    fn check(&self, settings: &Settings, key: &str, value: &Value) -> anyhow::Result<()> {
+        let PoolKey {
+            env,
+            preset,
+            mode,
+            pool,
+            ..
+        } = key.parse()?;
+        let recorded = match AnyEnv::of(env) {
+            AnyEnv::Grid(_) => GridRecord::deserialize(value)?.pool,
             AnyEnv::Acrobot(_) => {
                 let record = AcrobotRecord::deserialize(value)?;
                 anyhow::ensure!(
@@ -236,8 +251,17 @@ impl Experiment for MctsPool {
                     "{} returns recorded, not {CHUNK}",
                     record.returns.len()
                 );
+                record.pool
             }
-        }
+        };
+        let size = *pools(settings)
+            .get(pool)
+            .ok_or_else(|| anyhow::anyhow!("'{key}': no pool size {pool} in these settings"))?;
+        let expected = plan(settings, env, preset, mode, size)?.pool;
+        anyhow::ensure!(
+            recorded == expected,
+            "a pool of {recorded} nodes recorded, not {expected}"
+        );
         Ok(())
     }
 
@@ -260,7 +284,6 @@ impl Experiment for MctsPool {
             let bytes = node_bytes(env);
             let mut series = Vec::new();
             let mut rows = Vec::new();
-            let mut last_pool = 1.0f64;
             for &preset in presets(env) {
                 for mode in MODES {
                     let (mut x, mut mean, mut lo, mut hi) =
@@ -306,19 +329,21 @@ impl Experiment for MctsPool {
                             (record.pool, record.used, (v, v, v))
                         };
                         let pool = f64::from(pool);
-                        last_pool = last_pool.max(pool);
-                        // The default pool is drawn right of the largest explicit one.
-                        x.push(size.map_or(4.0 * f64::from(largest), f64::from));
+                        // The grids' default pool is drawn right of the largest explicit one.
+                        x.push(match (size, sampled(env)) {
+                            (Some(_), _) | (None, true) => pool,
+                            (None, false) => 4.0 * f64::from(largest),
+                        });
                         mean.push(m);
                         lo.push(l);
                         hi.push(h);
                         rows.push(vec![
                             preset.name().to_string(),
                             mode_name(mode).to_string(),
-                            if size.is_some() {
-                                pool.to_string()
-                            } else {
-                                format!("{pool} (default)")
+                            match (size, sampled(env)) {
+                                (Some(_), _) => pool.to_string(),
+                                (None, true) => format!("{pool} (never full)"),
+                                (None, false) => format!("{pool} (default)"),
                             },
                             format!("{:.1}", pool * bytes as f64 / 1024.0),
                             m.to_string(),
@@ -377,12 +402,27 @@ impl Experiment for MctsPool {
             } else {
                 "exact start value of the policy found by MCTS from every state".to_string()
             };
+            let never_full = if sampled(env) {
+                format!(" is a pool of {ACROBOT_NEVER_FULL} nodes, which never fills")
+            } else {
+                format!(
+                    ", drawn at {}, is the default pool, which never fills (its size is in the data)",
+                    4 * largest
+                )
+            };
+            // 64 nodes (the small-pool goal's), or the largest pool below in a quick report.
+            let example = sizes
+                .iter()
+                .flatten()
+                .filter(|&&p| p <= 64)
+                .max()
+                .unwrap_or(&1);
             let caption = format!(
-                "{env}: {what}, against the node pool ({bytes} bytes a node); the rightmost point of each curve, drawn at \
-                 {}, is the default pool, which never fills (up to {last_pool} nodes; its size is in the data). Seed {}; one point: `tinyrl {} --env {env} --preset best --pool 64 --when-full recycle{}`.",
-                4 * largest,
+                "{env}: {what}, against the node pool ({bytes} bytes a node); the rightmost point of each curve{never_full}. \
+                 Seed {}; one point: `tinyrl {} --env {env} --preset best --pool {example} --when-full recycle{}{}`.",
                 settings.seed,
                 if sampled(env) { "mcts" } else { "policy" },
+                budget_flag(settings, env),
                 if sampled(env) {
                     format!(" --episodes {}", episodes(settings))
                 } else {

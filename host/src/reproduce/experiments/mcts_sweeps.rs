@@ -54,13 +54,22 @@ fn values(settings: &Settings, env: EnvId, vary: &str) -> Vec<u32> {
 /// study's (30 on Acrobot, 1000 on the grids).
 pub(super) fn preset_search(settings: &Settings, env: EnvId, preset: Preset) -> SearchArgs {
     let mut search = SearchArgs::preset(preset, settings.seed);
-    if settings.quick {
-        search.budget = Some(match AnyEnv::of(env) {
-            AnyEnv::Grid(_) => 1000,
-            AnyEnv::Acrobot(_) => 30,
-        });
-    }
+    search.budget = quick_budget(settings, env);
     search
+}
+
+/// The budget a quick report searches with on `env`; `None` in a full one (the preset's).
+fn quick_budget(settings: &Settings, env: EnvId) -> Option<u32> {
+    settings.quick.then_some(match AnyEnv::of(env) {
+        AnyEnv::Grid(_) => 1000,
+        AnyEnv::Acrobot(_) => 30,
+    })
+}
+
+/// What a caption's command needs to search as the report did on `env`: ` --budget N` in a
+/// quick report, nothing in a full one.
+pub(super) fn budget_flag(settings: &Settings, env: EnvId) -> String {
+    quick_budget(settings, env).map_or_else(String::new, |b| format!(" --budget {b}"))
 }
 
 /// The search options of one sweep point: the preset (see [`preset_search`]) and the swept

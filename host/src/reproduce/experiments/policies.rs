@@ -4,9 +4,10 @@
 
 use super::Experiment;
 use super::learning::{self, ALGOS};
+use super::mcts_sweeps::{budget_flag, preset_search};
 use crate::commands::solve::{Solution, solve};
 use crate::commands::train::{GridJudgement, Judgement};
-use crate::planning::{POLICY_TOLERANCE, Preset, SearchArgs, find_policy};
+use crate::planning::{POLICY_TOLERANCE, Preset, find_policy};
 use crate::plot::{PolicyPanel, policy_svg};
 use crate::reproduce::{Report, Results, Settings, result};
 use crate::{grid_view, output};
@@ -51,13 +52,6 @@ impl FromStr for PolicyKey {
             env,
             preset: Preset::from_name(preset)?,
         })
-    }
-}
-
-fn search(settings: &Settings, preset: Preset) -> SearchArgs {
-    SearchArgs {
-        budget: settings.quick.then_some(1000),
-        ..SearchArgs::preset(preset, settings.seed)
     }
 }
 
@@ -109,7 +103,7 @@ impl Experiment for Policies {
         let world = env
             .grid()
             .ok_or_else(|| anyhow::anyhow!("{env} is not a grid world"))?;
-        let plan = search(settings, preset).resolve(env)?;
+        let plan = preset_search(settings, env, preset).resolve(env)?;
         let found = find_policy(world, &plan, plan.seed, false)?;
         Ok(serde_json::to_value(Record {
             gamma: plan.gamma,
@@ -246,9 +240,11 @@ impl Experiment for Policies {
             }
             let caption = format!(
                 "{env}: value iteration beside MCTS policy finding and the learners' greedy policies; shaded cells pick a \
-                 non-optimal action. MCTS seed {}; `tinyrl policy --env {env} --preset study|best --seed {}` draws the MCTS \
+                 non-optimal action. MCTS seed {}; `tinyrl policy --env {env} --preset study|best --seed {}{}` draws the MCTS \
                  panels.",
-                settings.seed, settings.seed
+                settings.seed,
+                settings.seed,
+                budget_flag(settings, env)
             );
             let svg = policy_svg(&format!("{env}: policies"), &panels);
             let mut header = vec!["state".to_string(), "row".into(), "col".into()];
