@@ -32,12 +32,14 @@ impl Journal {
     pub(crate) fn settings(&self) -> anyhow::Result<Option<SettingsRecord>> {
         let path = self.dir.join("settings.json");
         match std::fs::read_to_string(&path) {
-            Ok(text) => Ok(Some(serde_json::from_str(&text).with_context(|| {
-                format!(
-                    "{} is not a settings record (quick, seed, version)",
+            // Bad input, as a journal of other settings is: the user chose this `--out`.
+            Ok(text) => match serde_json::from_str(&text) {
+                Ok(record) => Ok(Some(record)),
+                Err(e) => crate::args::usage!(
+                    "{} is not a settings record (quick, seed, version): {e}",
                     path.display()
-                )
-            })?)),
+                ),
+            },
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
             Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
         }
