@@ -80,6 +80,9 @@ pub(crate) struct Unit {
 #[derive(Serialize)]
 struct Summary {
     value: u32,
+    /// What this value's runs searched with: the swept option, and a default pool that
+    /// follows the budget.
+    settings: Plan,
     v_root_mean: f64,
     v_root_min: f64,
     v_root_max: f64,
@@ -95,7 +98,6 @@ struct Report<'a> {
     env: &'static str,
     vary: Vary,
     runs: u32,
-    settings: Plan,
     true_value: &'static str,
     summary: &'a [Summary],
     rows: &'a [Row],
@@ -141,8 +143,6 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             "--{swept} {value} is not allowed with --vary {swept}: --values gives the {swept}s"
         );
     }
-    let base = args.search.resolve(args.env)?;
-    output::check_dir("--out", &args.out)?;
     let plans: Vec<Plan> = args
         .values
         .0
@@ -156,6 +156,9 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             search.resolve(args.env)
         })
         .collect::<anyhow::Result<_>>()?;
+    output::check_dir("--out", &args.out)?;
+    // The options every value shares; `--values` has at least one.
+    let first = plans[0];
     let runs_per = args.runs as usize;
     let units = plans.len() * runs_per;
     let unit = |i: usize| -> anyhow::Result<Row> {
@@ -192,6 +195,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
                 .fold(PoolUse::default(), |p, r| p.and(r.unit.pool));
             Summary {
                 value,
+                settings: plans[k],
                 v_root_mean: root.mean,
                 v_root_min: root.min,
                 v_root_max: root.max,
@@ -236,7 +240,6 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             env: args.env.name(),
             vary: args.vary,
             runs: args.runs,
-            settings: base,
             true_value,
             summary: &summary,
             rows: &rows,
@@ -257,11 +260,11 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             "{}: return vs MCTS {vary} ({} runs; c={}, γ={}, {})",
             args.env,
             args.runs,
-            base.c,
-            base.gamma,
+            first.c,
+            first.gamma,
             match args.vary {
-                Vary::Budget => format!("depth={}", base.depth),
-                Vary::Depth => format!("budget={}", base.budget),
+                Vary::Budget => format!("depth={}", first.depth),
+                Vary::Depth => format!("budget={}", first.budget),
             }
         ),
         x_label: vary.to_string(),
@@ -279,19 +282,20 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     write_band_chart(&args.out.join(format!("{stem}.svg")), &chart)?;
     writeln!(
         out,
-        "{}: MCTS {vary} sweep, {} runs each, {}",
+        "{}: MCTS {vary} sweep, {} runs each; at {vary} {}: {}",
         args.env,
         args.runs,
-        base.describe()
+        args.values.0[0],
+        first.describe()
     )?;
     writeln!(
         out,
-        "{vary:>8}  estimated V(S0) mean [min, max]   true value mean [min, max]   pool limited  nodes used  recycled"
+        "{vary:>8}  estimated V(S0) mean [min, max]   true value mean [min, max]      pool  pool limited  nodes used  recycled"
     )?;
     for s in &summary {
         writeln!(
             out,
-            "{:>8}  {:>9.3} [{:>8.3}, {:>8.3}]   {:>9.3} [{:>8.3}, {:>8.3}]   {:>12}  {:>10}  {:>8}",
+            "{:>8}  {:>9.3} [{:>8.3}, {:>8.3}]   {:>9.3} [{:>8.3}, {:>8.3}]   {:>7}  {:>12}  {:>10}  {:>8}",
             s.value,
             s.v_root_mean,
             s.v_root_min,
@@ -299,6 +303,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             s.v_policy_mean,
             s.v_policy_min,
             s.v_policy_max,
+            s.settings.pool,
             if s.pool.pool_limited { "yes" } else { "no" },
             s.pool.nodes_used,
             s.pool.recycled
