@@ -141,7 +141,13 @@ pub struct SearchArgs {
     #[arg(long, value_enum)]
     pub(crate) backup: Option<BackupArg>,
     /// Normalise action values to [0, 1] before adding the exploration term.
-    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    #[arg(
+        long,
+        alias = "normalise",
+        value_name = "BOOL",
+        num_args = 0..=1,
+        default_missing_value = "true"
+    )]
     pub(crate) normalize: Option<bool>,
     /// Keep the subtree of the taken action for the next decision.
     #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
