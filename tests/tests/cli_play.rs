@@ -8,10 +8,26 @@ use tinyrl::features::Features;
 use tinyrl::weights::ActorWeights;
 use tinyrl_tests::tinyrl;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tinyrl-cli-play-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+/// A test's own directory under the system's temporary one, removed when the test ends.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new(test: &str) -> Scratch {
+        let dir =
+            std::env::temp_dir().join(format!("tinyrl-cli-play-{test}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        Scratch(dir)
+    }
+
+    fn file(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 fn export(path: &Path, runs: &str) {
@@ -73,7 +89,8 @@ fn greedy_return(actor: &ActorWeights, seed: u64, i: u64) -> f64 {
 
 #[test]
 fn play_prints_the_greedy_returns_of_the_exported_actor() {
-    let path = scratch("actor.weights");
+    let scratch = Scratch::new("play");
+    let path = scratch.file("actor.weights");
     export(&path, "1");
     let bytes = std::fs::read(&path).unwrap();
     let actor = ActorWeights::parse(&bytes).unwrap();
@@ -104,14 +121,15 @@ fn play_prints_the_greedy_returns_of_the_exported_actor() {
     }
 
     // Run 0's actor, whatever the number of runs (run in parallel).
-    let other = scratch("actor-of-3.weights");
+    let other = scratch.file("actor-of-3.weights");
     export(&other, "3");
     assert_eq!(std::fs::read(&other).unwrap(), bytes);
 }
 
 #[test]
 fn bad_files_and_options_are_one_line_errors() {
-    let missing = scratch("missing.weights");
+    let scratch = Scratch::new("bad");
+    let missing = scratch.file("missing.weights");
     let (code, _, err) = tinyrl(&["play", "--weights", missing.to_str().unwrap()]);
     assert_eq!(code, 2);
     assert!(
@@ -119,7 +137,7 @@ fn bad_files_and_options_are_one_line_errors() {
         "{err}"
     );
 
-    let cut = scratch("cut.weights");
+    let cut = scratch.file("cut.weights");
     std::fs::write(&cut, b"TRLW\x01\x00").unwrap();
     let (code, _, err) = tinyrl(&["play", "--weights", cut.to_str().unwrap()]);
     assert_eq!(code, 2);
@@ -128,7 +146,7 @@ fn bad_files_and_options_are_one_line_errors() {
         "{err}"
     );
 
-    let grid = scratch("grid.weights");
+    let grid = scratch.file("grid.weights");
     let args = [
         "train",
         "--env",

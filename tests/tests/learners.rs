@@ -161,22 +161,22 @@ fn gridworld_reaches_98_percent(algo: Algo) {
 }
 
 #[test]
-fn gridworld_reinforce() {
+fn gridworld_reinforce_median_reaches_98_percent_of_v_star() {
     gridworld_reaches_98_percent(Algo::Reinforce);
 }
 
 #[test]
-fn gridworld_actor_critic() {
+fn gridworld_actor_critic_median_reaches_98_percent_of_v_star() {
     gridworld_reaches_98_percent(Algo::ActorCritic);
 }
 
 #[test]
-fn gridworld_actor_critic_lambda() {
+fn gridworld_actor_critic_lambda_median_reaches_98_percent_of_v_star() {
     gridworld_reaches_98_percent(Algo::ActorCriticLambda);
 }
 
 /// Cat vs Monsters: every seed ≥ 0.95·V*(start); the wall-bumping trap is worth −0.667.
-fn cat_monsters_escapes_the_trap(algo: Algo) {
+fn cat_monsters_every_run_reaches_95_percent(algo: Algo) {
     let target = 0.95 * v_star(&CAT_MONSTERS, 0.925)[CAT_MONSTERS.start_index()];
     on_every_base(
         &format!("cat-monsters {algo:?}, every run ≥ {target}"),
@@ -208,13 +208,13 @@ fn cat_monsters_reinforce_median_escapes_the_trap() {
 }
 
 #[test]
-fn cat_monsters_actor_critic() {
-    cat_monsters_escapes_the_trap(Algo::ActorCritic);
+fn cat_monsters_actor_critic_every_run_reaches_95_percent_of_v_star() {
+    cat_monsters_every_run_reaches_95_percent(Algo::ActorCritic);
 }
 
 #[test]
-fn cat_monsters_actor_critic_lambda() {
-    cat_monsters_escapes_the_trap(Algo::ActorCriticLambda);
+fn cat_monsters_actor_critic_lambda_every_run_reaches_95_percent_of_v_star() {
+    cat_monsters_every_run_reaches_95_percent(Algo::ActorCriticLambda);
 }
 
 /// Follows the deterministic greedy policy from `cell` on Cliff Walking; true if it reaches
@@ -262,17 +262,17 @@ fn cliff_walking_reaches_the_goal(algo: Algo) {
 /// With the gridworld's baseline step (α_w 0.05, before Cliff Walking got its own 0.1) about
 /// one run in 125 left a greedy policy that loops somewhere, 2 of the 50 here.
 #[test]
-fn cliff_walking_reinforce() {
+fn cliff_walking_reinforce_median_above_minus_8_4_and_ends_from_every_cell() {
     cliff_walking_reaches_the_goal(Algo::Reinforce);
 }
 
 #[test]
-fn cliff_walking_actor_critic() {
+fn cliff_walking_actor_critic_median_above_minus_8_4_and_ends_from_every_cell() {
     cliff_walking_reaches_the_goal(Algo::ActorCritic);
 }
 
 #[test]
-fn cliff_walking_actor_critic_lambda() {
+fn cliff_walking_actor_critic_lambda_median_above_minus_8_4_and_ends_from_every_cell() {
     cliff_walking_reaches_the_goal(Algo::ActorCriticLambda);
 }
 
