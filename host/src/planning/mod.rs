@@ -126,8 +126,9 @@ pub struct SearchArgs {
     /// Discount factor in (0, 1].
     #[arg(long, value_name = "G", value_parser = args::gamma)]
     pub(crate) gamma: Option<f64>,
-    /// Node pool capacity (≥ 1); default: enough never to fill (one node per iteration, or
-    /// per state with transpositions), at most 1048576; 512 for Acrobot's best preset.
+    /// Node pool capacity (≥ 1); default: enough never to fill (budget + 1 nodes, twice the
+    /// budget with tree reuse, or one per state with transpositions), at most 1048576; 512 for
+    /// Acrobot's best preset.
     #[arg(long, value_name = "N", value_parser = args::count)]
     pub(crate) pool: Option<u32>,
     /// What a full pool does: keep the tree as it is, or recycle its least recently visited
