@@ -3,7 +3,7 @@
 
 use std::fmt;
 use std::str::FromStr;
-use tinyrl::env::EnvId;
+use tinyrl::env::{EnvId, GridWorld};
 
 /// Bad input found after parsing (a state off the grid, say): reported on one line, exit 2.
 #[derive(Debug)]
@@ -44,20 +44,22 @@ pub(crate) fn env_id(text: &str) -> Result<EnvId, String> {
     })
 }
 
-/// The id of an environment with a tabular model (a grid world).
-pub(crate) fn grid_env_id(text: &str) -> Result<EnvId, String> {
+/// An environment with a tabular model (a grid world): its id and its world.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct GridEnv {
+    pub(crate) id: EnvId,
+    pub(crate) world: &'static GridWorld,
+}
+
+/// An environment with a tabular model (a grid world), by its id.
+pub(crate) fn grid_env(text: &str) -> Result<GridEnv, String> {
     let grids = || ids(|id| id.grid().is_some());
-    match EnvId::from_name(text) {
-        Some(id) if id.grid().is_some() => Ok(id),
-        Some(id) => Err(format!(
-            "'{id}' has no tabular model: allowed are {}",
-            grids()
-        )),
-        None => Err(format!(
-            "unknown environment '{text}': allowed are {}",
-            grids()
-        )),
-    }
+    let id = EnvId::from_name(text)
+        .ok_or_else(|| format!("unknown environment '{text}': allowed are {}", grids()))?;
+    let world = id
+        .grid()
+        .ok_or_else(|| format!("'{id}' has no tabular model: allowed are {}", grids()))?;
+    Ok(GridEnv { id, world })
 }
 
 /// Parses a number and checks it with `ok`; both failures name the value and `allowed`.
@@ -212,10 +214,10 @@ mod tests {
     #[test]
     fn grid_ids_refuse_acrobot() {
         assert!(
-            grid_env_id("acrobot")
+            grid_env("acrobot")
                 .unwrap_err()
                 .contains("no tabular model")
         );
-        assert_eq!(grid_env_id("gridworld"), Ok(EnvId::Gridworld));
+        assert_eq!(grid_env("gridworld").unwrap().id, EnvId::Gridworld);
     }
 }

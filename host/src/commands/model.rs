@@ -1,16 +1,17 @@
 //! `tinyrl model`: a grid world's whole tabular model as JSON.
 
-use crate::{args, output};
+use crate::args::{self, GridEnv};
+use crate::output;
 use serde::Serialize;
 use std::io::Write;
-use tinyrl::env::{Action, EnvId};
+use tinyrl::env::Action;
 use tinyrl::model::TabularModel;
 
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
     /// Grid world to export (see `tinyrl envs`).
-    #[arg(long, value_name = "ID", value_parser = args::grid_env_id)]
-    pub(crate) env: EnvId,
+    #[arg(long, value_name = "ID", value_parser = args::grid_env)]
+    pub(crate) env: GridEnv,
     /// Print JSON (the only format; accepted for symmetry with the other commands).
     #[arg(long)]
     pub(crate) json: bool,
@@ -44,9 +45,7 @@ struct Model {
 }
 
 pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
-    let Some(world) = args.env.grid() else {
-        crate::args::usage!("'{}' has no tabular model", args.env)
-    };
+    let GridEnv { id: env, world } = args.env;
     let states = (0..world.num_states())
         .filter_map(|index| {
             let cell = world.cell_of(index)?;
@@ -78,7 +77,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         transitions.push(by_action);
     }
     let model = Model {
-        env: args.env.name(),
+        env: env.name(),
         rows: world.rows(),
         cols: world.cols(),
         actions: Action::ALL.iter().map(|a| a.name()).collect(),

@@ -1,20 +1,21 @@
 //! `tinyrl policy`: the study's Algorithm 4 — MCTS from every state, against value iteration.
 
+use crate::args::{self, GridEnv};
 use crate::commands::solve::solve;
 use crate::planning::{POLICY_TOLERANCE, Plan, PoolUse, SearchArgs, find_policy};
 use crate::plot::{PolicyPanel, policy_svg};
-use crate::{args, grid_view, output};
+use crate::{grid_view, output};
 use serde::Serialize;
 use std::io::Write;
 use std::path::PathBuf;
-use tinyrl::env::{Action, EnvId};
+use tinyrl::env::Action;
 use tinyrl::model::{ActionSet, TabularModel};
 
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
     /// Grid world (see `tinyrl envs`).
-    #[arg(long, value_name = "ID", value_parser = args::grid_env_id)]
-    pub(crate) env: EnvId,
+    #[arg(long, value_name = "ID", value_parser = args::grid_env)]
+    pub(crate) env: GridEnv,
     #[command(flatten)]
     pub(crate) search: SearchArgs,
     /// Also draw both policies side by side into this SVG file.
@@ -42,14 +43,12 @@ struct Report {
 }
 
 pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
-    let Some(world) = args.env.grid() else {
-        crate::args::usage!("'{}' has no tabular model", args.env)
-    };
-    let plan = args.search.resolve(args.env)?;
+    let GridEnv { id: env, world } = args.env;
+    let plan = args.search.resolve(env)?;
     if let Some(path) = &args.svg {
         output::check_file("--svg", path)?;
     }
-    let solution = solve(args.env, plan.gamma, POLICY_TOLERANCE)?;
+    let solution = solve(env, plan.gamma, POLICY_TOLERANCE)?;
     let found = find_policy(world, &plan, plan.seed, true)?;
     let n = world.num_states();
     let live: Vec<usize> = (0..n).filter(|&s| !world.is_terminal_index(s)).collect();
@@ -77,7 +76,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         ];
         let caption = format!(
             "{}: {agree}/{} states optimal, V_mcts(start) {v_policy:.4}, V*(start) {v_star:.4}",
-            args.env,
+            env,
             live.len()
         );
         output::write_atomic(path, policy_svg(&caption, &panels).as_bytes())?;
@@ -90,7 +89,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         return output::print_json(
             out,
             &Report {
-                env: args.env.name(),
+                env: env.name(),
                 settings: plan,
                 policy: grid_view::json_rows(world, name),
                 estimates: grid_view::json_rows(world, |s| {
@@ -105,12 +104,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             },
         );
     }
-    writeln!(
-        out,
-        "{}: MCTS from every state, {}",
-        args.env,
-        plan.describe()
-    )?;
+    writeln!(out, "{}: MCTS from every state, {}", env, plan.describe())?;
     let vi = grid_view::arrow_grid(world, |s| solution.optimal[s]);
     let mcts = grid_view::arrow_grid(world, |s| {
         if world.is_terminal_index(s) {

@@ -1,6 +1,7 @@
 //! `tinyrl solve`: value iteration on a grid world.
 
-use crate::{args, grid_view, output};
+use crate::args::{self, GridEnv};
+use crate::{grid_view, output};
 use serde::Serialize;
 use std::io::Write;
 use tinyrl::env::EnvId;
@@ -12,8 +13,8 @@ use tinyrl::model::{
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
     /// Grid world to solve (see `tinyrl envs`).
-    #[arg(long, value_name = "ID", value_parser = args::grid_env_id)]
-    pub(crate) env: EnvId,
+    #[arg(long, value_name = "ID", value_parser = args::grid_env)]
+    pub(crate) env: GridEnv,
     /// Discount factor in (0, 1]; default: the study's (gridworld 0.99, cat-monsters 0.925,
     /// cliff-walking 0.9).
     #[arg(long, value_name = "G", value_parser = args::gamma)]
@@ -69,15 +70,13 @@ struct Report {
 }
 
 pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
-    let Some(world) = args.env.grid() else {
-        crate::args::usage!("'{}' has no tabular model", args.env)
-    };
-    let gamma = args.gamma.unwrap_or(args.env.default_gamma());
+    let GridEnv { id: env, world } = args.env;
+    let gamma = args.gamma.unwrap_or(env.default_gamma());
     let tolerance = Tolerance {
         tol: args.tol,
         max_iterations: args.max_iterations,
     };
-    let solution = solve(args.env, gamma, tolerance)?;
+    let solution = solve(env, gamma, tolerance)?;
     let mut random = vec![0.0; world.num_states()];
     let random_run = evaluate_policy(world, gamma, &UniformPolicy(4), tolerance, &mut random)?;
     let start = world.start_index();
@@ -88,7 +87,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         return output::print_json(
             out,
             &Report {
-                env: args.env.name(),
+                env: env.name(),
                 gamma,
                 iterations: solution.run.iterations,
                 converged: solution.run.converged,
@@ -108,7 +107,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
     writeln!(
         out,
         "{}: value iteration with γ = {gamma}, tolerance {:e}",
-        args.env, args.tol
+        env, args.tol
     )?;
     writeln!(
         out,
