@@ -133,18 +133,55 @@ pub(crate) fn sweep_unit(env: EnvId, plan: &Plan, index: u64) -> anyhow::Result<
 }
 
 pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
+    let plans = plans(args)?;
+    output::check_dir("--out", &args.out)?;
+    let runs_per = args.runs as usize;
+    let unit = |i: usize| -> anyhow::Result<Row> {
+        Ok(Row {
+            value: args.values.0[i / runs_per],
+            run: (i % runs_per) as u32,
+            unit: sweep_unit(args.env, &plans[i / runs_per], i as u64)?,
+        })
+    };
+    let rows: Vec<Row> = runs::parallel_map(plans.len() * runs_per, "runs", unit)
+        .into_iter()
+        .collect::<anyhow::Result<_>>()?;
+    let summary = summarise(args, &plans, &rows);
+    let stem = format!("sweep-{}-{}", args.env, args.vary.name());
+    write_files(args, &stem, &plans, &summary, &rows)?;
+    print_table(args, &plans, &summary, out)?;
+    writeln!(
+        out,
+        "wrote {}",
+        args.out.join(format!("{stem}.{{csv,json,svg}}")).display()
+    )?;
+    Ok(())
+}
+
+impl Vary {
+    /// The option it varies, as `--vary` and the file names spell it.
+    fn name(self) -> &'static str {
+        match self {
+            Vary::Budget => "budget",
+            Vary::Depth => "depth",
+        }
+    }
+}
+
+/// One plan per swept value: the search options with the swept one set to the value.
+fn plans(args: &Args) -> anyhow::Result<Vec<Plan>> {
     // `--values` replaces the swept option, so one given too would be ignored without a word.
-    let (swept, given) = match args.vary {
-        Vary::Budget => ("budget", args.search.budget),
-        Vary::Depth => ("depth", args.search.depth),
+    let swept = args.vary.name();
+    let given = match args.vary {
+        Vary::Budget => args.search.budget,
+        Vary::Depth => args.search.depth,
     };
     if let Some(value) = given {
         args::usage!(
             "--{swept} {value} is not allowed with --vary {swept}: --values gives the {swept}s"
         );
     }
-    let plans: Vec<Plan> = args
-        .values
+    args.values
         .0
         .iter()
         .map(|&v| {
@@ -155,23 +192,12 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             }
             search.resolve(args.env)
         })
-        .collect::<anyhow::Result<_>>()?;
-    output::check_dir("--out", &args.out)?;
-    // The options every value shares; `--values` has at least one.
-    let first = plans[0];
-    let runs_per = args.runs as usize;
-    let units = plans.len() * runs_per;
-    let unit = |i: usize| -> anyhow::Result<Row> {
-        Ok(Row {
-            value: args.values.0[i / runs_per],
-            run: (i % runs_per) as u32,
-            unit: sweep_unit(args.env, &plans[i / runs_per], i as u64)?,
-        })
-    };
-    let rows: Vec<Row> = runs::parallel_map(units, "runs", unit)
-        .into_iter()
-        .collect::<anyhow::Result<_>>()?;
-    let (true_value, policy_label) = match AnyEnv::of(args.env) {
+        .collect()
+}
+
+/// What the true value is on `env`, and its curve's label.
+fn true_value(env: EnvId) -> (&'static str, &'static str) {
+    match AnyEnv::of(env) {
         AnyEnv::Grid(_) => (
             "exact value at the start of the policy found by MCTS from every state",
             "true value of the MCTS policy (exact)",
@@ -180,14 +206,17 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             "return of an episode acting by MCTS at every step",
             "episode return of the MCTS policy",
         ),
-    };
-    let summary: Vec<Summary> = args
-        .values
-        .0
+    }
+}
+
+/// Each value's mean and range over its runs (`rows`, value by value).
+fn summarise(args: &Args, plans: &[Plan], rows: &[Row]) -> Vec<Summary> {
+    let runs_per = args.runs as usize;
+    plans
         .iter()
-        .enumerate()
-        .map(|(k, &value)| {
-            let chunk = &rows[k * runs_per..(k + 1) * runs_per];
+        .zip(rows.chunks(runs_per))
+        .zip(&args.values.0)
+        .map(|((&settings, chunk), &value)| {
             let root = spread(chunk.iter().map(|r| r.unit.v_root));
             let policy = spread(chunk.iter().map(|r| r.unit.v_policy));
             let pool = chunk
@@ -195,7 +224,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
                 .fold(PoolUse::default(), |p, r| p.and(r.unit.pool));
             Summary {
                 value,
-                settings: plans[k],
+                settings,
                 v_root_mean: root.mean,
                 v_root_min: root.min,
                 v_root_max: root.max,
@@ -205,12 +234,18 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
                 pool,
             }
         })
-        .collect();
-    let vary = match args.vary {
-        Vary::Budget => "budget",
-        Vary::Depth => "depth",
-    };
-    let stem = format!("sweep-{}-{vary}", args.env);
+        .collect()
+}
+
+/// `STEM.csv` (every run), `STEM.json` (the summary and every run) and `STEM.svg` (both
+/// curves with their ranges) under `--out`.
+fn write_files(
+    args: &Args,
+    stem: &str,
+    plans: &[Plan],
+    summary: &[Summary],
+    rows: &[Row],
+) -> anyhow::Result<()> {
     let csv = output::csv_bytes(
         &[
             "value",
@@ -234,6 +269,7 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
         }),
     )?;
     output::write_atomic(&args.out.join(format!("{stem}.csv")), &csv)?;
+    let (true_value, policy_label) = true_value(args.env);
     output::write_json(
         &args.out.join(format!("{stem}.json")),
         &Report {
@@ -241,10 +277,11 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             vary: args.vary,
             runs: args.runs,
             true_value,
-            summary: &summary,
-            rows: &rows,
+            summary,
+            rows,
         },
     )?;
+    let runs_per = args.runs as usize;
     let x: Vec<f64> = args.values.0.iter().map(|&v| f64::from(v)).collect();
     let per_run = |f: fn(&Unit) -> f64| -> Vec<Vec<f64>> {
         (0..runs_per)
@@ -255,6 +292,9 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             })
             .collect()
     };
+    // The options every value shares; `--values` has at least one.
+    let first = plans[0];
+    let vary = args.vary.name();
     let chart = BandChart {
         title: format!(
             "{}: return vs MCTS {vary} ({} runs; c={}, γ={}, {})",
@@ -279,20 +319,30 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             Band::from_runs(policy_label, x, &per_run(|r| r.v_policy)),
         ],
     };
-    write_band_chart(&args.out.join(format!("{stem}.svg")), &chart)?;
+    write_band_chart(&args.out.join(format!("{stem}.svg")), &chart)
+}
+
+/// The text report: the settings of the first value, then one line per value.
+fn print_table(
+    args: &Args,
+    plans: &[Plan],
+    summary: &[Summary],
+    out: &mut dyn Write,
+) -> anyhow::Result<()> {
+    let vary = args.vary.name();
     writeln!(
         out,
         "{}: MCTS {vary} sweep, {} runs each; at {vary} {}: {}",
         args.env,
         args.runs,
         args.values.0[0],
-        first.describe()
+        plans[0].describe()
     )?;
     writeln!(
         out,
         "{vary:>8}  estimated V(S0) mean [min, max]   true value mean [min, max]      pool  pool limited  nodes used  recycled"
     )?;
-    for s in &summary {
+    for s in summary {
         writeln!(
             out,
             "{:>8}  {:>9.3} [{:>8.3}, {:>8.3}]   {:>9.3} [{:>8.3}, {:>8.3}]   {:>7}  {:>12}  {:>10}  {:>8}",
@@ -309,11 +359,6 @@ pub(crate) fn run(args: &Args, out: &mut dyn Write) -> anyhow::Result<()> {
             s.pool.recycled
         )?;
     }
-    writeln!(out, "true value: {true_value}")?;
-    writeln!(
-        out,
-        "wrote {}",
-        args.out.join(format!("{stem}.{{csv,json,svg}}")).display()
-    )?;
+    writeln!(out, "true value: {}", true_value(args.env).0)?;
     Ok(())
 }
