@@ -137,6 +137,8 @@ impl Settings {
                 args.algo.name()
             )));
         }
+        // The options as given: `--restore-entropy off` with another algorithm is caught only
+        // here, since off is also what every other algorithm's settings hold.
         let reinforce_only = [
             ("--normalise", args.normalise.is_some()),
             ("--state-scale", args.state_scale.is_some()),
@@ -225,6 +227,8 @@ impl Settings {
                 self.algo.name()
             )));
         }
+        // The settings as resolved, from options or built by code (the report's): what
+        // `from_args` checks for the options given, this checks for the values they set.
         let reinforce_only = [
             ("--state-scale", self.state_scale.is_some()),
             ("--restore-entropy", self.restore_entropy),
