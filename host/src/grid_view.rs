@@ -3,15 +3,14 @@
 use tinyrl::env::{Action, Cell, CellKind, GridWorld};
 use tinyrl::model::ActionSet;
 
-/// What a cell shows when it has no state value: its map glyph (`#` wall, `G` goal, `C`
-/// cliff …), or `None` for an ordinary state.
-fn fixed_mark(world: &GridWorld, cell: Cell, is_state_shown: bool) -> Option<String> {
-    match world.kind(cell) {
-        Some(CellKind::Wall) | Some(CellKind::Cliff) | Some(CellKind::Goal) => {
-            Some(world.glyph(cell).unwrap_or('?').to_string())
+/// What a cell shows: the entry of its state index, or, for a wall, the cliff, the goal or
+/// a cell that is no state, its map glyph (`#`, `C`, `G` …).
+fn shown(world: &GridWorld, cell: Cell, entry: &impl Fn(Cell, usize) -> String) -> String {
+    match (world.kind(cell), world.index_of(cell)) {
+        (Some(CellKind::Wall | CellKind::Cliff | CellKind::Goal), _) | (_, None) => {
+            world.glyph(cell).unwrap_or('?').to_string()
         }
-        _ if !is_state_shown => Some(world.glyph(cell).unwrap_or('?').to_string()),
-        _ => None,
+        (_, Some(index)) => entry(cell, index),
     }
 }
 
@@ -21,12 +20,7 @@ pub(crate) fn cell_table(world: &GridWorld, entry: impl Fn(Cell, usize) -> Strin
     let rows: Vec<Vec<String>> = (0..world.rows())
         .map(|r| {
             (0..world.cols())
-                .map(|c| {
-                    let cell = Cell::new(r, c);
-                    let index = world.index_of(cell);
-                    fixed_mark(world, cell, index.is_some())
-                        .unwrap_or_else(|| entry(cell, index.unwrap_or(0)))
-                })
+                .map(|c| shown(world, Cell::new(r, c), &entry))
                 .collect()
         })
         .collect();
