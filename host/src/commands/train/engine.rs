@@ -157,7 +157,7 @@ where
         Config::Reinforce(c) => {
             let learner =
                 Reinforce::<E::State, F, BUFFER>::new(c, features, actions, &mut theta, &mut w)?;
-            drive(&mut *Box::new(learner), env, episodes, rng)?
+            drive(&mut { learner }, env, episodes, rng)?
         }
         Config::ActorCritic(c) => {
             let learner = ActorCritic::new::<E::State>(c, features, actions, &mut theta, &mut w)?;
@@ -167,7 +167,7 @@ where
             let learner = ActorCriticLambda::<F, TRACE_CAPACITY>::new::<E::State>(
                 c, features, actions, &mut theta, &mut w,
             )?;
-            drive(&mut *Box::new(learner), env, episodes, rng)?
+            drive(&mut { learner }, env, episodes, rng)?
         }
     };
     Ok((curve, (theta, w)))
