@@ -41,7 +41,9 @@
 //!   Nodes sit on a least-recently-visited list; a full pool reclaims the least recently
 //!   visited leaf that is not on the current path, so the tree keeps growing where the search
 //!   goes. A Bellman search of a shared tree solves a node's value for the outcomes that stay
-//!   in its state or have no node, so a state grown again does not keep its leaf value.
+//!   in its state or have no node, so a state grown again does not keep its leaf value, and
+//!   answers by its root values averaged since the pool began recycling: the states it holds
+//!   come and go, and so do the values at the end.
 //!
 //! Any capacity ≥ 1 works, and the [`SearchResult`] says `pool_limited` and how many nodes
 //! were `recycled`. A node holds its state, [`MAX_ACTIONS`] edges (visits `u32`, value `f32`,
@@ -95,6 +97,11 @@ use rand_core::RngCore;
 /// edges inline, so it is kept at what the environments here need (4 for the grids, 3 for
 /// Acrobot): each extra action costs 12 bytes in every node.
 pub const MAX_ACTIONS: usize = 4;
+
+/// How close, relative to the best, two root actions' mean values in a recycled pool are
+/// taken as equal (see [`SearchResult::action`]): an `f32` running mean of 10⁴ values is no
+/// more exact, and far from any end every action is worth staying there.
+const RECYCLED_TIE: f64 = 1e-4;
 
 /// The uniformly random steps that value an outcome a full kept pool has no node for by the
 /// episode's end they reach, or else the leaf value (see `Mcts::frontier_walk`).
@@ -608,6 +615,9 @@ pub struct Tree<'p, S, K = NoKey> {
     bounds: (f32, f32),
     limited: bool,
     recycled: u32,
+    /// Each root action's Bellman value averaged over the iterations since the pool began
+    /// recycling (samples, mean): the answer of a recycled shared tree ([`SearchResult::action`]).
+    recycled_means: [(u32, f32); MAX_ACTIONS],
     /// The `c` (its bits) and the number of actions of the UCT choices every node stores
     /// ([`Node::choice`]), or `None` when they are not kept up to date. A search without
     /// normalisation computes a node's choice in the backup that changes its edges, off the
@@ -632,6 +642,7 @@ impl<S: fmt::Debug, K> fmt::Debug for Tree<'_, S, K> {
             .field("bounds", &self.bounds)
             .field("limited", &self.limited)
             .field("recycled", &self.recycled)
+            .field("recycled_means", &self.recycled_means)
             .field("choices", &self.choices)
             .field("shared", &self.shared)
             .finish()
@@ -697,6 +708,7 @@ impl<'p, S: Copy + PartialEq, K: Key<S>> Tree<'p, S, K> {
             bounds: (f32::INFINITY, f32::NEG_INFINITY),
             limited: false,
             recycled: 0,
+            recycled_means: [(0, 0.0); MAX_ACTIONS],
             choices: None,
             shared,
         };
@@ -738,6 +750,7 @@ impl<'p, S: Copy + PartialEq, K: Key<S>> Tree<'p, S, K> {
         self.bounds = (f32::INFINITY, f32::NEG_INFINITY);
         self.limited = false;
         self.recycled = 0;
+        self.recycled_means = [(0, 0.0); MAX_ACTIONS];
     }
 
     /// The root state.
@@ -869,6 +882,7 @@ impl<'p, S: Copy + PartialEq, K: Key<S>> Tree<'p, S, K> {
         self.bounds = (f32::INFINITY, f32::NEG_INFINITY);
         self.limited = false;
         self.recycled = 0;
+        self.recycled_means = [(0, 0.0); MAX_ACTIONS];
         true
     }
 
@@ -1436,13 +1450,21 @@ pub struct SearchResult {
     /// ran out of room (`pool_limited`), the tried action with the highest value (ties: the
     /// lower index). There the visits follow values the full pool has since dropped, and by
     /// them a larger pool found a worse policy than a smaller one far more often.
+    ///
+    /// If the pool recycled ([`WhenFull::Recycle`]), the values are their means over the
+    /// iterations since it began to (means within 10⁻⁴ of the best tie: the lowest index). The
+    /// few states it holds come and go, and a search could end in a phase that had lost the way
+    /// to the goal, every action then worth staying put (Cat vs Monsters, 4 nodes: worse than
+    /// one node's answer). The answer by visits mended that too but lost much of Gridworld's
+    /// 4-node value, and the means without the tie let noise pick among actions worth the same.
     pub action: usize,
     /// Number of actions; entries of `visits` and `values` beyond it are 0.
     pub num_actions: usize,
     /// Iterations that took each root action (stored outcome or not).
     pub visits: [u32; MAX_ACTIONS],
     /// Each root action's value: the mean discounted return through it (Monte Carlo) or its
-    /// Bellman value; 0 for an action never tried.
+    /// Bellman value (in a full recycled shared tree, its mean over the iterations since the
+    /// pool began recycling); 0 for an action never tried.
     pub values: [f64; MAX_ACTIONS],
     /// The study's "estimated V(S0)": the value of the chosen action.
     pub root_value: f64,
@@ -1594,12 +1616,22 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             action: 0,
             reward: 0.0,
         }; MAX_TREE_DEPTH];
+        let averages = self.answers_by_value(tree) && self.settings.when_full == WhenFull::Recycle;
         for done in 0..self.settings.budget {
             if stop(done) {
                 break;
             }
             self.iterate(tree, &mut path, rng)?;
             tree.iterations = tree.iterations.saturating_add(1);
+            if averages && tree.recycled > 0 {
+                let root = &tree.pool[tree.root as usize];
+                let n = self.env.num_actions().min(MAX_ACTIONS);
+                for (e, (samples, mean)) in root.edges[..n].iter().zip(&mut tree.recycled_means) {
+                    if e.visits > 0 {
+                        running_mean(samples, mean, e.value);
+                    }
+                }
+            }
         }
         Ok(self.result(tree))
     }
@@ -1615,9 +1647,18 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         }
         // A shared tree that ran out of room drops outcomes and forgets states, and a state
         // that comes back starts again from the leaf value: its visits record where values the
-        // search no longer holds pointed. The Bellman values are its estimates as they stand.
-        let by_value =
-            tree.limited && tree.shared.is_some() && self.settings.backup == Backup::Bellman;
+        // search no longer holds pointed. The Bellman values are its estimates as they stand,
+        // or in a pool that recycled, their means since it began to.
+        let by_value = tree.limited && self.answers_by_value(tree);
+        let averaged =
+            by_value && tree.recycled > 0 && self.settings.when_full == WhenFull::Recycle;
+        if averaged {
+            for (value, &(samples, mean)) in values[..n].iter_mut().zip(&tree.recycled_means) {
+                if samples > 0 {
+                    *value = f64::from(mean);
+                }
+            }
+        }
         let mut best = 0;
         for a in 1..n {
             let (va, vb) = (visits[a], visits[best]);
@@ -1630,6 +1671,13 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 best = a;
             }
         }
+        if averaged {
+            // Means closer than an f32 mean of 10⁴ values resolves are equal: the lowest index.
+            let tied = values[best] - RECYCLED_TIE * values[best].abs();
+            best = (0..n)
+                .find(|&a| visits[a] > 0 && values[a] >= tied)
+                .unwrap_or(best);
+        }
         SearchResult {
             action: best,
             num_actions: n,
@@ -1641,6 +1689,11 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
             pool_limited: tree.limited,
             recycled: tree.recycled,
         }
+    }
+
+    /// Whether a full pool's answer is the best-valued root action: in a shared Bellman tree.
+    fn answers_by_value<K>(&self, tree: &Tree<'_, E::State, K>) -> bool {
+        tree.shared.is_some() && self.settings.backup == Backup::Bellman
     }
 
     /// Makes every node's stored UCT choice this search's (if it does not normalise; else

@@ -882,6 +882,81 @@ fn a_full_recycled_pool_solves_each_node_for_the_outcomes_that_stay() {
     assert_near_optimal_start("16", "recycle", &[121, 137]);
 }
 
+/// A full recycled shared pool answers with the root action whose Bellman value, averaged over
+/// the iterations since the pool began recycling, is the highest (means within 10⁻⁴ of the
+/// best are equal: the lowest index), not with the values at the end, which are those of the
+/// few states it holds then. Checked against the means taken here, one iteration at a time, in
+/// `f64`.
+#[test]
+fn a_recycled_pool_answers_by_the_root_values_averaged_since_it_began_recycling() {
+    let world = &GRIDWORLD;
+    let mut table = [Entry::VACANT; 23];
+    let mut pool = [Node::vacant(world.start_cell()); 4];
+    let mut tree = shared_grid_tree(&mut pool, &mut table);
+    let settings = Settings {
+        backup: Backup::Bellman,
+        when_full: WhenFull::Recycle,
+        ..Settings::default()
+    };
+    let mcts = Mcts::new(world, settings).unwrap().with_model(world);
+    let mut rng = tinyrl::rng::seeded(5);
+    let (mut sums, mut samples) = ([0.0f64; 4], [0u32; 4]);
+    let mut result = None;
+    for _ in 0..3000 {
+        let one = mcts
+            .search_until(&mut tree, &mut rng, |done| done == 1)
+            .unwrap();
+        if one.recycled > 0 {
+            let root = tree.node(tree.root_index()).unwrap();
+            for a in (0..4).filter(|&a| root.edge(a).unwrap().visits() > 0) {
+                sums[a] += root.edge(a).unwrap().value();
+                samples[a] += 1;
+            }
+        }
+        result = Some(one);
+    }
+    let result = result.unwrap();
+    assert!(result.pool_limited && samples.iter().all(|&n| n > 1000));
+    let means: Vec<f64> = (0..4).map(|a| sums[a] / f64::from(samples[a])).collect();
+    for (a, mean) in means.iter().enumerate() {
+        let got = result.values[a];
+        assert!(
+            (got - mean).abs() < 1e-4 * mean.abs().max(1.0),
+            "{a}: {got} vs {mean}"
+        );
+    }
+    let best = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let first = (0..4).find(|&a| means[a] >= best - 1e-4 * best.abs());
+    assert_eq!(Some(result.action), first, "{means:?}");
+}
+
+/// Oracle check of that answer: with the best preset, Cat vs Monsters' policy with 1, 4 and
+/// 16 recycled nodes is never worse with more of them by more than 0.05·|V*|, on the ten base
+/// seeds (not tuned on) and on seed 108 (tuned on), where the values at the end of each search
+/// gave 4 nodes −0.93 below 1 node's −0.67: at (1,4) the pool had just lost the path to the
+/// goal, and every action was worth staying.
+#[test]
+fn more_recycled_nodes_never_hurt_cat_vs_monsters() {
+    let start = tinyrl::env::CAT_MONSTERS.start_index();
+    for seed in (0..10).chain([108]) {
+        let mut v_star = 0.0;
+        let found: Vec<f64> = ["1", "4", "16"]
+            .iter()
+            .map(|pool| {
+                let (_, _, values, v) = best_policy(EnvId::CatMonsters, pool, "recycle", seed);
+                v_star = v[start];
+                values[start]
+            })
+            .collect();
+        let tolerance = 0.05 * f64::abs(v_star);
+        for (i, &small) in found.iter().enumerate() {
+            for &large in &found[i + 1..] {
+                assert!(large >= small - tolerance, "seed {seed}: {found:?}");
+            }
+        }
+    }
+}
+
 #[test]
 fn bad_mcts_options_are_one_line_errors_with_exit_code_2() {
     let cases: &[&[&str]] = &[
