@@ -101,7 +101,7 @@ pub const MAX_ACTIONS: usize = 4;
 /// How close, relative to the best, two root actions' mean values in a recycled pool are
 /// taken as equal (see [`SearchResult::action`]): an `f32` running mean of 10⁴ values is no
 /// more exact, and far from any end every action is worth staying there.
-const RECYCLED_TIE: f64 = 1e-4;
+const RECYCLED_TIE: f32 = 1e-4;
 
 /// The uniformly random steps that value an outcome a full kept pool has no node for by the
 /// episode's end they reach, or else the leaf value (see `Mcts::frontier_walk`).
@@ -1652,8 +1652,9 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
         let by_value = tree.limited && self.answers_by_value(tree);
         let averaged =
             by_value && tree.recycled > 0 && self.settings.when_full == WhenFull::Recycle;
+        let means = &tree.recycled_means[..n];
         if averaged {
-            for (value, &(samples, mean)) in values[..n].iter_mut().zip(&tree.recycled_means) {
+            for (value, &(samples, mean)) in values[..n].iter_mut().zip(means) {
                 if samples > 0 {
                     *value = f64::from(mean);
                 }
@@ -1671,11 +1672,12 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
                 best = a;
             }
         }
-        if averaged {
+        if averaged && means[best].0 > 0 {
             // Means closer than an f32 mean of 10⁴ values resolves are equal: the lowest index.
-            let tied = values[best] - RECYCLED_TIE * values[best].abs();
+            // In `f32`, as the means are, which a Cortex-M4F computes in hardware.
+            let tied = means[best].1 - RECYCLED_TIE * means[best].1.abs();
             best = (0..n)
-                .find(|&a| visits[a] > 0 && values[a] >= tied)
+                .find(|&a| visits[a] > 0 && means[a].0 > 0 && means[a].1 >= tied)
                 .unwrap_or(best);
         }
         SearchResult {
@@ -1692,8 +1694,9 @@ impl<'e, E: Environment, V: Evaluator<E>, P: Prior<E::State>, M: OutcomeModel<E:
     }
 
     /// Whether a full pool's answer is the best-valued root action: in a shared Bellman tree.
-    fn answers_by_value<K>(&self, tree: &Tree<'_, E::State, K>) -> bool {
-        tree.shared.is_some() && self.settings.backup == Backup::Bellman
+    /// `K::SHARES` first, so that a search without a table compiles the answer away.
+    fn answers_by_value<K: Key<E::State>>(&self, tree: &Tree<'_, E::State, K>) -> bool {
+        K::SHARES && tree.shared.is_some() && self.settings.backup == Backup::Bellman
     }
 
     /// Makes every node's stored UCT choice this search's (if it does not normalise; else
