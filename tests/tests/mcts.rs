@@ -780,13 +780,20 @@ fn a_full_kept_pool_walks_past_its_frontier() {
 /// nodes found 7.70 below 4 nodes' 9.11.
 #[test]
 fn a_walk_past_a_full_kept_frontier_ends_at_the_goal_distance_bound() {
-    let start = GRIDWORLD.start_index();
-    for seed in (0..10).chain([19_016, 139]) {
+    more_nodes_never_hurt(EnvId::Gridworld, "keep", (0..10).chain([19_016, 139]));
+}
+
+/// The best preset's exact start value with pools of 1, 4 and 16 nodes (`when_full`), on each
+/// of `seeds`: a larger pool is never worse than a smaller one by more than 0.05·|V*| (V* by
+/// value iteration).
+fn more_nodes_never_hurt(env: EnvId, when_full: &str, seeds: impl Iterator<Item = u64>) {
+    let start = env.grid().unwrap().start_index();
+    for seed in seeds {
         let mut v_star = 0.0;
         let found: Vec<f64> = ["1", "4", "16"]
             .iter()
             .map(|pool| {
-                let (_, _, values, v) = best_policy(EnvId::Gridworld, pool, "keep", seed);
+                let (_, _, values, v) = best_policy(env, pool, when_full, seed);
                 v_star = v[start];
                 values[start]
             })
@@ -794,7 +801,7 @@ fn a_walk_past_a_full_kept_frontier_ends_at_the_goal_distance_bound() {
         let tolerance = 0.05 * f64::abs(v_star);
         for (i, &small) in found.iter().enumerate() {
             for &large in &found[i + 1..] {
-                assert!(large >= small - tolerance, "seed {seed}: {found:?}");
+                assert!(large >= small - tolerance, "{env} seed {seed}: {found:?}");
             }
         }
     }
@@ -937,24 +944,7 @@ fn a_recycled_pool_answers_by_the_root_values_averaged_since_it_began_recycling(
 /// goal, and every action was worth staying.
 #[test]
 fn more_recycled_nodes_never_hurt_cat_vs_monsters() {
-    let start = tinyrl::env::CAT_MONSTERS.start_index();
-    for seed in (0..10).chain([108]) {
-        let mut v_star = 0.0;
-        let found: Vec<f64> = ["1", "4", "16"]
-            .iter()
-            .map(|pool| {
-                let (_, _, values, v) = best_policy(EnvId::CatMonsters, pool, "recycle", seed);
-                v_star = v[start];
-                values[start]
-            })
-            .collect();
-        let tolerance = 0.05 * f64::abs(v_star);
-        for (i, &small) in found.iter().enumerate() {
-            for &large in &found[i + 1..] {
-                assert!(large >= small - tolerance, "seed {seed}: {found:?}");
-            }
-        }
-    }
+    more_nodes_never_hurt(EnvId::CatMonsters, "recycle", (0..10).chain([108]));
 }
 
 #[test]
