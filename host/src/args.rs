@@ -114,10 +114,7 @@ pub(crate) fn non_negative(text: &str) -> Result<f64, String> {
 pub(crate) fn number(
     allowed: &'static str,
 ) -> impl Fn(&str) -> Result<f64, String> + Clone + Send + Sync + 'static {
-    move |text| {
-        text.parse()
-            .map_err(|_| format!("'{text}' is not a number: {allowed}"))
-    }
+    move |text| checked(text, allowed, |_: f64| true)
 }
 
 /// A whole number ≥ 1.

@@ -64,6 +64,14 @@ fn episodes(settings: &Settings) -> usize {
 }
 const CHUNK: usize = 10;
 
+/// The pool size at index `p` of [`pools`], as unit `key` names it.
+fn pool_size(settings: &Settings, key: &str, p: usize) -> anyhow::Result<Option<u32>> {
+    pools(settings)
+        .get(p)
+        .copied()
+        .ok_or_else(|| anyhow::anyhow!("'{key}': no pool size {p} in these settings"))
+}
+
 /// Acrobot's pool that never fills: a reused tree holds at most about 1600 nodes in a
 /// 500-step episode (29 MB). Acrobot's default pool, the best preset's 512 nodes, does fill.
 const ACROBOT_NEVER_FULL: u32 = 262_144;
@@ -203,10 +211,7 @@ impl Experiment for MctsPool {
             pool,
             chunk,
         } = key.parse()?;
-        let pool = *pools(settings)
-            .get(pool)
-            .ok_or_else(|| anyhow::anyhow!("'{key}': no pool size {pool} in these settings"))?;
-        let plan = plan(settings, env, preset, mode, pool)?;
+        let plan = plan(settings, env, preset, mode, pool_size(settings, key, pool)?)?;
         match AnyEnv::of(env) {
             AnyEnv::Grid(world) => {
                 let found = find_policy(world, &plan, settings.seed, false)?;
@@ -254,10 +259,7 @@ impl Experiment for MctsPool {
                 record.pool
             }
         };
-        let size = *pools(settings)
-            .get(pool)
-            .ok_or_else(|| anyhow::anyhow!("'{key}': no pool size {pool} in these settings"))?;
-        let expected = plan(settings, env, preset, mode, size)?.pool;
+        let expected = plan(settings, env, preset, mode, pool_size(settings, key, pool)?)?.pool;
         anyhow::ensure!(
             recorded == expected,
             "a pool of {recorded} nodes recorded, not {expected}"
